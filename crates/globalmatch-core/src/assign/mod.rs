@@ -1,0 +1,123 @@
+//! Exact linear assignment over partial permutation matrices on a sparse support.
+//!
+//! Given costs `c_ij` on a support `E`, find a 0/1 matrix `P` with at most one 1 per row and
+//! column, `P_ij = 0` outside `E`, minimising `sum c_ij P_ij`, in one of three families
+//! ([`Constraint`]): exactly `k` pairs, every row matched, or free (any number of pairs).
+//! The constraint matrix is totally unimodular, so the LP optimum is integral and the result
+//! comes with an LP certificate ([`Assignment::row_dual`], [`Assignment::col_dual`],
+//! [`Assignment::k_dual`]) that anyone can check.
+
+mod ssp;
+
+use crate::error::Result;
+use crate::graph::CostGraph;
+
+/// Which partial permutations are feasible.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Constraint {
+    /// Exactly `k` pairs; `None` asks for the largest number the support admits.
+    Exact(Option<usize>),
+    /// Every row matched (needs `n_rows <= n_cols`).
+    Rows,
+    /// Any number of pairs: the matching of least total cost. A pair is added only when it
+    /// strictly lowers the total (strictly raises it when maximising).
+    Free,
+}
+
+/// Options of [`solve`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Options {
+    /// The feasible set.
+    pub constraint: Constraint,
+    /// Maximise the total instead of minimising it.
+    pub maximize: bool,
+    /// Return the optimal cost for every number of pairs ([`Assignment::curve`]). It comes
+    /// free from the same run, except when every row is to be matched: without it such a
+    /// problem is solved one row at a time, which is faster but skips the intermediate optima.
+    pub curve: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            constraint: Constraint::Exact(None),
+            maximize: false,
+            curve: true,
+        }
+    }
+}
+
+/// An optimal matching with its LP certificate and the optimal cost curve.
+///
+/// Certificate (minimisation, [`Constraint::Exact`]): with `u = row_dual`, `v = col_dual`,
+/// `lam = k_dual`, every support pair satisfies `u_i + v_j + lam <= c_ij`, with equality on the
+/// matched pairs; `u <= 0`, `v <= 0`; `u_i = 0` on unmatched rows and `v_j = 0` on unmatched
+/// columns; and `sum(u) + sum(v) + k lam` equals [`Assignment::cost`]. [`Constraint::Free`] has
+/// `lam = 0`. [`Constraint::Rows`] has `lam = 0` and `u` of free sign (the row constraints are
+/// equalities). When maximising every inequality is reversed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assignment {
+    /// Rows of the matched pairs, increasing.
+    pub row_ind: Vec<usize>,
+    /// Columns of the matched pairs, `col_ind[t]` matched to `row_ind[t]`.
+    pub col_ind: Vec<usize>,
+    /// Total cost of the matched pairs.
+    pub cost: f64,
+    /// Dual value of each row constraint.
+    pub row_dual: Vec<f64>,
+    /// Dual value of each column constraint.
+    pub col_dual: Vec<f64>,
+    /// Dual value of the cardinality constraint (`0` for [`Constraint::Free`] and
+    /// [`Constraint::Rows`]).
+    pub k_dual: f64,
+    /// `curve[t]`: the optimal total cost with exactly `t` pairs, `t = 0..=k`. Convex in `t`
+    /// when minimising, concave when maximising. `None` when not asked for.
+    pub curve: Option<Vec<f64>>,
+    /// Number of shortest-path searches run.
+    pub n_searches: usize,
+}
+
+impl Assignment {
+    /// Number of matched pairs.
+    pub fn len(&self) -> usize {
+        self.row_ind.len()
+    }
+
+    /// Whether no pair is matched.
+    pub fn is_empty(&self) -> bool {
+        self.row_ind.is_empty()
+    }
+}
+
+/// Solves the assignment problem exactly.
+///
+/// Successive shortest augmenting paths with node potentials: each search is a Dijkstra over
+/// the columns with non-negative reduced costs, started lazily from the free rows in order of
+/// their potential, stopped at the first free column; only the searched nodes are touched, so
+/// local augmentations cost time proportional to the part of the graph they explore. The
+/// `t`-th search yields the `t`-th marginal cost, hence the whole cost curve. Memory is
+/// `O(n_rows + n_cols)` beyond the graph. Ties are broken by index, so the result is
+/// deterministic.
+///
+/// # Errors
+/// [`crate::Error::InvalidInput`] for `k > min(n_rows, n_cols)` or rows-complete with
+/// `n_rows > n_cols`; [`crate::Error::Infeasible`] when the support admits fewer pairs than
+/// asked.
+pub fn solve<G: CostGraph>(graph: &G, options: &Options) -> Result<Assignment> {
+    if options.maximize {
+        let mut a = ssp::solve(graph, options.constraint, -1.0, options.curve)?;
+        a.cost = -a.cost;
+        a.k_dual = -a.k_dual;
+        for x in a
+            .row_dual
+            .iter_mut()
+            .chain(a.col_dual.iter_mut())
+            .chain(a.curve.iter_mut().flatten())
+        {
+            *x = -*x + 0.0; // no negative zeros
+        }
+        Ok(a)
+    } else {
+        ssp::solve(graph, options.constraint, 1.0, options.curve)
+    }
+}

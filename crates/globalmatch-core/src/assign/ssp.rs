@@ -1,0 +1,631 @@
+//! Successive shortest augmenting paths for the k-cardinality assignment problem.
+//!
+//! The residual network has a source `s` with an arc to every free row, the support pairs as
+//! arcs row -> column (unmatched) or column -> row (matched, negated cost), and an arc from
+//! every free column to a sink `t`. Potentials `p` keep every reduced cost
+//! `c(a, b) + p(a) - p(b)` non-negative. Invariants between searches:
+//!
+//! * free columns have `p = 0 = p(t)`, so the first free column a search settles ends it;
+//! * a free row `i` sits in a heap keyed by `-p(i)`; its distance from `s` is `p(s) - p(i)`,
+//!   so free rows enter a search lazily, cheapest first, and a search never touches the free
+//!   rows it does not reach;
+//! * matched pairs are tight (zero reduced cost), so a matched row is settled together with its
+//!   column and the Dijkstra runs over columns only.
+//!
+//! After a search that ends at distance `D`, every settled node moves by `d - D` (the standard
+//! update `p += min(d, D)` shifted by `-D`), which touches the settled nodes only, and the
+//! marginal cost of the `t`-th pair is `-p(s)`.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use super::{Assignment, Constraint};
+use crate::error::{Error, Result};
+use crate::graph::CostGraph;
+
+const NONE: u32 = u32::MAX;
+
+/// A heap entry ordered by smallest key first, ties by smallest index.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    key: f64,
+    node: u32,
+}
+
+impl PartialEq for Entry {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Entry {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Reversed: BinaryHeap is a max-heap.
+        other
+            .key
+            .total_cmp(&self.key)
+            .then_with(|| other.node.cmp(&self.node))
+    }
+}
+
+/// How a search ended.
+enum Search {
+    /// Reached the free column `col` at reduced distance `dist`.
+    Found { col: u32, dist: f64 },
+    /// No free column is reachable from any free row: the matching is maximum.
+    Exhausted,
+}
+
+/// Where a search starts: all free rows at once, collapsed into the source `s`.
+enum Sources {
+    /// Sparse graphs: free rows (with at least one support pair) in a heap keyed by `-p(i)`,
+    /// entered lazily, cheapest first; a search never touches the free rows it does not reach.
+    Lazy(BinaryHeap<Entry>),
+    /// Dense graphs: through free row `i`, column `j` lies at reduced distance
+    /// `p(s) + c_ij - p(j)` whatever `p(i)` is, so the free rows act as one virtual row with
+    /// costs `best[j] = min over free i of c_ij` (attained at row `arg[j]`). A search then
+    /// starts with one pass over the columns instead of one pass per free row.
+    Dense {
+        best: Vec<f64>,
+        arg: Vec<u32>,
+        free: Vec<u32>,
+    },
+    /// Every row must be matched and no cost curve is wanted: one search per row, in index
+    /// order, from that row alone (the classical shortest augmenting path method of
+    /// Jonker-Volgenant and scipy). Cheaper per search, but the intermediate matchings are
+    /// not optimal for their size.
+    Sequential { next: usize },
+}
+
+struct Solver<'g, G: CostGraph> {
+    g: &'g G,
+    /// `1` to minimise, `-1` to maximise (costs are multiplied by it on the fly).
+    sign: f64,
+    row_match: Vec<u32>,
+    row_match_cost: Vec<f64>,
+    col_match: Vec<u32>,
+    p_row: Vec<f64>,
+    p_col: Vec<f64>,
+    p_s: f64,
+    sources: Sources,
+    // Scratch of one search; `stamp` marks which entries belong to the current search.
+    stamp: u32,
+    col_stamp: Vec<u32>,
+    col_done: Vec<u32>,
+    col_dist: Vec<f64>,
+    col_pred: Vec<u32>,
+    col_pred_cost: Vec<f64>,
+    heap: BinaryHeap<Entry>,
+    settled_rows: Vec<(u32, f64)>,
+    settled_cols: Vec<u32>,
+    popped_free: Vec<u32>,
+    n_searches: usize,
+    /// Largest |cost|, for the overflow check.
+    max_abs: f64,
+}
+
+impl<'g, G: CostGraph> Solver<'g, G> {
+    fn new(g: &'g G, sign: f64, sequential: bool) -> Self {
+        let (n1, n2) = (g.n_rows(), g.n_cols());
+        let mut p_row = vec![0.0; n1];
+        let mut p_s = f64::NEG_INFINITY;
+        let mut max_abs = 0.0f64;
+        let sources = if sequential {
+            for (i, p) in p_row.iter_mut().enumerate() {
+                let (mut best, mut worst) = (f64::INFINITY, f64::NEG_INFINITY);
+                g.for_each_in_row(i, |_, c| {
+                    best = best.min(sign * c);
+                    worst = worst.max(sign * c);
+                });
+                if best.is_finite() {
+                    max_abs = max_abs.max(best.abs()).max(worst.abs());
+                }
+                *p = if best.is_finite() { -best } else { 0.0 };
+            }
+            Sources::Sequential { next: 0 }
+        } else if n1 > 0 && g.dense_row(0).is_some() {
+            // Column minima over all rows (ties: the smallest row).
+            let mut best = vec![f64::INFINITY; n2];
+            let mut arg = vec![NONE; n2];
+            for i in 0..n1 {
+                let row = g.dense_row(i).unwrap_or(&[]);
+                for (j, &c) in row.iter().enumerate() {
+                    let c = sign * c;
+                    max_abs = max_abs.max(c.abs());
+                    if c < best[j] {
+                        best[j] = c;
+                        arg[j] = i as u32;
+                    }
+                }
+            }
+            p_s = best.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(-b));
+            Sources::Dense {
+                best,
+                arg,
+                free: (0..n1 as u32).collect(),
+            }
+        } else {
+            // Row reduction: p(i) = -min_j c_ij makes every reduced cost of row i
+            // non-negative with a zero on its cheapest pair; p(s) = max_i p(i) keeps the
+            // source arcs feasible.
+            let mut keys = Vec::with_capacity(n1);
+            for (i, p) in p_row.iter_mut().enumerate() {
+                let (mut best, mut worst) = (f64::INFINITY, f64::NEG_INFINITY);
+                g.for_each_in_row(i, |_, c| {
+                    best = best.min(sign * c);
+                    worst = worst.max(sign * c);
+                });
+                if best.is_finite() {
+                    max_abs = max_abs.max(best.abs()).max(worst.abs());
+                }
+                if best.is_finite() {
+                    *p = -best;
+                    p_s = p_s.max(*p);
+                    keys.push(Entry {
+                        key: best,
+                        node: i as u32,
+                    });
+                }
+            }
+            Sources::Lazy(BinaryHeap::from(keys))
+        };
+        if !p_s.is_finite() {
+            p_s = 0.0;
+        }
+        Solver {
+            g,
+            sign,
+            row_match: vec![NONE; n1],
+            row_match_cost: vec![0.0; n1],
+            col_match: vec![NONE; n2],
+            p_row,
+            p_col: vec![0.0; n2],
+            p_s,
+            sources,
+            stamp: 0,
+            col_stamp: vec![0; n2],
+            col_done: vec![0; n2],
+            col_dist: vec![0.0; n2],
+            col_pred: vec![NONE; n2],
+            col_pred_cost: vec![0.0; n2],
+            heap: BinaryHeap::new(),
+            settled_rows: Vec::new(),
+            settled_cols: Vec::new(),
+            popped_free: Vec::new(),
+            n_searches: 0,
+            max_abs,
+        }
+    }
+
+    fn degree_zero(&self, i: usize) -> bool {
+        let mut any = false;
+        self.g.for_each_in_row(i, |_, _| any = true);
+        !any
+    }
+
+    /// Relaxes the unmatched pairs of row `i`, settled at reduced distance `d`.
+    #[inline]
+    fn scan_row(&mut self, i: usize, d: f64, best: &mut f64, best_col: &mut u32) {
+        let base = d + self.p_row[i];
+        let own = self.row_match[i];
+        let stamp = self.stamp;
+        let (g, sign) = (self.g, self.sign);
+        g.for_each_in_row(i, |j, c| {
+            let c = sign * c;
+            if j as u32 == own {
+                return;
+            }
+            let nd = base + c - self.p_col[j];
+            if nd >= *best || self.col_done[j] == stamp {
+                return;
+            }
+            if self.col_stamp[j] == stamp && nd >= self.col_dist[j] {
+                return;
+            }
+            self.col_stamp[j] = stamp;
+            self.col_dist[j] = nd;
+            self.col_pred[j] = i as u32;
+            self.col_pred_cost[j] = c;
+            if self.col_match[j] == NONE {
+                *best = nd;
+                *best_col = j as u32;
+            } else {
+                self.heap.push(Entry {
+                    key: nd,
+                    node: j as u32,
+                });
+            }
+        });
+    }
+
+    /// One Dijkstra from the source (all free rows) to the nearest free column.
+    fn search(&mut self) -> Search {
+        self.n_searches += 1;
+        self.settled_rows.clear();
+        self.settled_cols.clear();
+        self.popped_free.clear();
+        self.begin_sparse();
+        let (mut best, mut best_col) = (f64::INFINITY, NONE);
+        match &mut self.sources {
+            Sources::Dense { .. } => self.scan_virtual_row(&mut best, &mut best_col),
+            Sources::Sequential { next } => {
+                // Rows are taken in order; a matched row cannot become free again.
+                let i = *next;
+                *next += 1;
+                self.settled_rows.push((i as u32, 0.0));
+                self.scan_row(i, 0.0, &mut best, &mut best_col);
+            }
+            Sources::Lazy(_) => {}
+        }
+        self.dijkstra(best, best_col)
+    }
+
+    /// Starts a search: new stamp, empty heap.
+    fn begin_sparse(&mut self) {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            // Wrapped around: clear the stamps once every 2^32 searches.
+            self.col_stamp.fill(0);
+            self.col_done.fill(0);
+            self.stamp = 1;
+        }
+        self.heap.clear();
+    }
+
+    /// The Dijkstra loop over columns, entering the lazy free rows as their keys come up.
+    fn dijkstra(&mut self, mut best: f64, mut best_col: u32) -> Search {
+        loop {
+            let col_key = self.heap.peek().map_or(f64::INFINITY, |e| e.key);
+            let row_key = match &self.sources {
+                Sources::Lazy(h) => h.peek().map_or(f64::INFINITY, |e| self.p_s + e.key),
+                _ => f64::INFINITY,
+            };
+            // Free rows first on ties: their pairs may end the search at once.
+            if row_key <= col_key {
+                if row_key >= best {
+                    break;
+                }
+                let Sources::Lazy(h) = &mut self.sources else {
+                    break;
+                };
+                let Some(e) = h.pop() else { break };
+                let d = row_key.max(0.0);
+                self.popped_free.push(e.node);
+                self.settled_rows.push((e.node, d));
+                self.scan_row(e.node as usize, d, &mut best, &mut best_col);
+            } else {
+                if col_key >= best {
+                    break;
+                }
+                let Some(e) = self.heap.pop() else { break };
+                let j = e.node as usize;
+                if self.col_done[j] == self.stamp || e.key > self.col_dist[j] {
+                    continue; // stale entry
+                }
+                self.col_done[j] = self.stamp;
+                self.settled_cols.push(e.node);
+                let r = self.col_match[j];
+                self.settled_rows.push((r, e.key));
+                self.scan_row(r as usize, e.key, &mut best, &mut best_col);
+            }
+        }
+        if best_col == NONE {
+            Search::Exhausted
+        } else {
+            Search::Found {
+                col: best_col,
+                dist: best,
+            }
+        }
+    }
+
+    /// Relaxes the virtual source row of a dense graph (settled at 0): through the free row
+    /// `arg[j]`, column `j` lies at `p(s) + best[j] - p(j)`.
+    fn scan_virtual_row(&mut self, best: &mut f64, best_col: &mut u32) {
+        let Sources::Dense {
+            best: cheapest,
+            arg,
+            ..
+        } = &self.sources
+        else {
+            return;
+        };
+        for j in 0..cheapest.len() {
+            let nd = self.p_s + cheapest[j] - self.p_col[j];
+            if nd >= *best {
+                continue;
+            }
+            self.col_stamp[j] = self.stamp;
+            self.col_dist[j] = nd;
+            self.col_pred[j] = arg[j];
+            self.col_pred_cost[j] = cheapest[j];
+            if self.col_match[j] == NONE {
+                *best = nd;
+                *best_col = j as u32;
+            } else {
+                self.heap.push(Entry {
+                    key: nd,
+                    node: j as u32,
+                });
+            }
+        }
+    }
+
+    /// Moves every node settled below `cap` by `d - cap` (and the source by `-cap`).
+    fn update_potentials(&mut self, cap: f64) {
+        for &(r, d) in &self.settled_rows {
+            if d < cap {
+                self.p_row[r as usize] -= cap - d;
+            }
+        }
+        for &j in &self.settled_cols {
+            let d = self.col_dist[j as usize];
+            if d < cap {
+                self.p_col[j as usize] -= cap - d;
+            }
+        }
+        self.p_s -= cap;
+    }
+
+    /// Puts the free rows this search popped back in their heap with their new keys.
+    fn requeue_free_rows(&mut self) {
+        if let Sources::Lazy(h) = &mut self.sources {
+            for &i in &self.popped_free {
+                if self.row_match[i as usize] == NONE {
+                    h.push(Entry {
+                        key: -self.p_row[i as usize],
+                        node: i,
+                    });
+                }
+            }
+        }
+    }
+
+    /// Flips the path ending at free column `col` and returns its cost (the marginal cost).
+    fn augment(&mut self, col: u32) -> f64 {
+        let mut j = col;
+        let mut delta = 0.0;
+        loop {
+            let i = self.col_pred[j as usize];
+            let c = self.col_pred_cost[j as usize];
+            let prev = self.row_match[i as usize];
+            delta += c;
+            self.col_match[j as usize] = i;
+            self.row_match[i as usize] = j;
+            if prev == NONE {
+                // The path left the source through row i: its first pair is tight.
+                self.row_match_cost[i as usize] = c;
+                self.p_row[i as usize] = self.p_col[j as usize] - c;
+                self.leave_sources(i);
+                break;
+            }
+            delta -= self.row_match_cost[i as usize];
+            self.row_match_cost[i as usize] = c;
+            j = prev;
+        }
+        delta
+    }
+
+    /// Row `i` is matched now: the virtual source row of a dense graph forgets it.
+    fn leave_sources(&mut self, i: u32) {
+        let Sources::Dense { best, arg, free } = &mut self.sources else {
+            return;
+        };
+        // `free` stays sorted, so ties go to the smallest row.
+        if let Ok(pos) = free.binary_search(&i) {
+            free.remove(pos);
+        }
+        let stale: Vec<usize> = (0..arg.len()).filter(|&j| arg[j] == i).collect();
+        for &j in &stale {
+            best[j] = f64::INFINITY;
+            arg[j] = NONE;
+        }
+        for &r in free.iter() {
+            let row = self.g.dense_row(r as usize).unwrap_or(&[]);
+            for &j in &stale {
+                let c = self.sign * row[j];
+                if c < best[j] {
+                    best[j] = c;
+                    arg[j] = r;
+                }
+            }
+        }
+    }
+
+    fn n_matched(&self) -> usize {
+        self.row_match.iter().filter(|&&j| j != NONE).count()
+    }
+}
+
+/// Costs whose magnitude times this factor (times the number of pairs) could overflow the
+/// potentials, which add up to about twice the cost of a matching.
+const HEADROOM: f64 = 8.0;
+
+pub(super) fn solve<G: CostGraph>(
+    g: &G,
+    constraint: Constraint,
+    sign: f64,
+    want_curve: bool,
+) -> Result<Assignment> {
+    let (n1, n2) = (g.n_rows(), g.n_cols());
+    let target = match constraint {
+        Constraint::Exact(Some(k)) => {
+            if k > n1.min(n2) {
+                return Err(Error::invalid(
+                    "k",
+                    format!("must be at most min(p1, p2) = {}, got {k}", n1.min(n2)),
+                ));
+            }
+            k
+        }
+        Constraint::Exact(None) | Constraint::Free => n1.min(n2),
+        Constraint::Rows => {
+            if n1 > n2 {
+                return Err(Error::invalid(
+                    "cost",
+                    format!(
+                        "has more rows than columns ({n1} > {n2}): every row cannot be matched"
+                    ),
+                ));
+            }
+            n1
+        }
+    };
+    // Without a curve, a problem that matches every row can take the rows one at a time.
+    let sequential = !want_curve && target == n1 && n1 <= n2 && constraint != Constraint::Free;
+    let mut s = Solver::new(g, sign, sequential);
+    let limit = f64::MAX / (HEADROOM * (target as f64 + 1.0));
+    if s.max_abs > limit {
+        return Err(Error::invalid(
+            "cost",
+            format!(
+                "values are too large for exact arithmetic: max |c| = {:e}, at most {:e} \
+                 for this size; rescale the costs",
+                s.max_abs, limit
+            ),
+        ));
+    }
+    if let Some(i) = (0..n1).find(|&i| constraint == Constraint::Rows && s.degree_zero(i)) {
+        return Err(Error::Infeasible {
+            message: format!("the support cannot match every row: row {i} has no support pairs"),
+            maximum: max_matching_size(g, sign),
+        });
+    }
+    let mut curve = Vec::with_capacity(if want_curve {
+        target.min(1 << 20) + 1
+    } else {
+        1
+    });
+    curve.push(0.0);
+    let mut total = 0.0;
+    let mut matched = 0usize;
+    // Free mode runs until a search fails to pay (or finds nothing): that last search is what
+    // moves the certificate to lam = 0.
+    while matched < target || constraint == Constraint::Free {
+        match s.search() {
+            Search::Found { col, dist } => {
+                if constraint == Constraint::Free {
+                    // The marginal cost of this pair would be dist - p(s).
+                    let marginal = dist - s.p_s;
+                    if marginal >= 0.0 {
+                        // Settle for lam = 0: cap the update at p(s) (>= 0 here).
+                        s.update_potentials(s.p_s.min(dist));
+                        break;
+                    }
+                }
+                s.update_potentials(dist);
+                total += s.augment(col);
+                s.requeue_free_rows();
+                matched += 1;
+                if want_curve {
+                    curve.push(total);
+                }
+            }
+            Search::Exhausted => {
+                let maximum = if sequential {
+                    max_matching_size(g, sign)
+                } else {
+                    matched
+                };
+                match constraint {
+                    Constraint::Exact(Some(k)) => {
+                        return Err(Error::Infeasible {
+                            message: format!(
+                                "the support admits at most {maximum} disjoint pairs, \
+                                 {k} were asked for (`k`)"
+                            ),
+                            maximum,
+                        })
+                    }
+                    Constraint::Rows => {
+                        let row = s.row_match.iter().position(|&j| j == NONE).unwrap_or(0);
+                        return Err(Error::Infeasible {
+                            message: format!(
+                                "the support cannot match every row: at most {maximum} of the \
+                                 {n1} rows can be matched at once (row {row} is left over)"
+                            ),
+                            maximum,
+                        });
+                    }
+                    Constraint::Free if s.p_s > 0.0 => s.update_potentials(s.p_s),
+                    _ => {}
+                }
+                break;
+            }
+        }
+    }
+    debug_assert_eq!(matched, s.n_matched());
+    if constraint == Constraint::Free && s.p_s < 0.0 {
+        // Nothing matched: every pair costs more than zero; lam = 0 is feasible.
+        s.p_s = 0.0;
+    }
+    Ok(finish(s, constraint, want_curve.then_some(curve)))
+}
+
+/// Reads the matching and the LP certificate off the final potentials.
+fn finish<G: CostGraph>(
+    s: Solver<'_, G>,
+    constraint: Constraint,
+    curve: Option<Vec<f64>>,
+) -> Assignment {
+    let mut row_ind = Vec::new();
+    let mut col_ind = Vec::new();
+    let mut cost = 0.0;
+    for (i, &j) in s.row_match.iter().enumerate() {
+        if j != NONE {
+            row_ind.push(i);
+            col_ind.push(j as usize);
+            cost += s.row_match_cost[i];
+        }
+    }
+    // u_i = p(s) - p(i) on matched rows (<= 0 by the residual arc i -> s), 0 on free rows;
+    // v_j = p(j) (<= 0, and 0 on free columns); lam = -p(s), the last marginal cost.
+    let lam = -s.p_s;
+    let row_dual: Vec<f64> = match constraint {
+        Constraint::Rows => s.p_row.iter().map(|&p| -p + 0.0).collect(),
+        _ => s
+            .p_row
+            .iter()
+            .zip(&s.row_match)
+            .map(|(&p, &j)| if j == NONE { 0.0 } else { (s.p_s - p).min(0.0) })
+            .collect(),
+    };
+    let col_dual: Vec<f64> = s
+        .p_col
+        .iter()
+        .zip(&s.col_match)
+        .map(|(&p, &i)| if i == NONE { 0.0 } else { p.min(0.0) })
+        .collect();
+    let k_dual = match constraint {
+        Constraint::Exact(_) => lam,
+        Constraint::Rows | Constraint::Free => 0.0,
+    };
+    Assignment {
+        row_ind,
+        col_ind,
+        cost,
+        row_dual,
+        col_dual,
+        k_dual,
+        curve,
+        n_searches: s.n_searches,
+    }
+}
+
+/// Size of a maximum matching of the support (used to state the maximum in errors).
+fn max_matching_size<G: CostGraph>(g: &G, sign: f64) -> usize {
+    let mut s = Solver::new(g, sign, false);
+    let mut matched = 0;
+    while let Search::Found { col, dist } = s.search() {
+        s.update_potentials(dist);
+        s.augment(col);
+        s.requeue_free_rows();
+        matched += 1;
+    }
+    matched
+}

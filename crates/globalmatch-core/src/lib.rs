@@ -1,0 +1,34 @@
+//! # globalmatch-core
+//!
+//! Pure-Rust core of globalmatch: exact solvers for sparse correspondence problems over
+//! partial permutation matrices (Maciel & Costeira, *A Global Solution to Sparse
+//! Correspondence Problems*, IEEE TPAMI 25(2), 2003).
+//!
+//! * [`graph`]: the support and its costs ([`graph::DenseCost`], [`graph::CsrCost`]).
+//! * [`assign`]: the linear case, exact k-cardinality / row-complete / free assignment with
+//!   an LP certificate and the optimal cost for every number of pairs.
+//!
+//! No Python here: the `globalmatch-py` crate is a thin binding over this one.
+//!
+//! ```
+//! use globalmatch_core::assign::{solve, Constraint, Options};
+//! use globalmatch_core::graph::CsrCost;
+//!
+//! // 2 x 3 problem, support {(0,0), (0,1), (1,1), (1,2)}.
+//! let g = CsrCost::from_triplets(2, 3, &[(0, 0, 4.0), (0, 1, 1.0), (1, 1, 2.0), (1, 2, 6.0)])?;
+//! let a = solve(&g, &Options { constraint: Constraint::Exact(Some(2)), ..Options::default() })?;
+//! assert_eq!((a.row_ind, a.col_ind, a.cost), (vec![0, 1], vec![0, 1], 6.0));
+//! assert_eq!(a.curve, Some(vec![0.0, 1.0, 6.0]));
+//! # Ok::<(), globalmatch_core::Error>(())
+//! ```
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
+#![warn(missing_docs)]
+
+pub mod assign;
+mod error;
+pub mod graph;
+
+pub use error::{Error, Result};

@@ -1,0 +1,295 @@
+//! The assignment solver against brute-force enumeration and its own LP certificate.
+#![allow(clippy::needless_range_loop)]
+
+use globalmatch_core::assign::{solve, Assignment, Constraint, Options};
+use globalmatch_core::graph::{CsrCost, DenseCost};
+use globalmatch_core::Error;
+use proptest::prelude::*;
+
+type Triplets = Vec<(usize, usize, f64)>;
+
+/// Best total cost for every number of pairs, by enumerating all partial matchings.
+fn brute_force(n1: usize, n2: usize, pairs: &Triplets) -> Vec<Option<f64>> {
+    let mut best = vec![None::<f64>; n1.min(n2) + 1];
+    let mut by_row = vec![Vec::new(); n1];
+    for &(i, j, c) in pairs {
+        by_row[i].push((j, c));
+    }
+    fn rec(
+        i: usize,
+        by_row: &[Vec<(usize, f64)>],
+        used: &mut Vec<bool>,
+        size: usize,
+        cost: f64,
+        best: &mut Vec<Option<f64>>,
+    ) {
+        if i == by_row.len() {
+            let b = &mut best[size];
+            if b.is_none_or(|v| cost < v) {
+                *b = Some(cost);
+            }
+            return;
+        }
+        rec(i + 1, by_row, used, size, cost, best);
+        for &(j, c) in &by_row[i] {
+            if !used[j] {
+                used[j] = true;
+                rec(i + 1, by_row, used, size + 1, cost + c, best);
+                used[j] = false;
+            }
+        }
+    }
+    rec(0, &by_row, &mut vec![false; n2], 0, 0.0, &mut best);
+    best
+}
+
+/// Best total with every row matched, by enumeration.
+fn brute_force_rows(n1: usize, n2: usize, pairs: &Triplets) -> Option<f64> {
+    if n1 > n2 {
+        return None;
+    }
+    // A matching of size n1 is exactly a row-complete one.
+    brute_force(n1, n2, pairs)[n1]
+}
+
+/// Checks the LP certificate from the costs, independently of the solver's reasoning.
+fn check_certificate(
+    n1: usize,
+    n2: usize,
+    pairs: &Triplets,
+    a: &Assignment,
+    c: Constraint,
+    maximize: bool,
+) {
+    if maximize {
+        // The maximisation certificate is the minimisation one of the negated costs, negated.
+        let neg: Triplets = pairs.iter().map(|&(i, j, x)| (i, j, -x)).collect();
+        let flip = |v: &[f64]| v.iter().map(|x| -x).collect::<Vec<_>>();
+        let b = Assignment {
+            cost: -a.cost,
+            row_dual: flip(&a.row_dual),
+            col_dual: flip(&a.col_dual),
+            k_dual: -a.k_dual,
+            ..a.clone()
+        };
+        return check_certificate(n1, n2, &neg, &b, c, false);
+    }
+    let tol = 1e-9 * (1.0 + pairs.iter().map(|p| p.2.abs()).fold(0.0, f64::max));
+    let mut row_of_col = vec![None; n2];
+    let mut col_of_row = vec![None; n1];
+    for (&i, &j) in a.row_ind.iter().zip(&a.col_ind) {
+        assert!(
+            col_of_row[i].is_none() && row_of_col[j].is_none(),
+            "not a matching"
+        );
+        col_of_row[i] = Some(j);
+        row_of_col[j] = Some(i);
+    }
+    let lam = a.k_dual;
+    if c != Constraint::Rows {
+        for (i, &u) in a.row_dual.iter().enumerate() {
+            assert!(u <= tol, "row dual {u} > 0");
+            if col_of_row[i].is_none() {
+                assert!(u.abs() <= tol, "free row {i} has dual {u}");
+            }
+        }
+    }
+    for (j, &v) in a.col_dual.iter().enumerate() {
+        assert!(v <= tol, "col dual {v} > 0");
+        if row_of_col[j].is_none() {
+            assert!(v.abs() <= tol, "free col {j} has dual {v}");
+        }
+    }
+    if matches!(c, Constraint::Rows | Constraint::Free) {
+        assert_eq!(lam, 0.0);
+    }
+    let mut primal = 0.0;
+    for &(i, j, cij) in pairs {
+        let slack = cij - a.row_dual[i] - a.col_dual[j] - lam;
+        assert!(slack >= -tol, "dual infeasible on ({i},{j}): slack {slack}");
+        if col_of_row[i] == Some(j) {
+            assert!(slack.abs() <= tol, "matched ({i},{j}) not tight: {slack}");
+            primal += cij;
+        }
+    }
+    let dual: f64 =
+        a.row_dual.iter().sum::<f64>() + a.col_dual.iter().sum::<f64>() + a.len() as f64 * lam;
+    assert!((primal - a.cost).abs() <= tol * 10.0);
+    assert!(
+        (primal - dual).abs() <= tol * 10.0,
+        "gap {primal} vs {dual}"
+    );
+}
+
+/// Tiny instances: random supports (complete ones a third of the time, to exercise the dense
+/// layout), integer or fractional costs with many ties.
+fn instance() -> impl Strategy<Value = (usize, usize, Triplets)> {
+    (0usize..5, 0usize..5, 0u8..3).prop_flat_map(|(n1, n2, complete)| {
+        let cells = n1 * n2;
+        (
+            Just(n1),
+            Just(n2),
+            proptest::collection::vec((any::<bool>(), -20i32..20, any::<bool>()), cells),
+        )
+            .prop_map(move |(n1, n2, cells)| {
+                let mut t = Vec::new();
+                for (e, (keep, c, frac)) in cells.into_iter().enumerate() {
+                    if keep || complete == 0 {
+                        let c = if frac { c as f64 / 7.0 } else { c as f64 };
+                        t.push((e / n2.max(1), e % n2.max(1), c));
+                    }
+                }
+                (n1, n2, t)
+            })
+    })
+}
+
+fn opts(constraint: Constraint) -> Options {
+    Options {
+        constraint,
+        ..Options::default()
+    }
+}
+
+/// Solves one instance through both storage layouts when it is complete (every pair in the
+/// support), checking that they agree on the cost; returns the sparse answer.
+fn solve_both(n1: usize, n2: usize, t: &Triplets, o: &Options) -> Result<Assignment, Error> {
+    let g = CsrCost::from_triplets(n1, n2, t)?;
+    let a = solve(&g, o);
+    if t.len() == n1 * n2 && n1 > 0 {
+        let mut vals = vec![0.0; n1 * n2];
+        for &(i, j, c) in t {
+            vals[i * n2 + j] = c;
+        }
+        let d = DenseCost::new(n1, n2, &vals)?;
+        let b = solve(&d, o);
+        match (&a, &b) {
+            (Ok(a), Ok(b)) => {
+                assert!(
+                    (a.cost - b.cost).abs() < 1e-9,
+                    "dense {} vs sparse {}",
+                    b.cost,
+                    a.cost
+                );
+                check_certificate(n1, n2, t, b, o.constraint, o.maximize);
+            }
+            (Err(e), Err(f)) => assert_eq!(e, f),
+            _ => panic!("dense {b:?} vs sparse {a:?}"),
+        }
+    }
+    a
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    #[test]
+    fn exact_k_matches_brute_force((n1, n2, t) in instance()) {
+        let best = brute_force(n1, n2, &t);
+        let kmax = best.iter().rposition(|b| b.is_some()).unwrap_or(0);
+        let a = solve_both(n1, n2, &t, &opts(Constraint::Exact(None))).unwrap();
+        prop_assert_eq!(a.len(), kmax);
+        let curve = a.curve.clone().unwrap();
+        for (t_, b) in best.iter().enumerate().take(kmax + 1) {
+            prop_assert!((curve[t_] - b.unwrap()).abs() < 1e-9);
+        }
+        check_certificate(n1, n2, &t, &a, Constraint::Exact(None), false);
+        for k in 0..=n1.min(n2) {
+            let r = solve_both(n1, n2, &t, &opts(Constraint::Exact(Some(k))));
+            if k <= kmax {
+                let a = r.unwrap();
+                prop_assert_eq!(a.len(), k);
+                prop_assert!((a.cost - best[k].unwrap()).abs() < 1e-9);
+                check_certificate(n1, n2, &t, &a, Constraint::Exact(Some(k)), false);
+            } else {
+                match r {
+                    Err(Error::Infeasible { maximum, .. }) => prop_assert_eq!(maximum, kmax),
+                    other => prop_assert!(false, "expected infeasible, got {:?}", other),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn free_and_rows_match_brute_force((n1, n2, t) in instance()) {
+        let best = brute_force(n1, n2, &t);
+        let free_best = best.iter().flatten().fold(f64::INFINITY, |a, &b| a.min(b));
+        let a = solve_both(n1, n2, &t, &opts(Constraint::Free)).unwrap();
+        prop_assert!((a.cost - free_best).abs() < 1e-9, "free {} vs {}", a.cost, free_best);
+        check_certificate(n1, n2, &t, &a, Constraint::Free, false);
+        let kmax = best.iter().rposition(|b| b.is_some()).unwrap_or(0);
+        for curve in [true, false] {
+            let o = Options { constraint: Constraint::Rows, curve, ..Options::default() };
+            match (solve_both(n1, n2, &t, &o), brute_force_rows(n1, n2, &t)) {
+                (Ok(a), Some(b)) => {
+                    prop_assert!((a.cost - b).abs() < 1e-9);
+                    prop_assert_eq!(a.len(), n1);
+                    prop_assert_eq!(a.curve.is_some(), curve);
+                    check_certificate(n1, n2, &t, &a, Constraint::Rows, false);
+                }
+                (Err(Error::Infeasible { maximum, .. }), None) if n1 <= n2 => {
+                    prop_assert_eq!(maximum, kmax);
+                }
+                (Err(Error::InvalidInput { arg, .. }), None) if n1 > n2 => {
+                    prop_assert_eq!(arg, "cost");
+                }
+                (r, b) => prop_assert!(false, "rows: {:?} vs brute force {:?}", r, b),
+            }
+        }
+    }
+
+    #[test]
+    fn maximize_is_minimize_of_negated((n1, n2, t) in instance()) {
+        let neg: Triplets = t.iter().map(|&(i, j, c)| (i, j, -c)).collect();
+        for c in [Constraint::Exact(None), Constraint::Free] {
+            let o = Options { constraint: c, maximize: true, ..Options::default() };
+            let a = solve_both(n1, n2, &t, &o).unwrap();
+            check_certificate(n1, n2, &t, &a, c, true);
+            let b = solve_both(n1, n2, &neg, &opts(c)).unwrap();
+            prop_assert_eq!(&a.row_ind, &b.row_ind);
+            prop_assert_eq!(&a.col_ind, &b.col_ind);
+            prop_assert!((a.cost + b.cost).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn rejects_bad_input() {
+    let nan = [1.0, f64::NAN];
+    let e = DenseCost::new(1, 2, &nan).unwrap_err();
+    assert!(e.to_string().contains("finite"), "{e}");
+    let e = CsrCost::from_coo(2, 2, &[0, 0], &[1, 1], &[1.0, 2.0]).unwrap_err();
+    assert!(e.to_string().contains("more than once"), "{e}");
+    let e = CsrCost::from_coo(2, 2, &[0, 5], &[1, 1], &[1.0, 2.0]).unwrap_err();
+    assert!(e.to_string().contains("out of range"), "{e}");
+    let e = CsrCost::from_coo(2, 2, &[1, 0], &[1, -1], &[1.0, 2.0]).unwrap_err();
+    assert!(e.to_string().contains("out of range"), "{e}");
+    let g = CsrCost::from_triplets(2, 2, &[(0, 0, 1.0)]).unwrap();
+    let e = solve(&g, &opts(Constraint::Exact(Some(3)))).unwrap_err();
+    assert!(matches!(e, Error::InvalidInput { arg: "k", .. }), "{e}");
+    let e = solve(&g, &opts(Constraint::Rows)).unwrap_err();
+    assert!(
+        matches!(&e, Error::Infeasible { message, maximum: 1 } if message.contains("row 1")),
+        "{e}"
+    );
+    let big = [1e307, -1e307, 3e306, 2e307];
+    let e = solve(&DenseCost::new(2, 2, &big).unwrap(), &Options::default()).unwrap_err();
+    assert!(matches!(e, Error::InvalidInput { arg: "cost", .. }), "{e}");
+    assert!(e.to_string().contains("too large"), "{e}");
+}
+
+#[test]
+fn huge_sparse_problem_is_cheap() {
+    let n = 1_000_000;
+    let t: Triplets = (0..10)
+        .map(|e| (e * 99_991, e * 77_777, e as f64 - 5.0))
+        .collect();
+    let g = CsrCost::from_triplets(n, n, &t).unwrap();
+    let a = solve(&g, &Options::default()).unwrap();
+    assert_eq!(a.len(), 10);
+    assert_eq!(a.cost, -5.0);
+    let f = solve(&g, &opts(Constraint::Free)).unwrap();
+    assert_eq!(f.curve, Some(vec![0.0, -5.0, -9.0, -12.0, -14.0, -15.0]));
+    assert_eq!(f.len(), 5);
+    assert_eq!(f.cost, -15.0);
+}
