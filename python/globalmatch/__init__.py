@@ -1,0 +1,65 @@
+"""globalmatch: globally optimal sparse correspondences.
+
+Correspondences between two point sets are partial permutations: 0/1 matrices ``P`` of shape
+``(n1, n2)`` with at most one 1 per row and per column. globalmatch finds the best one over a
+sparse *support* of allowed pairs, exactly (linear costs, with an LP certificate), after
+Maciel & Costeira, "A Global Solution to Sparse Correspondence Problems", IEEE TPAMI 2003.
+
+Conventions (they hold throughout the package):
+
+- Image points are ``(x, y) = (column, row)``.
+- Point sets are row-per-point arrays of shape ``(N, d)``.
+- Indices (matched rows and columns, support pairs) are int64.
+- Nothing mutates its inputs; results are frozen dataclasses.
+- Transforms are homogeneous ``(d + 1, d + 1)`` matrices mapping source to destination
+  (``src`` -> ``dst``).
+- A pair is allowed because it is in the support, never because its cost is finite.
+
+Main entry points: :func:`solve_assignment`, :class:`SparseCost`, :class:`AssignmentResult`;
+errors: :class:`GlobalmatchError`, :class:`InfeasibleError`. The submodules ``support``,
+``costs``, ``features``, ``datasets`` and ``demo`` are imported on first use, so optional
+dependencies (scikit-image, matplotlib) load only when needed.
+"""
+
+import importlib as _importlib
+from types import ModuleType as _ModuleType
+
+from globalmatch.errors import GlobalmatchError, InfeasibleError
+from globalmatch.solvers import AssignmentResult, SparseCost, solve_assignment
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("globalmatch")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "0+unknown"
+
+
+__version__ = _version()
+
+__all__ = [
+    "AssignmentResult",
+    "GlobalmatchError",
+    "InfeasibleError",
+    "SparseCost",
+    "__version__",
+    "solve_assignment",
+]
+
+# Submodules imported on first attribute access (PEP 562), so that `import globalmatch` stays
+# light and optional dependencies load only when their module is used.
+_LAZY_SUBMODULES = frozenset(
+    {"cli", "costs", "datasets", "demo", "errors", "features", "solvers", "support"}
+)
+
+
+def __getattr__(name: str) -> _ModuleType:
+    if name in _LAZY_SUBMODULES:
+        return _importlib.import_module(f"globalmatch.{name}")
+    raise AttributeError(f"module 'globalmatch' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(__all__) | _LAZY_SUBMODULES)

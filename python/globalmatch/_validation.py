@@ -1,0 +1,291 @@
+"""Input validation shared by the public functions (the one place where arguments are checked).
+
+Every check names the argument and says what was expected and what came, for instance
+"`cost` must be 2-D, got shape (3,)". Wrong types raise :class:`TypeError`, wrong values or shapes
+:class:`ValueError`. Converters return the input itself when it already has the right dtype and
+layout (no copy), and never modify it. The Rust core re-checks index ranges, duplicates and
+feasibility; it is the single authority on those.
+"""
+
+from __future__ import annotations
+
+import operator
+import sys
+from collections.abc import Callable
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "CONSTRAINTS",
+    "Constraint",
+    "as_dense_cost",
+    "as_index_array",
+    "as_shape",
+    "as_support_mask",
+    "as_value_array",
+    "check_constraint",
+    "check_finite_entries",
+    "check_k",
+    "check_bool",
+    "check_rows_fit",
+    "finite_on_support",
+    "first_nonfinite",
+    "is_scipy_sparse",
+    "scipy_sparse_arrays",
+]
+
+Constraint = Literal["k", "rows", "free"]
+CONSTRAINTS: tuple[str, ...] = ("k", "rows", "free")
+
+# dtype kinds accepted as real numbers: signed and unsigned integers, floats.
+_REAL_KINDS = "iuf"
+_INT_KINDS = "iu"
+_INT64_MAX = np.iinfo(np.int64).max
+
+
+def _describe_dtype(dtype: np.dtype[Any]) -> str:
+    if dtype.kind == "b":
+        return "bool"
+    if dtype.kind == "c":
+        return f"complex ({dtype})"
+    if dtype.kind in "US":
+        return f"string ({dtype})"
+    return str(dtype)
+
+
+def _type_name(value: object) -> str:
+    return type(value).__name__
+
+
+def _as_array(value: object, name: str) -> NDArray[Any]:
+    """``np.asarray`` whose failures (ragged nesting, odd objects) name the argument."""
+    try:
+        return np.asarray(value)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(
+            f"`{name}` must be a rectangular array_like, got a {_type_name(value)} that numpy "
+            f"cannot convert ({exc})"
+        ) from None
+
+
+# --------------------------------------------------------------------------------------------
+# options
+
+
+def check_constraint(constraint: object) -> Constraint:
+    """Return ``constraint`` if it is one of ``"k"``, ``"rows"``, ``"free"``."""
+    if not isinstance(constraint, str) or constraint not in CONSTRAINTS:
+        choices = ", ".join(repr(c) for c in CONSTRAINTS)
+        raise ValueError(f"`constraint` must be one of {choices}, got {constraint!r}")
+    return constraint  # type: ignore[return-value]
+
+
+def check_bool(value: object, name: str) -> bool:
+    """Return ``value`` as a Python bool; only ``bool`` and ``numpy.bool_`` are accepted."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"`{name}` must be a bool, got {_type_name(value)}")
+    return bool(value)
+
+
+def _as_int(value: object, name: str, expected: str) -> int:
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"`{name}` must be {expected}, got bool")
+    try:
+        return operator.index(value)  # type: ignore[arg-type]
+    except TypeError:
+        raise TypeError(f"`{name}` must be {expected}, got {_type_name(value)}") from None
+
+
+def check_k(k: object, constraint: str, shape: tuple[int, int]) -> int | None:
+    """Return ``k`` as an int (or None) after checking it against ``constraint`` and ``shape``."""
+    if k is None:
+        return None
+    k_int = _as_int(k, "k", "an int or None")
+    if constraint != "k":
+        raise ValueError(
+            f"`k` is only used with constraint='k', got k={k_int} with constraint={constraint!r}"
+        )
+    k_max = min(shape)
+    if not 0 <= k_int <= k_max:
+        raise ValueError(
+            f"`k` must satisfy 0 <= k <= min(n_rows, n_cols) = {k_max} for a cost of shape "
+            f"{shape}, got {k_int}"
+        )
+    return k_int
+
+
+def check_rows_fit(constraint: str, shape: tuple[int, int]) -> None:
+    """``constraint="rows"`` matches every row, so it needs ``n_rows <= n_cols``."""
+    if constraint == "rows" and shape[0] > shape[1]:
+        raise ValueError(
+            "constraint='rows' matches every row, so `cost` must have n_rows <= n_cols, "
+            f"got shape {shape}"
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# arrays
+
+
+def as_shape(shape: object, name: str = "shape") -> tuple[int, int]:
+    """Return ``shape`` as a pair of non-negative Python ints."""
+    if isinstance(shape, np.ndarray):
+        if shape.ndim != 1 or shape.dtype.kind not in _INT_KINDS:
+            raise TypeError(
+                f"`{name}` must be a pair of ints, got an array of dtype "
+                f"{_describe_dtype(shape.dtype)} and shape {shape.shape}"
+            )
+        shape = shape.tolist()
+    if isinstance(shape, (str, bytes)) or not hasattr(shape, "__len__"):
+        raise TypeError(f"`{name}` must be a pair of ints, got {_type_name(shape)}")
+    items = list(shape)  # type: ignore[call-overload]
+    if len(items) != 2:
+        raise ValueError(f"`{name}` must be a pair (n_rows, n_cols), got {len(items)} entries")
+    n_rows, n_cols = (_as_int(x, name, "a pair of ints") for x in items)
+    if n_rows < 0 or n_cols < 0:
+        raise ValueError(f"`{name}` must be non-negative, got {(n_rows, n_cols)}")
+    if max(n_rows, n_cols) > _INT64_MAX:
+        raise ValueError(
+            f"`{name}` entries must fit in int64 (at most 2**63 - 1), got {(n_rows, n_cols)}"
+        )
+    return (n_rows, n_cols)
+
+
+def as_dense_cost(cost: object, name: str = "cost") -> NDArray[np.float64]:
+    """Return a dense cost as a C-contiguous float64 matrix (the input itself if it is one)."""
+    arr = _as_array(cost, name)
+    if arr.dtype.kind not in _REAL_KINDS:
+        raise TypeError(
+            f"`{name}` must hold real numbers (integer or float), got dtype "
+            f"{_describe_dtype(arr.dtype)}"
+        )
+    if arr.ndim != 2:
+        raise ValueError(f"`{name}` must be 2-D, got shape {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def as_support_mask(
+    support: object, shape: tuple[int, int], name: str = "support"
+) -> NDArray[np.bool_]:
+    """Return a dense boolean support of the given shape as a C-contiguous bool matrix."""
+    arr = _as_array(support, name)
+    if arr.dtype.kind != "b":
+        raise TypeError(
+            f"`{name}` must be a boolean array (True = pair allowed), got dtype "
+            f"{_describe_dtype(arr.dtype)}"
+        )
+    if arr.shape != tuple(shape):
+        raise ValueError(f"`{name}` must have the shape of `cost` {tuple(shape)}, got {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.bool_)
+
+
+def as_index_array(values: object, name: str) -> NDArray[np.int64]:
+    """Return a 1-D integer array as C-contiguous int64 (the input itself if it is one).
+
+    An empty sequence of any numeric dtype is accepted (``[]`` becomes float64 in numpy).
+    """
+    arr = _as_array(values, name)
+    if arr.ndim != 1:
+        raise ValueError(f"`{name}` must be 1-D, got shape {arr.shape}")
+    if arr.dtype.kind not in _INT_KINDS and not (arr.size == 0 and arr.dtype.kind == "f"):
+        raise TypeError(f"`{name}` must hold integers, got dtype {_describe_dtype(arr.dtype)}")
+    if arr.dtype.kind == "u" and arr.dtype.itemsize >= 8 and arr.size and arr.max() > _INT64_MAX:
+        raise ValueError(f"`{name}` must fit in int64, got {int(arr.max())}")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def as_value_array(values: object, name: str) -> NDArray[np.float64]:
+    """Return a 1-D array of real numbers as C-contiguous float64 (the input itself if it is one)."""
+    arr = _as_array(values, name)
+    if arr.ndim != 1:
+        raise ValueError(f"`{name}` must be 1-D, got shape {arr.shape}")
+    if arr.dtype.kind not in _REAL_KINDS:
+        raise TypeError(
+            f"`{name}` must hold real numbers (integer or float), got dtype "
+            f"{_describe_dtype(arr.dtype)}"
+        )
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def first_nonfinite(values: NDArray[np.float64]) -> int | None:
+    """Flat index of the first NaN or infinity in ``values``, or None when all are finite."""
+    finite = np.isfinite(values)
+    if finite.all():
+        return None
+    return int(np.argmin(finite.ravel()))
+
+
+_FINITE_HINT = " (leave forbidden pairs out of the support instead of giving them an infinite cost)"
+
+
+def finite_on_support(
+    cost: NDArray[np.float64], mask: NDArray[np.bool_] | None, name: str = "cost"
+) -> NDArray[np.float64]:
+    """Check that a dense cost is finite wherever ``mask`` allows a pair (everywhere if None).
+
+    Entries outside the support are not variables, so they may hold anything (NaN, inf). If any
+    of them is not finite, a copy is returned with those entries set to 0 (the input is left
+    untouched); otherwise the input itself.
+    """
+    finite = np.isfinite(cost)
+    if finite.all():
+        return cost
+    bad = ~finite if mask is None else ~finite & mask
+    if bad.any():
+        i, j = np.unravel_index(int(np.argmax(bad)), bad.shape)
+        raise ValueError(
+            f"`{name}` must be finite on the support, got {cost[i, j]} at ({i}, {j})" + _FINITE_HINT
+        )
+    return np.where(finite, cost, 0.0)
+
+
+def check_finite_entries(
+    values: NDArray[np.float64],
+    locate: Callable[[int], tuple[Any, Any]],
+    name: str = "cost",
+) -> None:
+    """Raise if a stored value is not finite; ``locate(i)`` gives the (row, col) of entry ``i``."""
+    i = first_nonfinite(values)
+    if i is not None:
+        row, col = locate(i)
+        raise ValueError(
+            f"`{name}` must be finite on the support, got {values[i]} at ({row}, {col})"
+            + _FINITE_HINT
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# scipy.sparse
+
+
+def is_scipy_sparse(value: object) -> bool:
+    """True for any scipy.sparse matrix or array (without importing scipy when it is unused)."""
+    sparse = sys.modules.get("scipy.sparse")
+    # An object of a scipy.sparse class cannot exist unless scipy.sparse has been imported.
+    return sparse is not None and bool(sparse.issparse(value))
+
+
+def scipy_sparse_arrays(
+    matrix: Any, name: str = "cost"
+) -> tuple[tuple[int, int], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Return ``shape, rows, cols, values`` of the stored entries of a 2-D scipy.sparse input.
+
+    Every stored entry counts, explicit zeros included; duplicated entries are kept (not summed)
+    so that the solver can report them. Formats other than COO go through ``tocoo()``, which
+    neither sums nor drops entries (except DIA, which only stores a band and drops its zeros).
+    """
+    shape = tuple(int(s) for s in matrix.shape)
+    if len(shape) != 2:
+        raise ValueError(f"`{name}` must be 2-D, got shape {shape}")
+    if matrix.dtype.kind not in _REAL_KINDS:
+        raise TypeError(
+            f"`{name}` must hold real numbers (integer or float), got dtype "
+            f"{_describe_dtype(matrix.dtype)}"
+        )
+    coo = matrix if matrix.format == "coo" else matrix.tocoo(copy=False)
+    rows = np.ascontiguousarray(coo.row, dtype=np.int64)
+    cols = np.ascontiguousarray(coo.col, dtype=np.int64)
+    values = np.ascontiguousarray(coo.data, dtype=np.float64)
+    return (shape[0], shape[1]), rows, cols, values
