@@ -1,0 +1,112 @@
+"""The LP certificate of every result, checked from the input costs alone.
+
+A feasible dual whose objective equals the primal cost proves optimality by weak duality, so
+these tests are an oracle of their own: they need no reference solver.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import globalmatch as gm
+from _oracles import (
+    ALL_FORMS,
+    as_input,
+    check_certificate,
+    check_matching,
+    from_dense,
+    random_instance,
+)
+
+SHAPES = [(6, 9), (15, 20), (35, 28)]
+
+
+def make(rng, shape, constraint):
+    p1, p2 = shape
+    if constraint == "rows" and p1 > p2:
+        p1, p2 = p2, p1
+    # costs of both signs and explicit zeros, on a sparse random support
+    return random_instance(
+        rng, p1, p2, 0.3, low=-5, high=9, plant_rows=constraint == "rows", zero_fraction=0.15
+    )
+
+
+@pytest.mark.parametrize("form", ALL_FORMS)
+@pytest.mark.parametrize("maximize", [False, True])
+@pytest.mark.parametrize("constraint", ["k", "rows", "free"])
+@pytest.mark.parametrize("shape", SHAPES)
+def test_certificate(shape, constraint, maximize, form, rng):
+    inst = make(rng, shape, constraint)
+    cost, kw = as_input(inst, form, rng)
+    res = gm.solve_assignment(cost, constraint=constraint, maximize=maximize, **kw)
+    check_matching(res, inst, constraint=constraint, maximize=maximize)
+    check_certificate(res, inst, constraint=constraint, maximize=maximize)
+    if constraint == "k":
+        assert res.k >= 2
+        for k in sorted({0, 1, res.k // 2, res.k - 1}):
+            res_k = gm.solve_assignment(cost, k=k, maximize=maximize, **kw)
+            check_matching(res_k, inst, maximize=maximize, k=k)
+            check_certificate(res_k, inst, constraint="k", maximize=maximize)
+
+
+@pytest.mark.parametrize("maximize", [False, True])
+@pytest.mark.parametrize("constraint", ["k", "rows", "free"])
+def test_certificate_dense_full(constraint, maximize, rng):
+    for shape in [(1, 1), (5, 5), (8, 13), (13, 8), (40, 40)]:
+        if constraint == "rows" and shape[0] > shape[1]:
+            continue
+        cost = rng.normal(size=shape)
+        inst = from_dense(cost)
+        for k in [None, min(shape) // 2] if constraint == "k" else [None]:
+            res = gm.solve_assignment(cost, k=k, constraint=constraint, maximize=maximize)
+            check_matching(res, inst, constraint=constraint, maximize=maximize, k=k)
+            check_certificate(res, inst, constraint=constraint, maximize=maximize)
+
+
+@pytest.mark.parametrize("maximize", [False, True])
+def test_certificate_integer_ties(maximize, rng):
+    # many equal costs: degenerate LPs, many optimal duals; any of them must be a certificate
+    for _ in range(10):
+        inst = random_instance(rng, 12, 12, 0.4, integer=True, low=0, high=2, plant_rows=True)
+        for constraint in ("k", "rows", "free"):
+            cost, kw = as_input(inst, "sparsecost")
+            res = gm.solve_assignment(cost, constraint=constraint, maximize=maximize, **kw)
+            check_matching(res, inst, constraint=constraint, maximize=maximize)
+            check_certificate(res, inst, constraint=constraint, maximize=maximize)
+
+
+@pytest.mark.parametrize("maximize", [False, True])
+def test_certificate_every_k(maximize, rng):
+    inst = random_instance(rng, 20, 25, 0.2, low=-3, high=3)
+    top = gm.solve_assignment(as_input(inst, "sparsecost")[0]).k
+    for k in range(top + 1):
+        res = gm.solve_assignment(as_input(inst, "csr")[0], k=k, maximize=maximize)
+        check_certificate(res, inst, constraint="k", maximize=maximize)
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e6])
+def test_certificate_badly_scaled(scale, rng):
+    inst = random_instance(rng, 30, 30, 0.25, low=-scale, high=scale, plant_rows=True)
+    for constraint in ("k", "rows", "free"):
+        res = gm.solve_assignment(as_input(inst, "coo")[0], constraint=constraint)
+        check_certificate(res, inst, constraint=constraint, maximize=False)
+
+
+def test_certificate_checker_rejects_a_wrong_dual():
+    # the checker itself must be able to fail: perturb a correct certificate
+    import dataclasses
+
+    rng = np.random.default_rng(3)
+    inst = random_instance(rng, 8, 8, 0.6, plant_rows=True)
+    res = gm.solve_assignment(as_input(inst, "sparsecost")[0], k=4)
+    check_certificate(res, inst, constraint="k", maximize=False)
+    bad = [
+        dataclasses.replace(res, k_dual=res.k_dual + 1e-3),
+        dataclasses.replace(res, row_dual=res.row_dual - 1e-3),
+        dataclasses.replace(res, col_dual=np.where(res.col_dual == 0, 1e-3, res.col_dual)),
+        dataclasses.replace(res, cost=res.cost - 1e-3),
+    ]
+    for r in bad:
+        with pytest.raises(AssertionError):
+            check_certificate(r, inst, constraint="k", maximize=False)
