@@ -297,6 +297,9 @@ def check_matching(
     Returns the positions of the matched pairs in ``inst``.
     """
     ri, ci = res.row_ind, res.col_ind
+    pairs = res.pairs
+    assert pairs.shape == (res.k, 2) and pairs.dtype == np.int64
+    assert np.array_equal(pairs[:, 0], ri) and np.array_equal(pairs[:, 1], ci)
     for name, a in (("row_ind", ri), ("col_ind", ci)):
         assert isinstance(a, np.ndarray), name
         assert a.dtype == np.int64, (name, a.dtype)
@@ -321,13 +324,12 @@ def check_matching(
     assert res.constraint == constraint
     assert res.maximize is maximize
     curve = res.curve
+    if curve is None:  # solved with curve=False
+        return pos
     assert isinstance(curve, np.ndarray) and curve.dtype == np.float64
     assert curve.shape == (res.k + 1,)
     assert curve[0] == 0.0
     assert close(curve[-1], res.cost, inst.scale * max(1, res.k))
-    pairs = res.pairs
-    assert pairs.shape == (res.k, 2) and pairs.dtype == np.int64
-    assert np.array_equal(pairs[:, 0], ri) and np.array_equal(pairs[:, 1], ci)
     return pos
 
 

@@ -110,3 +110,42 @@ def test_certificate_checker_rejects_a_wrong_dual():
     for r in bad:
         with pytest.raises(AssertionError):
             check_certificate(r, inst, constraint="k", maximize=False)
+
+
+@pytest.mark.parametrize("maximize", [False, True])
+@pytest.mark.parametrize("form", ["dense", "csr", "sparsecost"])
+def test_without_curve_every_row_matched(form, maximize, rng):
+    # curve=False lets row-complete problems take the rows one at a time (another search
+    # order): same optimum as scipy and as the curve run, with a valid certificate, no curve.
+    from scipy.optimize import linear_sum_assignment
+
+    for shape in [(1, 1), (7, 7), (12, 30), (60, 60)]:
+        cost = rng.normal(size=shape)
+        inst = from_dense(cost)
+        given, kw = as_input(inst, form, rng)
+        reference = cost[linear_sum_assignment(cost, maximize=maximize)].sum()
+        for constraint, k in [("rows", None), ("k", shape[0])]:
+            res = gm.solve_assignment(
+                given, k=k, constraint=constraint, maximize=maximize, curve=False, **kw
+            )
+            assert res.curve is None
+            check_matching(res, inst, constraint=constraint, maximize=maximize, k=k)
+            check_certificate(res, inst, constraint=constraint, maximize=maximize)
+            assert np.isclose(res.cost, reference, rtol=1e-12, atol=1e-12)
+            with_curve = gm.solve_assignment(
+                given, k=k, constraint=constraint, maximize=maximize, **kw
+            )
+            assert np.isclose(with_curve.cost, res.cost, rtol=1e-12, atol=1e-12)
+
+
+def test_without_curve_infeasible_rows_states_the_maximum():
+    # row 2 can only take column 0, which rows 0 and 1 also need: at most 2 of 3 rows match
+    import scipy.sparse
+
+    cost = scipy.sparse.csr_array(
+        (np.ones(5), ([0, 0, 1, 1, 2], [0, 1, 0, 1, 0])), shape=(3, 4)
+    )
+    for curve in (True, False):
+        with pytest.raises(gm.InfeasibleError, match="at most 2 of the 3 rows") as info:
+            gm.solve_assignment(cost, constraint="rows", curve=curve)
+        assert info.value.maximum == 2

@@ -201,6 +201,15 @@ proptest! {
                 prop_assert_eq!(a.len(), k);
                 prop_assert!((a.cost - best[k].unwrap()).abs() < 1e-9);
                 check_certificate(n1, n2, &t, &a, Constraint::Exact(Some(k)), false);
+                if k == n1 {
+                    // Every row matched: without a curve the rows go one at a time.
+                    let c = Constraint::Exact(Some(k));
+                    let o = Options { constraint: c, curve: false, ..Options::default() };
+                    let b = solve_both(n1, n2, &t, &o).unwrap();
+                    prop_assert!(b.curve.is_none());
+                    prop_assert!((b.cost - best[k].unwrap()).abs() < 1e-9);
+                    check_certificate(n1, n2, &t, &b, c, false);
+                }
             } else {
                 match r {
                     Err(Error::Infeasible { maximum, .. }) => prop_assert_eq!(maximum, kmax),

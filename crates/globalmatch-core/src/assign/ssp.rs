@@ -585,14 +585,20 @@ fn finish<G: CostGraph>(
     }
     // u_i = p(s) - p(i) on matched rows (<= 0 by the residual arc i -> s), 0 on free rows;
     // v_j = p(j) (<= 0, and 0 on free columns); lam = -p(s), the last marginal cost.
-    let lam = -s.p_s;
+    // A sequential run has no source: every row is matched, so any p(s) <= min_i p(i) gives
+    // u <= 0 and the same u_i + lam; take the largest.
+    let p_s = match s.sources {
+        Sources::Sequential { .. } => s.p_row.iter().copied().reduce(f64::min).unwrap_or(0.0),
+        _ => s.p_s,
+    };
+    let lam = -p_s;
     let row_dual: Vec<f64> = match constraint {
         Constraint::Rows => s.p_row.iter().map(|&p| -p + 0.0).collect(),
         _ => s
             .p_row
             .iter()
             .zip(&s.row_match)
-            .map(|(&p, &j)| if j == NONE { 0.0 } else { (s.p_s - p).min(0.0) })
+            .map(|(&p, &j)| if j == NONE { 0.0 } else { (p_s - p).min(0.0) })
             .collect(),
     };
     let col_dual: Vec<f64> = s
