@@ -142,9 +142,7 @@ def test_without_curve_infeasible_rows_states_the_maximum():
     # row 2 can only take column 0, which rows 0 and 1 also need: at most 2 of 3 rows match
     import scipy.sparse
 
-    cost = scipy.sparse.csr_array(
-        (np.ones(5), ([0, 0, 1, 1, 2], [0, 1, 0, 1, 0])), shape=(3, 4)
-    )
+    cost = scipy.sparse.csr_array((np.ones(5), ([0, 0, 1, 1, 2], [0, 1, 0, 1, 0])), shape=(3, 4))
     for curve in (True, False):
         with pytest.raises(gm.InfeasibleError, match="at most 2 of the 3 rows") as info:
             gm.solve_assignment(cost, constraint="rows", curve=curve)
