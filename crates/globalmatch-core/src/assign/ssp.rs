@@ -244,13 +244,16 @@ impl<'g, G: CostGraph> Solver<'g, G> {
     }
 
     /// One Dijkstra from the source (all free rows) to the nearest free column.
-    fn search(&mut self) -> Search {
+    ///
+    /// Paths of reduced length `limit` or more are not searched (`Exhausted` then means: no
+    /// free column nearer than `limit`).
+    fn search(&mut self, limit: f64) -> Search {
         self.n_searches += 1;
         self.settled_rows.clear();
         self.settled_cols.clear();
         self.popped_free.clear();
         self.begin_sparse();
-        let (mut best, mut best_col) = (f64::INFINITY, NONE);
+        let (mut best, mut best_col) = (limit, NONE);
         match &mut self.sources {
             Sources::Dense { .. } => self.scan_virtual_row(&mut best, &mut best_col),
             Sources::Sequential { next } => {
@@ -507,17 +510,15 @@ pub(super) fn solve<G: CostGraph>(
     // Free mode runs until a search fails to pay (or finds nothing): that last search is what
     // moves the certificate to lam = 0.
     while matched < target || constraint == Constraint::Free {
-        match s.search() {
+        // A path pays in free mode when its cost, dist - p(s), is negative: nothing at
+        // reduced distance p(s) or more is worth searching.
+        let limit = if constraint == Constraint::Free {
+            s.p_s
+        } else {
+            f64::INFINITY
+        };
+        match s.search(limit) {
             Search::Found { col, dist } => {
-                if constraint == Constraint::Free {
-                    // The marginal cost of this pair would be dist - p(s).
-                    let marginal = dist - s.p_s;
-                    if marginal >= 0.0 {
-                        // Settle for lam = 0: cap the update at p(s) (>= 0 here).
-                        s.update_potentials(s.p_s.min(dist));
-                        break;
-                    }
-                }
                 s.update_potentials(dist);
                 total += s.augment(col);
                 s.requeue_free_rows();
@@ -552,6 +553,7 @@ pub(super) fn solve<G: CostGraph>(
                             maximum,
                         });
                     }
+                    // Settle for lam = 0: every node nearer than p(s) was settled.
                     Constraint::Free if s.p_s > 0.0 => s.update_potentials(s.p_s),
                     _ => {}
                 }
@@ -627,7 +629,7 @@ fn finish<G: CostGraph>(
 fn max_matching_size<G: CostGraph>(g: &G, sign: f64) -> usize {
     let mut s = Solver::new(g, sign, false);
     let mut matched = 0;
-    while let Search::Found { col, dist } = s.search() {
+    while let Search::Found { col, dist } = s.search(f64::INFINITY) {
         s.update_potentials(dist);
         s.augment(col);
         s.requeue_free_rows();
