@@ -22,6 +22,7 @@ __all__ = [
     "Constraint",
     "as_dense_cost",
     "as_index_array",
+    "as_points",
     "as_shape",
     "as_support_mask",
     "as_value_array",
@@ -289,3 +290,18 @@ def scipy_sparse_arrays(
     cols = np.ascontiguousarray(coo.col, dtype=np.int64)
     values = np.ascontiguousarray(coo.data, dtype=np.float64)
     return (shape[0], shape[1]), rows, cols, values
+
+
+def as_points(points: object, name: str) -> NDArray[np.float64]:
+    """``points`` as a finite float64 (N, 2) array of (x, y) rows (no copy when it is one)."""
+    arr = np.asarray(points)
+    if arr.dtype == bool or not (
+        np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
+    ):
+        raise TypeError(f"`{name}` must hold real numbers, got dtype {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"`{name}` must have shape (N, 2) with (x, y) rows, got shape {arr.shape}")
+    arr = arr.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"`{name}` must be finite (no NaN or inf)")
+    return arr

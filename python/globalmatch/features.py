@@ -15,6 +15,8 @@ from typing import Literal
 
 import numpy as np
 
+from globalmatch import _validation as _v
+
 __all__ = ["detect_corners", "extract_patches"]
 
 
@@ -29,20 +31,6 @@ def _as_image(image, name: str = "image") -> np.ndarray:
             f"`{name}` must be 2-D (a grayscale image, rows x columns), got shape {arr.shape}; "
             "convert colour images first, e.g. with skimage.color.rgb2gray"
         )
-    arr = arr.astype(np.float64, copy=False)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"`{name}` must be finite (no NaN or inf)")
-    return arr
-
-
-def _as_points(points, name: str = "points") -> np.ndarray:
-    arr = np.asarray(points)
-    if arr.dtype == bool or not (
-        np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
-    ):
-        raise TypeError(f"`{name}` must hold real numbers, got dtype {arr.dtype}")
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"`{name}` must have shape (N, 2) with (x, y) rows, got shape {arr.shape}")
     arr = arr.astype(np.float64, copy=False)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"`{name}` must be finite (no NaN or inf)")
@@ -214,7 +202,7 @@ def extract_patches(image, points, size: int = 7) -> tuple[np.ndarray, np.ndarra
     ([0], (1, 9))
     """
     img = _as_image(image)
-    pts = _as_points(points)
+    pts = _v.as_points(points, "points")
     size = _check_int(size, "size", 3)
     if size % 2 == 0:
         raise ValueError(f"`size` must be odd, got {size}")

@@ -11,23 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from globalmatch import _validation as _v
+
 __all__ = ["rectified_band"]
 
 _DEFAULT_CHUNK = 1 << 20
-
-
-def _as_points(points, name: str) -> np.ndarray:
-    arr = np.asarray(points)
-    if arr.dtype == bool or not (
-        np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
-    ):
-        raise TypeError(f"`{name}` must hold real numbers, got dtype {arr.dtype}")
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"`{name}` must have shape (N, 2) with (x, y) rows, got shape {arr.shape}")
-    arr = arr.astype(np.float64, copy=False)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"`{name}` must be finite (no NaN or inf)")
-    return arr
 
 
 def _as_bound(value, name: str) -> float | None:
@@ -104,8 +92,8 @@ def rectified_band(
     >>> rows.tolist(), cols.tolist()
     ([0, 1], [0, 1])
     """
-    p1 = _as_points(points1, "points1")
-    p2 = _as_points(points2, "points2")
+    p1 = _v.as_points(points1, "points1")
+    p2 = _v.as_points(points2, "points2")
     dy = _as_bound(max_dy, "max_dy")
     if dy is None or dy < 0:
         raise ValueError(f"`max_dy` must be a finite number >= 0, got {max_dy!r}")

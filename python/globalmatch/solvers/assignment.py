@@ -446,34 +446,15 @@ def _solve_sparse(
             )
         return _empty_result(shape, constraint, maximize, curve)
 
+    options = {"mode": constraint, "k": k_checked, "maximize": maximize, "curve": curve}
     if csr is None:
         _v.check_finite_entries(values, lambda e: (rows[e], cols[e]))
-        out = _core.solve_coo(
-            shape[0],
-            shape[1],
-            rows,
-            cols,
-            values,
-            mode=constraint,
-            k=k_checked,
-            maximize=maximize,
-            curve=curve,
-        )
+        out = _core.solve_coo(shape[0], shape[1], rows, cols, values, **options)
     else:
         _v.check_finite_entries(
             values, lambda e: (int(np.searchsorted(indptr, e, side="right")) - 1, cols[e])
         )
-        out = _core.solve_csr(
-            shape[0],
-            shape[1],
-            indptr,
-            cols,
-            values,
-            mode=constraint,
-            k=k_checked,
-            maximize=maximize,
-            curve=curve,
-        )
+        out = _core.solve_csr(shape[0], shape[1], indptr, cols, values, **options)
     return _result(out, constraint, maximize)
 
 
