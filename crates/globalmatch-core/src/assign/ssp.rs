@@ -115,17 +115,25 @@ impl<'g, G: CostGraph> Solver<'g, G> {
         let mut p_row = vec![0.0; n1];
         let mut p_s = f64::NEG_INFINITY;
         let mut max_abs = 0.0f64;
+        // The cheapest pair of each row (None for a row without pairs) and the largest |c|.
+        let row_minima = |max_abs: &mut f64| -> Vec<Option<f64>> {
+            (0..n1)
+                .map(|i| {
+                    let (mut best, mut worst) = (f64::INFINITY, f64::NEG_INFINITY);
+                    g.for_each_in_row(i, |_, c| {
+                        best = best.min(sign * c);
+                        worst = worst.max(sign * c);
+                    });
+                    best.is_finite().then(|| {
+                        *max_abs = max_abs.max(best.abs()).max(worst.abs());
+                        best
+                    })
+                })
+                .collect()
+        };
         let sources = if sequential {
-            for (i, p) in p_row.iter_mut().enumerate() {
-                let (mut best, mut worst) = (f64::INFINITY, f64::NEG_INFINITY);
-                g.for_each_in_row(i, |_, c| {
-                    best = best.min(sign * c);
-                    worst = worst.max(sign * c);
-                });
-                if best.is_finite() {
-                    max_abs = max_abs.max(best.abs()).max(worst.abs());
-                }
-                *p = if best.is_finite() { -best } else { 0.0 };
+            for (p, best) in p_row.iter_mut().zip(row_minima(&mut max_abs)) {
+                *p = best.map_or(0.0, |b| -b);
             }
             Sources::Sequential { next: 0 }
         } else if n1 > 0 && g.dense_row(0).is_some() {
@@ -154,18 +162,10 @@ impl<'g, G: CostGraph> Solver<'g, G> {
             // non-negative with a zero on its cheapest pair; p(s) = max_i p(i) keeps the
             // source arcs feasible.
             let mut keys = Vec::with_capacity(n1);
-            for (i, p) in p_row.iter_mut().enumerate() {
-                let (mut best, mut worst) = (f64::INFINITY, f64::NEG_INFINITY);
-                g.for_each_in_row(i, |_, c| {
-                    best = best.min(sign * c);
-                    worst = worst.max(sign * c);
-                });
-                if best.is_finite() {
-                    max_abs = max_abs.max(best.abs()).max(worst.abs());
-                }
-                if best.is_finite() {
-                    *p = -best;
-                    p_s = p_s.max(*p);
+            for (i, best) in row_minima(&mut max_abs).into_iter().enumerate() {
+                if let Some(best) = best {
+                    p_row[i] = -best;
+                    p_s = p_s.max(-best);
                     keys.push(Entry {
                         key: best,
                         node: i as u32,
