@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import operator
 import sys
-from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -28,11 +27,8 @@ __all__ = [
     "as_value_array",
     "check_bool",
     "check_constraint",
-    "check_finite_entries",
     "check_k",
     "check_rows_fit",
-    "finite_on_support",
-    "first_nonfinite",
     "is_scipy_sparse",
     "scipy_sparse_arrays",
 ]
@@ -208,53 +204,6 @@ def as_value_array(values: object, name: str) -> NDArray[np.float64]:
             f"{_describe_dtype(arr.dtype)}"
         )
     return np.ascontiguousarray(arr, dtype=np.float64)
-
-
-def first_nonfinite(values: NDArray[np.float64]) -> int | None:
-    """Flat index of the first NaN or infinity in ``values``, or None when all are finite."""
-    finite = np.isfinite(values)
-    if finite.all():
-        return None
-    return int(np.argmin(finite.ravel()))
-
-
-_FINITE_HINT = " (leave forbidden pairs out of the support instead of giving them an infinite cost)"
-
-
-def finite_on_support(
-    cost: NDArray[np.float64], mask: NDArray[np.bool_] | None, name: str = "cost"
-) -> NDArray[np.float64]:
-    """Check that a dense cost is finite wherever ``mask`` allows a pair (everywhere if None).
-
-    Entries outside the support are not variables, so they may hold anything (NaN, inf). If any
-    of them is not finite, a copy is returned with those entries set to 0 (the input is left
-    untouched); otherwise the input itself.
-    """
-    finite = np.isfinite(cost)
-    if finite.all():
-        return cost
-    bad = ~finite if mask is None else ~finite & mask
-    if bad.any():
-        i, j = np.unravel_index(int(np.argmax(bad)), bad.shape)
-        raise ValueError(
-            f"`{name}` must be finite on the support, got {cost[i, j]} at ({i}, {j})" + _FINITE_HINT
-        )
-    return np.where(finite, cost, 0.0)
-
-
-def check_finite_entries(
-    values: NDArray[np.float64],
-    locate: Callable[[int], tuple[Any, Any]],
-    name: str = "cost",
-) -> None:
-    """Raise if a stored value is not finite; ``locate(i)`` gives the (row, col) of entry ``i``."""
-    i = first_nonfinite(values)
-    if i is not None:
-        row, col = locate(i)
-        raise ValueError(
-            f"`{name}` must be finite on the support, got {values[i]} at ({row}, {col})"
-            + _FINITE_HINT
-        )
 
 
 # --------------------------------------------------------------------------------------------

@@ -417,7 +417,7 @@ def solve_assignment(
     k = _v.check_k(k, constraint, shape)
     if 0 in shape:
         return _empty_result(shape, constraint, maximize, curve)
-    dense = _v.finite_on_support(dense, mask, "cost")
+    # Finiteness on the support is checked in Rust while the graph is built (one pass).
     out = _core.solve_dense(dense, mask, mode=constraint, k=k, maximize=maximize, curve=curve)
     return _result(out, constraint, maximize)
 
@@ -448,12 +448,8 @@ def _solve_sparse(
 
     options = {"mode": constraint, "k": k_checked, "maximize": maximize, "curve": curve}
     if csr is None:
-        _v.check_finite_entries(values, lambda e: (rows[e], cols[e]))
         out = _core.solve_coo(shape[0], shape[1], rows, cols, values, **options)
     else:
-        _v.check_finite_entries(
-            values, lambda e: (int(np.searchsorted(indptr, e, side="right")) - 1, cols[e])
-        )
         out = _core.solve_csr(shape[0], shape[1], indptr, cols, values, **options)
     return _result(out, constraint, maximize)
 
