@@ -11,7 +11,7 @@ use globalmatch_core::assign::{self, Assignment, Constraint, Options, RankedMatc
 use globalmatch_core::graph::{CooCsr, CostGraph, CsrCost, DenseCost};
 use globalmatch_core::quadratic::{
     self as quad, concave, Block, BnbOptions, FwOptions, QuadraticProblem, QuadraticSolution,
-    Stopper,
+    Stopper, TrinocularOptions, TrinocularProblem,
 };
 use globalmatch_core::Error;
 use numpy::{
@@ -504,6 +504,103 @@ fn solve_csr_batch<'py>(
     Ok(list)
 }
 
+fn index_pairs(rows: &[i64], cols: &[i64], arg: &str) -> PyResult<Vec<(usize, usize)>> {
+    if rows.len() != cols.len() {
+        return Err(PyValueError::new_err(format!(
+            "`{arg}` rows and cols must have equal lengths, got {} and {}",
+            rows.len(),
+            cols.len()
+        )));
+    }
+    let idx = |v: i64| usize::try_from(v).unwrap_or(usize::MAX);
+    Ok(rows
+        .iter()
+        .zip(cols)
+        .map(|(&i, &j)| (idx(i), idx(j)))
+        .collect())
+}
+
+/// Trinocular (chained) matching; see `globalmatch.solve_trinocular`.
+#[pyfunction]
+#[pyo3(signature = (n_points, rows12, cols12, cost12, rows23, cols23, cost23, trip12, trip23,
+                    trip_cost, *, time_limit, node_limit, tol, root_iterations, node_iterations))]
+#[allow(clippy::too_many_arguments)]
+fn solve_trinocular<'py>(
+    py: Python<'py>,
+    n_points: [usize; 3],
+    rows12: PyReadonlyArray1<'py, i64>,
+    cols12: PyReadonlyArray1<'py, i64>,
+    cost12: PyReadonlyArray1<'py, f64>,
+    rows23: PyReadonlyArray1<'py, i64>,
+    cols23: PyReadonlyArray1<'py, i64>,
+    cost23: PyReadonlyArray1<'py, f64>,
+    trip12: PyReadonlyArray1<'py, i64>,
+    trip23: PyReadonlyArray1<'py, i64>,
+    trip_cost: PyReadonlyArray1<'py, f64>,
+    time_limit: Option<f64>,
+    node_limit: Option<usize>,
+    tol: f64,
+    root_iterations: usize,
+    node_iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pairs12 = index_pairs(
+        slice(&rows12, "pairs12")?,
+        slice(&cols12, "pairs12")?,
+        "pairs12",
+    )?;
+    let pairs23 = index_pairs(
+        slice(&rows23, "pairs23")?,
+        slice(&cols23, "pairs23")?,
+        "pairs23",
+    )?;
+    let (t12, t23, tv) = (
+        slice(&trip12, "triplets")?,
+        slice(&trip23, "triplets")?,
+        slice(&trip_cost, "triplet_cost")?,
+    );
+    if t12.len() != t23.len() || t12.len() != tv.len() {
+        return Err(PyValueError::new_err(format!(
+            "`triplets` and `triplet_cost` must have equal lengths, got {}, {} and {}",
+            t12.len(),
+            t23.len(),
+            tv.len()
+        )));
+    }
+    let idx = |v: i64| usize::try_from(v).unwrap_or(usize::MAX);
+    let triplets: Vec<(usize, usize, f64)> = (0..tv.len())
+        .map(|k| (idx(t12[k]), idx(t23[k]), tv[k]))
+        .collect();
+    let (c12, c23) = (
+        slice(&cost12, "cost12")?.to_vec(),
+        slice(&cost23, "cost23")?.to_vec(),
+    );
+    let opts = TrinocularOptions {
+        time_limit,
+        node_limit,
+        tol,
+        root_iterations,
+        node_iterations,
+    };
+    let interrupt = || Python::attach(|py| py.check_signals().is_err());
+    let s = run(py, move || {
+        let p = TrinocularProblem::new(n_points, pairs12, c12, pairs23, c23, &triplets)?;
+        let stop = Stopper::new(time_limit, &interrupt);
+        quad::solve_trinocular(&p, &opts, &stop)
+    })?;
+    let d = PyDict::new(py);
+    let as_i64 = |v: Vec<usize>| v.into_iter().map(|x| x as i64).collect::<Vec<i64>>();
+    d.set_item("x", as_i64(s.x).into_pyarray(py))?;
+    d.set_item("y", as_i64(s.y).into_pyarray(py))?;
+    d.set_item("objective", s.objective)?;
+    d.set_item("lower_bound", s.lower_bound)?;
+    d.set_item("status", s.status.as_str())?;
+    d.set_item("nodes", s.nodes)?;
+    d.set_item("root_bound", s.root_bound)?;
+    d.set_item("iterations", s.iterations)?;
+    d.set_item("seconds", s.seconds)?;
+    Ok(d)
+}
+
 /// The compiled core of globalmatch (use the `globalmatch` package, not this module).
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -515,6 +612,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve_quadratic, m)?)?;
     m.add_function(wrap_pyfunction!(concavify_eps, m)?)?;
     m.add_function(wrap_pyfunction!(minimize_general, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_trinocular, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -22,9 +22,11 @@ mod lap;
 mod problem;
 pub mod ranking;
 mod reform;
+pub mod trinocular;
 
 pub use bnb::{branch_and_bound, BnbOptions, QuadraticSolution, Status};
 pub use frank_wolfe::{frank_wolfe, FwOptions, FwResult, Rng, Stopper};
 pub use general::{frank_wolfe_general, GeneralOptions, GeneralResult};
 pub use problem::{Block, QuadraticProblem};
 pub use ranking::{heuristic, ranking};
+pub use trinocular::{solve_trinocular, TrinocularOptions, TrinocularProblem, TrinocularSolution};
