@@ -18,7 +18,8 @@ Conventions (they hold throughout the package):
 Main entry points: :func:`solve_assignment`, :func:`solve_assignment_batch` (many problems
 at once), :class:`SparseCost`, :class:`AssignmentResult`; :func:`k_best_assignments` (the n best
 matchings); :class:`QuadraticProblem` over :class:`Block` s, :func:`concavify` and
-:func:`solve_quadratic` (quadratic criteria, globally, with a lower bound and gap); errors:
+:func:`solve_quadratic` (quadratic criteria, globally, with a lower bound and gap);
+:class:`TrinocularProblem` and :func:`solve_trinocular` (three views in a chain); errors:
 :class:`GlobalmatchError`, :class:`InfeasibleError`. The submodules ``support``, ``costs``,
 ``features``, ``datasets`` and ``demo`` are imported on first use, so optional dependencies
 (scikit-image, matplotlib) load only when needed; so are ``sequence`` (tracks through a
@@ -39,12 +40,15 @@ from globalmatch.solvers import (
     QuadraticProblem,
     QuadraticResult,
     SparseCost,
+    TrinocularProblem,
+    TrinocularResult,
     concavify,
     k_best_assignments,
     minimize_c2,
     solve_assignment,
     solve_assignment_batch,
     solve_quadratic,
+    solve_trinocular,
 )
 
 
@@ -69,6 +73,8 @@ __all__ = [
     "QuadraticProblem",
     "QuadraticResult",
     "SparseCost",
+    "TrinocularProblem",
+    "TrinocularResult",
     "__version__",
     "concavify",
     "k_best_assignments",
@@ -76,6 +82,7 @@ __all__ = [
     "solve_assignment",
     "solve_assignment_batch",
     "solve_quadratic",
+    "solve_trinocular",
 ]
 
 # Submodules imported on first attribute access (PEP 562), so that `import globalmatch` stays
@@ -98,6 +105,7 @@ _LAZY_SUBMODULES = frozenset(
         "sequence",
         "solvers",
         "support",
+        "trinocular",
     }
 )
 

@@ -173,3 +173,34 @@ def minimize_general(
     time_limit: float | None,
 ) -> GeneralOutput:
     """Frank-Wolfe on J_eps for ``fun(q) -> (float, float64 array)``; takes the GIL per call."""
+
+class TrinocularOutput(TypedDict):
+    x: NDArray[np.int64]
+    y: NDArray[np.int64]
+    objective: float
+    lower_bound: float
+    status: str
+    nodes: int
+    root_bound: float
+    iterations: int
+    seconds: float
+
+def solve_trinocular(
+    n_points: list[int],
+    rows12: NDArray[np.int64],
+    cols12: NDArray[np.int64],
+    cost12: NDArray[np.float64],
+    rows23: NDArray[np.int64],
+    cols23: NDArray[np.int64],
+    cost23: NDArray[np.float64],
+    trip12: NDArray[np.int64],
+    trip23: NDArray[np.int64],
+    trip_cost: NDArray[np.float64],
+    *,
+    time_limit: float | None,
+    node_limit: int | None,
+    tol: float,
+    root_iterations: int,
+    node_iterations: int,
+) -> TrinocularOutput:
+    """Exact trinocular matching (Lagrangian bound + branch-and-bound); GIL released."""

@@ -17,6 +17,10 @@ Subcommands:
     Match consecutive frames, chain the matches into tracks, drop tracks far from the rank-3
     subspace and reconstruct them by Tomasi-Kanade factorization (orthographic).
 
+``globalmatch trinocular a.png b.png c.png --cameras P1.txt P2.txt P3.txt [--points ...] [--out triplets.csv] [--plot triplets.png]``
+    Calibrated trinocular matching, solved to proven optimality
+    (:func:`globalmatch.trinocular.match_trinocular`; see ``globalmatch._cli_trinocular``).
+
 ``globalmatch demo [--plot PATH] [--features N]``
     Match features between the two views of scikit-image's Motorcycle stereo pair (needs the
     ``images`` extra) and save a figure.
@@ -270,6 +274,9 @@ def _build_parser() -> _Parser:
     from globalmatch._cli_register import add_parsers as _add_register_parsers
 
     _add_register_parsers(commands)  # register, register2d (issue 5)
+    from globalmatch._cli_trinocular import add_parsers as _add_trinocular_parsers
+
+    _add_trinocular_parsers(commands)  # trinocular (issue 4)
     return parser
 
 

@@ -1,4 +1,4 @@
-"""Pictures: matches over an image pair, the optimal value curve, a reconstructed point cloud.
+"""Pictures: matches over an image pair or three views, the optimal value curve, a point cloud.
 
 Every function draws on a new matplotlib ``Figure`` with its own Agg canvas (``pyplot`` is not
 used, so the user's backend and global state are left alone), writes it when ``path`` is given,
@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-__all__ = ["MatchPanel", "plot_curve", "plot_matches", "plot_point_cloud"]
+__all__ = ["MatchPanel", "plot_curve", "plot_matches", "plot_point_cloud", "plot_trinocular"]
 
 # One panel of plot_matches: (title, rows, cols, correct or None, unknown or None)
 MatchPanel = tuple[str, Any, Any, Any, Any]
@@ -194,6 +194,64 @@ def plot_point_cloud(
     ax.set_zlabel("z")
     if title:
         ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(str(path))
+    return fig
+
+
+def plot_trinocular(
+    images: Sequence[Any],
+    points: Sequence[Any],
+    triplets,
+    *,
+    correct=None,
+    title: str | None = None,
+    width: float = 18.0,
+    path: str | Path | None = None,
+):
+    """Three views side by side; each triplet ``(a, b, c)`` as a polyline through its points.
+
+    With ``correct`` (a bool per triplet), correct triplets are green and wrong ones red (drawn
+    thicker); without, blue. Every point of every view is a yellow dot. ``width`` is the figure
+    width in inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.collections import LineCollection
+
+    if len(images) != 3 or len(points) != 3:
+        raise ValueError("`images` and `points` must hold three views each")
+    grays = [_gray01(img) for img in images]
+    h = max(g.shape[0] for g in grays)
+    w = sum(g.shape[1] for g in grays)
+    canvas = np.zeros((h, w))
+    offsets = []
+    x0 = 0
+    for g in grays:
+        canvas[: g.shape[0], x0 : x0 + g.shape[1]] = g
+        offsets.append(np.array([x0, 0.0]))
+        x0 += g.shape[1]
+    pts = [np.asarray(p, dtype=np.float64).reshape(-1, 2) + o for p, o in zip(points, offsets)]
+    t = np.asarray(triplets, dtype=np.int64).reshape(-1, 3)
+    fig = _figure(width, width * h / w + 0.5)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.imshow(canvas, cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest")
+    for p in pts:
+        ax.plot(p[:, 0], p[:, 1], ".", color="yellow", markersize=1.5)
+    lines = np.stack([pts[0][t[:, 0]], pts[1][t[:, 1]], pts[2][t[:, 2]]], axis=1)
+    if correct is None:
+        ax.add_collection(LineCollection(lines, colors="deepskyblue", linewidths=0.5, alpha=0.8))
+    else:
+        ok = np.asarray(correct, dtype=bool)
+        ax.add_collection(LineCollection(lines[ok], colors="lime", linewidths=0.5))
+        ax.add_collection(LineCollection(lines[~ok], colors="red", linewidths=1.2))
+    ax.set_xlim(-0.5, w - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
+    ax.set_title(title if title is not None else f"{len(t)} triplets", fontsize=11)
+    ax.set_axis_off()
     fig.tight_layout()
     if path is not None:
         fig.savefig(str(path))

@@ -10,6 +10,8 @@
 - :class:`Block`, :class:`QuadraticProblem`, :func:`concavify`, :func:`solve_quadratic`:
   quadratic criteria over one or more blocks, solved globally with a lower bound
   (:class:`QuadraticResult`).
+- :class:`TrinocularProblem`, :func:`solve_trinocular`: three views in a chain (``P12``,
+  ``P23`` and the compound ``P13 = P12 P23``), exactly (:class:`TrinocularResult`).
 """
 
 from globalmatch.solvers.assignment import AssignmentResult, SparseCost, solve_assignment
@@ -24,6 +26,7 @@ from globalmatch.solvers.quadratic import (
     minimize_c2,
     solve_quadratic,
 )
+from globalmatch.solvers.trinocular import TrinocularProblem, TrinocularResult, solve_trinocular
 
 __all__ = [
     "AssignmentResult",
@@ -33,10 +36,13 @@ __all__ = [
     "QuadraticProblem",
     "QuadraticResult",
     "SparseCost",
+    "TrinocularProblem",
+    "TrinocularResult",
     "concavify",
     "k_best_assignments",
     "minimize_c2",
     "solve_assignment",
     "solve_assignment_batch",
     "solve_quadratic",
+    "solve_trinocular",
 ]
