@@ -1,0 +1,292 @@
+"""Calibrated trinocular matching on Oxford VGG "Merton College I" (paper Sec. 4.2).
+
+Three real views with cameras and ground-truth tracks (643, 669 and 515 Harris corners; 241
+tracks seen in all three views). For each setting (band half-width ``delta`` px, correlation
+weight ``lambda``), every method sees the same costs
+(:func:`globalmatch.trinocular.trinocular_problem`: epipolar distance / delta +
+lambda (1 - NCC of 11 x 11 patches) - 1 per pair, the pairs of P12, P23 and the implied P13):
+
+- ``trinocular``: :func:`globalmatch.solve_trinocular` (Lagrangian bound + branch-and-bound),
+  time to proven optimality;
+- ``pairwise``: the same pair costs, views 1-2 and 2-3 matched separately (exact free
+  assignments): epipolar matching without the third view;
+- ``HiGHS MIP``: highspy on the option formulation (one 0-1 variable per view-2 point and
+  choice of pair12-or-none x pair23-or-none; the three-index assignment model), same run;
+- ``generic B&B``: :func:`globalmatch.solve_quadratic` on the equivalent two-block quadratic
+  problem (Gilmore-Lawler bounds), with a time limit (``--generic-limit``).
+
+Correct-match rate = precision against the tracks (a returned pair is correct when a track
+holds both points); recall = correct / ground-truth pairs. Usage::
+
+    python benchmarks/bench_trinocular.py [--quick] [--generic-limit 30] [--out PATH]
+        [--plot PNG]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+import globalmatch as gm
+from globalmatch.io import read_vgg_views
+from globalmatch.trinocular import pairwise_matches, trinocular_problem
+
+HERE = Path(__file__).resolve().parent
+
+
+def data_root() -> Path:
+    env = os.environ.get("GLOBALMATCH_DATA")
+    return Path(env) if env else HERE.parents[1] / "shared" / "data"
+
+
+def highs_mip(p: gm.TrinocularProblem, time_limit: float) -> dict[str, Any]:
+    """HiGHS on the option formulation; model building excluded from the time."""
+    import highspy
+
+    n1, n2, n3 = p.shape
+    (r12, c12), (r23, c23) = p.pairs12, p.pairs23
+    tcost = dict(zip(zip(p.triplets[0].tolist(), p.triplets[1].tolist()), p.triplet_cost))
+    by_b12 = [[] for _ in range(n2)]
+    by_b23 = [[] for _ in range(n2)]
+    for e, b in enumerate(c12.tolist()):
+        by_b12[b].append(e)
+    for f, b in enumerate(r23.tolist()):
+        by_b23[b].append(f)
+    cost, rows, cols = [], [], []
+    for b in range(n2):
+        for e in [*by_b12[b], -1]:
+            for f in [*by_b23[b], -1]:
+                if e < 0 and f < 0:
+                    continue
+                k = len(cost)
+                cost.append(
+                    (p.cost12[e] if e >= 0 else 0.0)
+                    + (p.cost23[f] if f >= 0 else 0.0)
+                    + tcost.get((e, f), 0.0)
+                )
+                rows.append(b)
+                cols.append(k)
+                if e >= 0:
+                    rows += [n2 + int(r12[e])]
+                    cols.append(k)
+                if f >= 0:
+                    rows += [n2 + n1 + int(c23[f])]
+                    cols.append(k)
+    nr, nv = n1 + n2 + n3, len(cost)
+    a = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(nr, nv))
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("time_limit", float(time_limit))
+    h.setOptionValue("threads", 1)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = nv, nr
+    lp.col_cost_ = np.asarray(cost)
+    lp.col_lower_, lp.col_upper_ = np.zeros(nv), np.ones(nv)
+    lp.row_lower_, lp.row_upper_ = np.full(nr, -np.inf), np.ones(nr)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
+    lp.integrality_ = [highspy.HighsVarType.kInteger] * nv
+    h.passModel(lp)
+    t0 = time.perf_counter()
+    h.run()
+    seconds = time.perf_counter() - t0
+    info = h.getInfo()
+    return {
+        "status": h.modelStatusToString(h.getModelStatus()),
+        "objective": float(info.objective_function_value),
+        "bound": float(info.mip_dual_bound),
+        "seconds": seconds,
+        "variables": nv,
+    }
+
+
+def conflicts(pairs: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Returned pairs that contradict a ground-truth pair (a point matched elsewhere)."""
+    fwd = dict(truth.tolist())
+    back = {j: i for i, j in truth.tolist()}
+    return np.array(
+        [fwd.get(i, j) != j or back.get(j, i) != i for i, j in pairs.tolist()], dtype=bool
+    )
+
+
+def scores(pairs: np.ndarray, truth: np.ndarray, views=None) -> dict[str, float]:
+    """Precision, recall and conflicts; for triplets, ``views`` = the ground-truth pairs of
+    views (1, 2), (2, 3), (1, 3), and a triplet conflicts when one of its pairs does."""
+    t = set(map(tuple, truth.tolist()))
+    ok = sum(tuple(x) in t for x in pairs.tolist())
+    if views is None:
+        bad = conflicts(pairs, truth)
+    else:
+        bad = np.zeros(len(pairs), dtype=bool)
+        for (u, v), g in zip(((0, 1), (1, 2), (0, 2)), views):
+            bad |= conflicts(pairs[:, [u, v]], g)
+    return {
+        "n": len(pairs),
+        "correct": ok,
+        "conflicts": int(bad.sum()),
+        "precision": ok / max(1, len(pairs)),
+        "recall": ok / max(1, len(t)),
+    }
+
+
+def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    p = trinocular_problem(
+        mv.points, cameras=mv.cameras, images=images, max_distance=delta, weight=lam
+    )
+    build = time.perf_counter() - t0
+    # One warm-up, then the median of the repeats.
+    times = []
+    for _ in range(args.repeats + 1):
+        res = gm.solve_trinocular(p, time_limit=args.time_limit)
+        times.append(res.time)
+        if res.time > 1.0:  # long solves run once
+            break
+    g12, g23, g13 = mv.pairs(0, 1), mv.pairs(1, 2), mv.pairs(0, 2)
+    tracks3 = mv.tracks[(mv.tracks >= 0).all(1)]
+    p12, p23 = pairwise_matches(p)
+    rec: dict[str, Any] = {
+        "delta": delta,
+        "lambda": lam,
+        "candidates": [len(p.cost12), len(p.cost23)],
+        "chains": len(p.triplet_cost),
+        "build_s": build,
+        "trinocular": {
+            "status": res.status,
+            "seconds": float(np.median(times[1:] or times)),
+            "nodes": res.nodes,
+            "objective": res.objective,
+            "lower_bound": res.lower_bound,
+            "root_bound": res.root_bound,
+            "gap": res.gap,
+            "p12": scores(res.pairs12, g12),
+            "p23": scores(res.pairs23, g23),
+            "p13": scores(res.triplets[:, [0, 2]], g13),
+            "triplets": scores(res.triplets, tracks3, views=(g12, g23, g13)),
+        },
+        "pairwise": {"p12": scores(p12, g12), "p23": scores(p23, g23)},
+    }
+    if args.highs:
+        rec["highs"] = highs_mip(p, args.highs_limit)
+    if lam == args.generic_lambda and delta == args.generic_delta and args.generic_limit > 0:
+        g = gm.solve_quadratic(p.to_quadratic(), time_limit=args.generic_limit)
+        rec["generic"] = {
+            "status": g.status,
+            "seconds": g.time,
+            "objective": g.objective,
+            "lower_bound": g.lower_bound,
+            "gap": g.gap,
+            "nodes": g.nodes,
+        }
+    tr = rec["trinocular"]
+    print(
+        f"== delta {delta} lambda {lam}: {tr['status']} in {tr['seconds'] * 1e3:.1f} ms "
+        f"({tr['nodes']} nodes); P12 {tr['p12']['precision']:.3f} vs pairwise "
+        f"{rec['pairwise']['p12']['precision']:.3f}; P23 {tr['p23']['precision']:.3f} vs "
+        f"{rec['pairwise']['p23']['precision']:.3f}; triplets {tr['triplets']['correct']}/241"
+        + (f"; HiGHS {rec['highs']['seconds']:.2f} s" if "highs" in rec else ""),
+        flush=True,
+    )
+    return rec
+
+
+def table(rows) -> str:
+    head = (
+        "| delta px | lambda | candidates 12 / 23 (chains) | trinocular status | time | nodes "
+        "| P12 precision (recall): trinocular / pairwise | P23 precision (recall): trinocular "
+        "/ pairwise | P13 precision (recall) | triplets: in tracks / contradicting a track / "
+        "found (241 tracks) | HiGHS MIP time (status) |"
+    )
+    lines = [head, "|" + "---|" * 11]
+    for r in rows:
+        t, pw = r["trinocular"], r["pairwise"]
+
+        def pr(s):
+            return f"{s['precision']:.3f} ({s['recall']:.3f})"
+
+        h = r.get("highs")
+        hs = f"{h['seconds']:.2f} s ({h['status']})" if h else "-"
+        lines.append(
+            f"| {r['delta']:g} | {r['lambda']:g} | {r['candidates'][0]} / {r['candidates'][1]} "
+            f"({r['chains']}) | {t['status']} | {t['seconds'] * 1e3:.1f} ms | {t['nodes']} | "
+            f"{pr(t['p12'])} / {pr(pw['p12'])} | {pr(t['p23'])} / {pr(pw['p23'])} | "
+            f"{pr(t['p13'])} | {t['triplets']['correct']} / {t['triplets']['conflicts']} / "
+            f"{t['triplets']['n']} | {hs} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="default setting only, no repeats")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--time-limit", type=float, default=60.0, help="s per trinocular solve")
+    ap.add_argument("--no-highs", dest="highs", action="store_false")
+    ap.add_argument("--highs-limit", type=float, default=120.0)
+    ap.add_argument("--generic-limit", type=float, default=30.0, help="s; 0 to skip")
+    ap.add_argument("--generic-delta", type=float, default=1.0)
+    ap.add_argument("--generic-lambda", type=float, default=1.0)
+    ap.add_argument("--out", default=str(HERE / "results" / "trinocular.json"))
+    ap.add_argument("--plot", default="", help="PNG of the default setting's triplets")
+    args = ap.parse_args(argv)
+    import imageio.v3 as iio
+
+    mv = read_vgg_views(data_root() / "vgg_merton_college1")
+    images = [iio.imread(p) for p in mv.images]
+    settings = [(1.0, 1.0)] if args.quick else [
+        (1.0, 1.0), (2.0, 1.0), (3.0, 1.0), (1.0, 0.0), (2.0, 0.0), (3.0, 0.0), (5.0, 0.0),
+    ]  # fmt: skip
+    if args.quick:
+        args.repeats = 1
+    rows = [run_setting(mv, images, d, lam, args) for d, lam in settings]
+    env = {
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "globalmatch": gm.__version__,
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"env": env, "rows": rows}, indent=1))
+    print(table(rows))
+    for r in rows:
+        if "generic" in r:
+            g = r["generic"]
+            print(
+                f"generic quadratic B&B (delta {r['delta']:g}, lambda {r['lambda']:g}): "
+                f"{g['status']} after {g['seconds']:.1f} s, objective {g['objective']:.4f}, "
+                f"lower bound {g['lower_bound']:.4f} (gap {g['gap']:.2%}); trinocular optimum "
+                f"{r['trinocular']['objective']:.4f}"
+            )
+    if args.plot:
+        from globalmatch.plotting import plot_trinocular
+        from globalmatch.solvers.trinocular import solve_trinocular
+
+        p = trinocular_problem(mv.points, cameras=mv.cameras, images=images)
+        res = solve_trinocular(p)
+        tracks3 = set(map(tuple, mv.tracks[(mv.tracks >= 0).all(1)].tolist()))
+        ok = np.array([tuple(t) in tracks3 for t in res.triplets.tolist()], dtype=bool)
+        plot_trinocular(
+            images,
+            mv.points,
+            res.triplets,
+            correct=ok,
+            title=f"Merton College I: {ok.sum()} of {len(ok)} triplets in the ground-truth "
+            f"tracks (green), optimal in {res.time * 1e3:.0f} ms",
+            path=args.plot,
+        )
+        print(f"picture: {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
