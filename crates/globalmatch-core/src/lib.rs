@@ -10,7 +10,8 @@
 //!   in parallel threads ([`assign::solve_batch`]); the `n` best matchings in order
 //!   ([`assign::k_best`]).
 //! * [`quadratic`]: quadratic criteria over one or more blocks: concavification,
-//!   Frank-Wolfe vertex descent, exact branch-and-bound with Gilmore-Lawler bounds.
+//!   Frank-Wolfe vertex descent, exact branch-and-bound with Gilmore-Lawler bounds; exact
+//!   trinocular (chained) matching with a Lagrangian bound.
 //!
 //! No Python here: the `globalmatch-py` crate is a thin binding over this one.
 //!

@@ -13,6 +13,9 @@
 //!   value and gradient, with a bound on its Hessian (no certificate).
 //! * [`ranking`](ranking::ranking): the paper's extreme-point ranking (Cabot & Francis) on
 //!   the Gilmore-Lawler underestimator, by Murty's k-best matchings.
+//! * [`solve_trinocular`](trinocular::solve_trinocular): three views in a chain (`P12`, `P23`
+//!   and the compound `P13 = P12 P23`, paper Sec. 4.2), exact by a Lagrangian bound (the
+//!   three-index assignment LP) and branch-and-bound.
 
 pub mod bnb;
 pub mod concave;
