@@ -372,3 +372,80 @@ fn reformulation_keeps_the_optimum_and_raises_the_bound() {
         assert!(b.root_bound <= best + 1e-9);
     }
 }
+
+/// A square block on a random support (the identity always in it) with random symmetric
+/// couplings between any two pairs: exercises row and column branching and the warm-started
+/// children bounds.
+fn random_square(n: usize, seed: u64, keep: f64) -> QuadraticProblem {
+    let mut rng = globalmatch_core::quadratic::Rng::new(seed);
+    let (mut rows, mut cols) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        for j in 0..n {
+            if i == j || rng.uniform() < keep {
+                rows.push(i);
+                cols.push(j);
+            }
+        }
+    }
+    let nv = rows.len();
+    let c: Vec<f64> = (0..nv).map(|_| (rng.uniform() * 10.0).floor()).collect();
+    let mut q = Vec::new();
+    for a in 0..nv {
+        for b in a..nv {
+            let x = (rng.uniform() * 20.0 - 6.0).floor();
+            q.push((a, b, x));
+            if a != b {
+                q.push((b, a, x));
+            }
+        }
+    }
+    let blocks = vec![Block {
+        n_rows: n,
+        n_cols: n,
+        rows,
+        cols,
+        constraint: Constraint::Rows,
+    }];
+    QuadraticProblem::new(blocks, c, &q).unwrap()
+}
+
+#[test]
+fn bnb_on_square_blocks_against_enumeration() {
+    let stop = Stopper::new(None, &never);
+    for seed in 0..12 {
+        let n = 5 + (seed as usize) % 2;
+        let keep = if seed % 3 == 0 { 1.0 } else { 0.7 };
+        let p = random_square(n, seed, keep);
+        let best = permutations(n)
+            .iter()
+            .filter_map(|perm| {
+                let vars: Option<Vec<usize>> = (0..n)
+                    .map(|i| (0..p.n_vars()).find(|&v| p.pair(v) == (i, perm[i])))
+                    .collect();
+                vars.map(|v| p.vertex_value(&v))
+            })
+            .fold(f64::INFINITY, f64::min);
+        for reformulate in [0, 50] {
+            // A weak incumbent (one start, no local search) so that the search has to work.
+            let opts = BnbOptions {
+                reformulate,
+                fw: FwOptions {
+                    n_starts: 1,
+                    local_search: false,
+                    max_iter: 1,
+                    ..FwOptions::default()
+                },
+                ..BnbOptions::default()
+            };
+            let s = branch_and_bound(&p, &opts, &stop).unwrap();
+            assert_eq!(s.status, Status::Optimal);
+            assert!(p.is_vertex(&s.vars));
+            assert!(
+                (s.objective - best).abs() < 1e-9,
+                "seed {seed}: {} vs {best}",
+                s.objective
+            );
+            assert!(s.lower_bound <= best + 1e-9 && s.root_bound <= best + 1e-9);
+        }
+    }
+}

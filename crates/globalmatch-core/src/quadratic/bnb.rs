@@ -31,6 +31,7 @@ use super::frank_wolfe::{frank_wolfe, local_search, FwOptions, Stopper};
 use super::lap::Hungarian;
 use super::problem::{LinearVertex, QuadraticProblem, FORBIDDEN, FORCED, FREE};
 use super::reform::reformulate;
+use super::warm::child_bounds;
 use crate::error::Result;
 
 /// How a solve ended.
@@ -364,24 +365,39 @@ fn branching(p: &QuadraticProblem, state: &[u8], bound: &Bound, cutoff: f64) -> 
         let blk = &p.blocks[b];
         let range = p.block_vars(b);
         let mut row_fixed = vec![false; blk.n_rows];
+        let mut col_fixed = vec![false; blk.n_cols];
         let mut n_forced = 0;
         for v in range.clone() {
             if state[v] == FORCED {
-                row_fixed[p.pair(v).0] = true;
+                let (i, j) = p.pair(v);
+                row_fixed[i] = true;
+                col_fixed[j] = true;
                 n_forced += 1;
             }
         }
         if blk.k.is_some_and(|k| k == n_forced) {
             continue; // the block is complete
         }
+        // Every row must be matched when k = n_rows, every column when k = n_cols: then the
+        // pairs of one column also partition the node.
+        let every_row = blk.k == Some(blk.n_rows);
+        let every_col = blk.k == Some(blk.n_cols);
         let mut per_row: Vec<Vec<usize>> = vec![Vec::new(); blk.n_rows];
+        let mut per_col: Vec<Vec<usize>> = vec![Vec::new(); if every_col { blk.n_cols } else { 0 }];
         for v in range {
-            if state[v] == FREE && bound.l[v].is_finite() && !row_fixed[p.pair(v).0] {
-                per_row[p.pair(v).0].push(v);
+            let (i, j) = p.pair(v);
+            if state[v] == FREE && bound.l[v].is_finite() && !row_fixed[i] && !col_fixed[j] {
+                per_row[i].push(v);
+                if every_col {
+                    per_col[j].push(v);
+                }
             }
         }
-        let every_row = blk.k == Some(blk.n_rows);
-        for vars in per_row {
+        let lines = per_row
+            .into_iter()
+            .map(|vars| (vars, !every_row))
+            .chain(per_col.into_iter().map(|vars| (vars, false)));
+        for (vars, may_stay_empty) in lines {
             if vars.is_empty() {
                 continue;
             }
@@ -395,7 +411,7 @@ fn branching(p: &QuadraticProblem, state: &[u8], bound: &Bound, cutoff: f64) -> 
                     kids.push((v, child_bound));
                 }
             }
-            let unmatched = (!every_row).then(|| vars.clone());
+            let unmatched = may_stay_empty.then(|| vars.clone());
             let count = kids.len() + usize::from(unmatched.is_some());
             let better = match &best {
                 None => true,
@@ -545,6 +561,7 @@ fn search(
         }
         let mut kids: Vec<Vec<u8>> = Vec::new();
         let mut kid_bounds: Vec<f64> = Vec::new();
+        let mut kid_vars: Vec<usize> = Vec::new();
         for &(v, cb) in &node.children {
             if cb >= inc - tol_abs(inc) {
                 continue;
@@ -553,7 +570,13 @@ fn search(
             st[v] = FORCED;
             kids.push(st);
             kid_bounds.push(cb);
+            kid_vars.push(v);
         }
+        // All the children's bounds at once when the warm-started path applies.
+        let mut batch = match node.unmatched {
+            None => child_bounds(p, &node.state, &kid_vars)?.map(|b| b.into_iter()),
+            Some(_) => None,
+        };
         if let Some(row) = &node.unmatched {
             let mut st = node.state.clone();
             for &v in row {
@@ -578,7 +601,11 @@ fn search(
                 break 'search;
             }
             nodes += 1;
-            let Some(b) = gl_bound(p, &st)? else {
+            let bound = match batch.as_mut() {
+                Some(it) => it.next().flatten(),
+                None => gl_bound(p, &st)?,
+            };
+            let Some(b) = bound else {
                 continue;
             };
             let value = b.value.max(pb).max(node.bound);

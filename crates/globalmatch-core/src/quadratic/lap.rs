@@ -93,6 +93,101 @@ impl Hungarian {
         Some(total)
     }
 
+    /// The least total of the square `n x n` problem `a` of the last [`Hungarian::solve`] with
+    /// row `r_del` and column `c_del` removed, warm-started from its solution (one augmenting
+    /// path instead of `n`: `O(n^2)`). Removing a row and a column keeps the potentials
+    /// feasible and the remaining matched pairs tight, so one shortest augmenting path from the
+    /// row that lost its column, to the column that lost its row, restores optimality. `work`
+    /// receives the new solution (its potentials and matching); `self` is unchanged.
+    pub(crate) fn solve_without(
+        &self,
+        n: usize,
+        a: &[f64],
+        r_del: usize,
+        c_del: usize,
+        work: &mut Hungarian,
+    ) -> Option<f64> {
+        debug_assert!(self.p.len() == n + 1 && r_del < n && c_del < n);
+        let (r, s) = (r_del + 1, c_del + 1);
+        work.u.clone_from(&self.u);
+        work.v.clone_from(&self.v);
+        work.p.clone_from(&self.p);
+        let t = self.p[s];
+        if t != r {
+            let inf = f64::INFINITY;
+            let Some(cr) = (1..=n).find(|&j| self.p[j] == r) else {
+                return None; // not a full matching: the last solve failed
+            };
+            let (u, v, pm) = (&mut work.u, &mut work.v, &mut work.p);
+            pm[cr] = 0;
+            pm[s] = 0;
+            work.way.clear();
+            work.way.resize(n + 1, 0);
+            work.minv.clear();
+            work.minv.resize(n + 1, inf);
+            work.used.clear();
+            work.used.resize(n + 1, false);
+            work.used[s] = true;
+            pm[0] = t;
+            let mut j0 = 0usize;
+            loop {
+                work.used[j0] = true;
+                let i0 = pm[j0];
+                let mut delta = inf;
+                let mut j1 = 0usize;
+                let row = &a[(i0 - 1) * n..i0 * n];
+                let ui = u[i0];
+                for j in 1..=n {
+                    if !work.used[j] {
+                        let cur = row[j - 1] - ui - v[j];
+                        if cur < work.minv[j] {
+                            work.minv[j] = cur;
+                            work.way[j] = j0;
+                        }
+                        if work.minv[j] < delta {
+                            delta = work.minv[j];
+                            j1 = j;
+                        }
+                    }
+                }
+                if !delta.is_finite() {
+                    return None;
+                }
+                for j in 0..=n {
+                    if j == s {
+                        continue;
+                    }
+                    if work.used[j] {
+                        u[pm[j]] += delta;
+                        v[j] -= delta;
+                    } else {
+                        work.minv[j] -= delta;
+                    }
+                }
+                j0 = j1;
+                if pm[j0] == 0 {
+                    break;
+                }
+            }
+            loop {
+                let j1 = work.way[j0];
+                pm[j0] = pm[j1];
+                j0 = j1;
+                if j0 == 0 {
+                    break;
+                }
+            }
+        }
+        let mut total = 0.0;
+        for j in 1..=n {
+            let i = work.p[j];
+            if j != s && i != 0 && i != r {
+                total += a[(i - 1) * n + (j - 1)];
+            }
+        }
+        Some(total)
+    }
+
     /// Row and column potentials of the last [`Hungarian::solve`]: `a_ij - u_i - v_j >= 0` on
     /// every pair, with equality on the matched pairs (indices from 0).
     pub(crate) fn duals(&self) -> (&[f64], &[f64]) {
@@ -113,5 +208,53 @@ mod tests {
         assert_eq!(h.solve(2, 2, &[1.0, inf, 3.0, inf]), None);
         assert_eq!(h.solve(2, 2, &[inf, 1.0, 3.0, inf]), Some(4.0));
         assert_eq!(h.solve(0, 2, &[]), Some(0.0));
+    }
+
+    /// A tiny deterministic generator for the tests.
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*state >> 33) % 1000) as f64 / 10.0
+    }
+
+    #[test]
+    fn solve_without_matches_a_fresh_solve() {
+        let inf = f64::INFINITY;
+        let mut seed = 7u64;
+        let (mut h, mut work, mut fresh) = (
+            Hungarian::default(),
+            Hungarian::default(),
+            Hungarian::default(),
+        );
+        for n in 2..=7 {
+            for _ in 0..40 {
+                let a: Vec<f64> = (0..n * n)
+                    .map(|_| {
+                        let x = lcg(&mut seed);
+                        if x < 10.0 {
+                            inf
+                        } else {
+                            x.floor()
+                        }
+                    })
+                    .collect();
+                if h.solve(n, n, &a).is_none() {
+                    continue;
+                }
+                for r in 0..n {
+                    for c in 0..n {
+                        let sub: Vec<f64> = (0..n)
+                            .filter(|&i| i != r)
+                            .flat_map(|i| (0..n).filter(|&j| j != c).map(move |j| (i, j)))
+                            .map(|(i, j)| a[i * n + j])
+                            .collect();
+                        let want = fresh.solve(n - 1, n - 1, &sub);
+                        let got = h.solve_without(n, &a, r, c, &mut work);
+                        assert_eq!(got, want, "n {n} r {r} c {c} a {a:?}");
+                    }
+                }
+            }
+        }
     }
 }

@@ -22,6 +22,7 @@ mod lap;
 mod problem;
 pub mod ranking;
 mod reform;
+mod warm;
 
 pub use bnb::{branch_and_bound, BnbOptions, QuadraticSolution, Status};
 pub use frank_wolfe::{frank_wolfe, FwOptions, FwResult, Rng, Stopper};

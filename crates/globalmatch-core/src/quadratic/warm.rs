@@ -1,0 +1,317 @@
+//! Gilmore-Lawler bounds of all the children of a node at once, for a single block whose
+//! remaining rows and columns must all be matched (QAPs, graph matching with every row matched
+//! on a square block).
+//!
+//! The child forcing `f = (r, s)` has, for each of its free pairs `v`, the inner problem of the
+//! parent with row `r` and column `s` removed, and `v`'s linear term gains `2 Q_vf`. So each
+//! parent inner problem is solved once ([`Hungarian::solve`], `O(m^3)`) and every child's from
+//! it by one augmenting path ([`Hungarian::solve_without`], `O(m^2)`). The bounds are those of
+//! [`gl_bound`](super::bnb::gl_bound) on each child's state (the tests compare them).
+
+use super::bnb::Bound;
+use super::lap::Hungarian;
+use super::problem::{QuadraticProblem, FORBIDDEN, FORCED, FREE};
+use crate::error::Result;
+
+/// The bound of each child of `state` that forces one of `kids` (`None`: the child is empty),
+/// or `None` when the fast path does not apply (then the caller bounds each child alone).
+pub(crate) fn child_bounds(
+    p: &QuadraticProblem,
+    state: &[u8],
+    kids: &[usize],
+) -> Result<Option<Vec<Option<Bound>>>> {
+    if p.n_blocks() != 1 || kids.is_empty() {
+        return Ok(None);
+    }
+    let blk = &p.blocks[0];
+    let n = p.n_vars();
+    let mut row_used = vec![false; blk.n_rows];
+    let mut col_used = vec![false; blk.n_cols];
+    let mut n_forced = 0usize;
+    let mut is_forced = vec![false; n];
+    for v in 0..n {
+        if state[v] == FORCED {
+            let (i, j) = p.pair(v);
+            if row_used[i] || col_used[j] {
+                return Ok(None);
+            }
+            row_used[i] = true;
+            col_used[j] = true;
+            is_forced[v] = true;
+            n_forced += 1;
+        }
+    }
+    let rows: Vec<usize> = (0..blk.n_rows).filter(|&i| !row_used[i]).collect();
+    let cols: Vec<usize> = (0..blk.n_cols).filter(|&j| !col_used[j]).collect();
+    let m0 = rows.len();
+    let applies = blk.k.is_some_and(|k| k >= n_forced && k - n_forced == m0)
+        && cols.len() == m0
+        && m0 >= 2
+        && m0 * m0 <= 1 << 16;
+    if !applies {
+        return Ok(None);
+    }
+    let mut in_v = vec![false; n];
+    for v in 0..n {
+        if state[v] == FREE {
+            let (i, j) = p.pair(v);
+            in_v[v] = !row_used[i] && !col_used[j];
+        }
+    }
+    if kids.iter().any(|&f| !in_v[f]) {
+        return Ok(None);
+    }
+    let mut row_pos = vec![usize::MAX; blk.n_rows];
+    let mut col_pos = vec![usize::MAX; blk.n_cols];
+    for (t, &i) in rows.iter().enumerate() {
+        row_pos[i] = t;
+    }
+    for (t, &j) in cols.iter().enumerate() {
+        col_pos[j] = t;
+    }
+    // J(F) and the base matrix of the node: 0 on its free pairs, +inf elsewhere.
+    let mut constant = 0.0;
+    for f in (0..n).filter(|&f| is_forced[f]) {
+        constant += p.c[f];
+        let (idx, val) = p.q_row(f);
+        for (&j, &q) in idx.iter().zip(val) {
+            if is_forced[j] {
+                constant += q;
+            }
+        }
+    }
+    let mut base = vec![f64::INFINITY; m0 * m0];
+    for v in (0..n).filter(|&v| in_v[v]) {
+        let (i, j) = p.pair(v);
+        base[row_pos[i] * m0 + col_pos[j]] = 0.0;
+    }
+    // Per child: its forced pair's position and the l of its free pairs.
+    let kid_pos: Vec<(usize, usize)> = kids
+        .iter()
+        .map(|&f| {
+            let (i, j) = p.pair(f);
+            (row_pos[i], col_pos[j])
+        })
+        .collect();
+    let mut kid_l = vec![vec![f64::INFINITY; n]; kids.len()];
+    let mut lin_of = vec![0.0; n];
+    let m = m0 - 1;
+    let mut sub = vec![0.0; m * m];
+    let mut w = vec![0.0; n];
+    let mut touched: Vec<usize> = Vec::new();
+    let mut parent = Hungarian::default();
+    let mut work = Hungarian::default();
+    for v in 0..n {
+        if !in_v[v] {
+            continue;
+        }
+        let (vi, vj) = p.pair(v);
+        let (skip_r, skip_c) = (row_pos[vi], col_pos[vj]);
+        let (idx, val) = p.q_row(v);
+        let mut lin = p.c[v];
+        for (&j, &q) in idx.iter().zip(val) {
+            if j == v {
+                lin += q;
+            } else if is_forced[j] {
+                lin += 2.0 * q;
+            } else if in_v[j] && q != 0.0 {
+                w[j] = q;
+                touched.push(j);
+            }
+        }
+        lin_of[v] = lin;
+        // The parent's inner matrix of v: the base without v's row and column.
+        let shift = |t: usize, skip: usize| if t > skip { t - 1 } else { t };
+        let mut at = 0;
+        for r in 0..m0 {
+            if r == skip_r {
+                continue;
+            }
+            let row = &base[r * m0..(r + 1) * m0];
+            for (c, &x) in row.iter().enumerate() {
+                if c != skip_c {
+                    sub[at] = x;
+                    at += 1;
+                }
+            }
+        }
+        for &j in &touched {
+            let (i2, j2) = p.pair(j);
+            let (r, c) = (row_pos[i2], col_pos[j2]);
+            if r != skip_r && c != skip_c {
+                sub[shift(r, skip_r) * m + shift(c, skip_c)] = w[j];
+            }
+        }
+        if parent.solve(m, m, &sub).is_some() {
+            for (t, &f) in kids.iter().enumerate() {
+                let (fr, fc) = kid_pos[t];
+                if fr == skip_r || fc == skip_c {
+                    continue; // v is not free in that child
+                }
+                let inner = if m == 1 {
+                    Some(0.0) // the child leaves v alone in its rows and columns
+                } else {
+                    parent.solve_without(m, &sub, shift(fr, skip_r), shift(fc, skip_c), &mut work)
+                };
+                if let Some(x) = inner {
+                    kid_l[t][v] = lin + 2.0 * w[f] + x;
+                }
+            }
+        }
+        for &j in &touched {
+            w[j] = 0.0;
+        }
+        touched.clear();
+    }
+    // Outer problems: min sum l_v x_v over each child's vertices.
+    let mut out = Vec::with_capacity(kids.len());
+    let mut outer_state = vec![FORBIDDEN; n];
+    let mut lw = vec![0.0; n];
+    for (t, &f) in kids.iter().enumerate() {
+        let (fi, fj) = p.pair(f);
+        let l = std::mem::take(&mut kid_l[t]);
+        for v in 0..n {
+            lw[v] = 0.0;
+            outer_state[v] = if is_forced[v] || v == f {
+                FORCED
+            } else if in_v[v] && l[v].is_finite() {
+                let (i, j) = p.pair(v);
+                debug_assert!(i != fi && j != fj);
+                lw[v] = l[v];
+                FREE
+            } else {
+                FORBIDDEN
+            };
+        }
+        let vertex = p.linear_vertex(&lw, Some(&outer_state))?;
+        out.push(vertex.map(|vertex| Bound {
+            value: constant + lin_of[f] + vertex.value,
+            vertex,
+            l,
+        }));
+    }
+    Ok(Some(out))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::child_bounds;
+    use crate::assign::Constraint;
+    use crate::quadratic::bnb::gl_bound;
+    use crate::quadratic::problem::{Block, QuadraticProblem, FORCED, FREE};
+    use crate::quadratic::Rng;
+
+    /// Every permutation of 0..n.
+    fn permutations(n: usize) -> Vec<Vec<usize>> {
+        if n == 0 {
+            return vec![Vec::new()];
+        }
+        let mut out = Vec::new();
+        for p in permutations(n - 1) {
+            for pos in 0..n {
+                let mut q = p.clone();
+                q.insert(pos, n - 1);
+                out.push(q);
+            }
+        }
+        out
+    }
+
+    /// A square block on a random support (the identity always in it) with random couplings.
+    fn problem(n: usize, rng: &mut Rng, density: f64) -> QuadraticProblem {
+        let (mut rows, mut cols) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in 0..n {
+                if i == j || rng.uniform() < 0.8 {
+                    rows.push(i);
+                    cols.push(j);
+                }
+            }
+        }
+        let nv = rows.len();
+        let c: Vec<f64> = (0..nv)
+            .map(|_| (rng.uniform() * 10.0 - 5.0).round())
+            .collect();
+        let mut q = Vec::new();
+        for a in 0..nv {
+            for b in a..nv {
+                if rng.uniform() < density {
+                    let x = (rng.uniform() * 20.0 - 8.0).round();
+                    q.push((a, b, x));
+                    if a != b {
+                        q.push((b, a, x));
+                    }
+                }
+            }
+        }
+        let blk = Block {
+            n_rows: n,
+            n_cols: n,
+            rows,
+            cols,
+            constraint: Constraint::Rows,
+        };
+        QuadraticProblem::new(vec![blk], c, &q).unwrap()
+    }
+
+    #[test]
+    fn child_bounds_agree_with_gl_bound_and_enumeration() {
+        let mut rng = Rng::new(3);
+        let mut checked = 0;
+        for trial in 0..60 {
+            let n = 3 + trial % 3;
+            let density = [0.3, 0.7, 1.0][trial % 3];
+            let p = problem(n, &mut rng, density);
+            let nv = p.n_vars();
+            let perms: Vec<Vec<usize>> = permutations(n)
+                .into_iter()
+                .filter_map(|perm| {
+                    (0..n)
+                        .map(|i| p.blocks[0].index.get(&(i, perm[i])).copied())
+                        .collect::<Option<Vec<usize>>>()
+                })
+                .collect();
+            // A node: nothing or one pair forced.
+            let mut state = vec![FREE; nv];
+            if trial % 2 == 1 {
+                state[(rng.uniform() * nv as f64) as usize] = FORCED;
+            }
+            let forced: Vec<usize> = (0..nv).filter(|&v| state[v] == FORCED).collect();
+            let clash = |v: usize| {
+                forced.iter().any(|&f| {
+                    let (a, b) = (p.pair(f), p.pair(v));
+                    f == v || a.0 == b.0 || a.1 == b.1
+                })
+            };
+            let kids: Vec<usize> = (0..nv).filter(|&v| !clash(v)).collect();
+            let Some(batch) = child_bounds(&p, &state, &kids).unwrap() else {
+                assert!(n - forced.len() < 2, "the fast path should apply");
+                continue;
+            };
+            for (&f, got) in kids.iter().zip(batch) {
+                let mut st = state.clone();
+                st[f] = FORCED;
+                let want = gl_bound(&p, &st).unwrap();
+                let best = perms
+                    .iter()
+                    .filter(|vars| (0..nv).all(|v| st[v] != FORCED || vars.contains(&v)))
+                    .map(|vars| p.vertex_value(vars))
+                    .fold(f64::INFINITY, f64::min);
+                match (got, want) {
+                    (None, _) => assert!(best.is_infinite(), "empty child has {best}"),
+                    (Some(g), w) => {
+                        assert!(g.value <= best + 1e-9, "bound {} > optimum {best}", g.value);
+                        let w = w.expect("gl_bound finds the child empty");
+                        assert!(g.value >= w.value - 1e-9, "{} < {}", g.value, w.value);
+                        if density == 1.0 {
+                            assert!((g.value - w.value).abs() < 1e-9);
+                        }
+                        assert!(g.vertex.vars.contains(&f));
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 100, "{checked}");
+    }
+}
