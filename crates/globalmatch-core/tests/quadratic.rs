@@ -449,3 +449,120 @@ fn bnb_on_square_blocks_against_enumeration() {
         }
     }
 }
+
+/// Every exchange neighbour of `x` (the moves of the local search, built from their
+/// definition): drop or add a pair (free blocks), replace the selected pairs in conflict with
+/// an unselected one (any selected pair of the block when none conflicts and the cardinality
+/// is fixed), swap the columns of two selected pairs.
+fn neighbours(p: &QuadraticProblem, x: &[usize]) -> Vec<Vec<usize>> {
+    let mut out = Vec::new();
+    let sel = |v: usize| x.contains(&v);
+    let find = |b: usize, i: usize, j: usize| p.block_vars(b).find(|&v| p.pair(v) == (i, j));
+    for b in 0..p.n_blocks() {
+        let free = p.block_k(b).is_none();
+        let chosen: Vec<usize> = x.iter().copied().filter(|&v| p.block_of(v) == b).collect();
+        for v in p.block_vars(b).filter(|&v| !sel(v)) {
+            let (i, j) = p.pair(v);
+            let clash: Vec<usize> = chosen
+                .iter()
+                .copied()
+                .filter(|&a| p.pair(a).0 == i || p.pair(a).1 == j)
+                .collect();
+            let outs: Vec<Vec<usize>> = match (clash.len(), free) {
+                (0, true) => vec![Vec::new()],
+                (0, false) => chosen.iter().map(|&a| vec![a]).collect(),
+                (1, _) => vec![clash.clone()],
+                (_, true) => vec![clash.clone()],
+                _ => Vec::new(),
+            };
+            for o in outs {
+                let mut y: Vec<usize> = x.iter().copied().filter(|a| !o.contains(a)).collect();
+                y.push(v);
+                out.push(y);
+            }
+        }
+        if free {
+            for &a in &chosen {
+                out.push(x.iter().copied().filter(|&w| w != a).collect());
+            }
+        }
+        for &a in &chosen {
+            for &c in &chosen {
+                let ((r1, c1), (r2, c2)) = (p.pair(a), p.pair(c));
+                if a < c {
+                    if let (Some(a2), Some(b2)) = (find(b, r1, c2), find(b, r2, c1)) {
+                        let mut y: Vec<usize> =
+                            x.iter().copied().filter(|&w| w != a && w != c).collect();
+                        y.push(a2);
+                        y.push(b2);
+                        out.push(y);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn frank_wolfe_ends_at_an_exchange_local_optimum() {
+    let stop = Stopper::new(None, &never);
+    let mut rng = globalmatch_core::quadratic::Rng::new(11);
+    for trial in 0..30 {
+        let mut blocks = Vec::new();
+        for b in 0..2 {
+            let (n1, n2) = (3 + (trial + b) % 3, 5);
+            let (mut rows, mut cols) = (Vec::new(), Vec::new());
+            for i in 0..n1 {
+                for j in 0..n2 {
+                    if i == j || rng.uniform() < 0.5 {
+                        rows.push(i);
+                        cols.push(j);
+                    }
+                }
+            }
+            let constraint = match (trial + b) % 3 {
+                0 => Constraint::Free,
+                1 => Constraint::Exact(Some(2)),
+                _ => Constraint::Rows,
+            };
+            blocks.push(Block {
+                n_rows: n1,
+                n_cols: n2,
+                rows,
+                cols,
+                constraint,
+            });
+        }
+        let n: usize = blocks.iter().map(|b| b.rows.len()).sum();
+        let c: Vec<f64> = (0..n).map(|_| rng.uniform() * 2.0 - 1.5).collect();
+        let mut q = Vec::new();
+        for a in 0..n {
+            for b in a..n {
+                if rng.uniform() < 0.15 {
+                    let v = rng.uniform() * 2.0 - 1.0;
+                    q.push((a, b, v));
+                    if a != b {
+                        q.push((b, a, v));
+                    }
+                }
+            }
+        }
+        let p = QuadraticProblem::new(blocks, c, &q).unwrap();
+        let opts = FwOptions {
+            n_starts: 3,
+            seed: trial as u64,
+            ..FwOptions::default()
+        };
+        let fw = frank_wolfe(&p, &opts, &stop).unwrap();
+        assert!(p.is_vertex(&fw.vars));
+        assert!((p.vertex_value(&fw.vars) - fw.value).abs() < 1e-9);
+        for y in neighbours(&p, &fw.vars) {
+            assert!(p.is_vertex(&y), "trial {trial}: bad neighbour {y:?}");
+            let vy = p.vertex_value(&y);
+            assert!(vy >= fw.value - 1e-9, "trial {trial}: {vy} < {}", fw.value);
+        }
+        // Deterministic: the same input gives the same output.
+        assert_eq!(frank_wolfe(&p, &opts, &stop).unwrap(), fw);
+    }
+}

@@ -5,9 +5,12 @@
 //! assignment `y = argmin g^T y` over the polytope is a vertex, and because `J_eps` is concave,
 //! `J(y) = J_eps(y) <= J_eps(x) + g^T (y - x) < J(x)` whenever `g^T y < g^T x`: each step moves
 //! from vertex to vertex and strictly descends; it stops at a vertex that is a KKT point of
-//! `J_eps`. Between Frank-Wolfe phases, a local search applies the best improving exchange
-//! between adjacent vertices (two matched pairs swap their columns; a matched pair moves to a
-//! free row or column; in a free block a pair is added or removed) until none improves.
+//! `J_eps`. Between Frank-Wolfe phases, a local search applies improving exchanges between
+//! adjacent vertices (two matched pairs swap their columns; a matched pair moves to a free row
+//! or column; in a free block a pair is added or removed) until none improves: passes over the
+//! variables in order, each taking the best move that its variable takes part in, with
+//! `h = c + 2 Q x` updated along the `Q` rows of the flipped pairs (a pass costs about the
+//! support and `Q` entries it touches).
 //! Starts: the vertex minimising the linear part at vertices (`c_i + Q_ii`), then vertices
 //! minimising random linear costs drawn from the seeded generator.
 
@@ -178,21 +181,23 @@ impl<'p> State<'p> {
         }
     }
 
-    /// Change of `J` when the variables `out` leave and `inn` enter.
+    /// Change of `J` when the selected variables `out` leave and the unselected `inn` enter:
+    /// `h^T d + d^T Q d` for the move `d` (`h = c + 2 Q x`).
     fn delta(&self, out: &[usize], inn: &[usize]) -> f64 {
         let p = self.p;
         let mut d = 0.0;
-        let moves: Vec<(usize, f64)> = out
-            .iter()
-            .map(|&v| (v, -1.0))
-            .chain(inn.iter().map(|&v| (v, 1.0)))
-            .collect();
-        for &(v, s) in &moves {
-            d += s * self.h[v];
+        for &v in inn {
+            d += self.h[v];
         }
-        for &(v, s) in &moves {
-            for &(w, t) in &moves {
-                d += s * t * p.q_entry(v, w);
+        for &v in out {
+            d -= self.h[v];
+        }
+        let sign = |t: usize| if t < out.len() { -1.0 } else { 1.0 };
+        let moves = || out.iter().chain(inn).copied().enumerate();
+        for (t, v) in moves() {
+            d += p.q_entry(v, v);
+            for (u, w) in moves().skip(t + 1) {
+                d += 2.0 * sign(t) * sign(u) * p.q_entry(v, w);
             }
         }
         d
@@ -212,92 +217,105 @@ impl<'p> State<'p> {
         (0..self.x.len()).filter(|&v| self.x[v]).collect()
     }
 
-    /// One best-improvement sweep over all exchange moves; returns whether it moved.
-    fn improve(&mut self, tol: f64) -> bool {
+    /// One pass over the variables in order: for each, the best exchange move it takes part
+    /// in is applied at once when it improves by more than `tol`. Moves: a selected pair
+    /// swaps columns with the selected pair of another column of its row (both new pairs in
+    /// the support); an unselected pair replaces the selected pair of its row or column (in a
+    /// free block, the pairs of both), or, when its row and column are both free, is added
+    /// (free block) or traded for any selected pair (fixed cardinality); in a free block a
+    /// selected pair is dropped. A pass costs the support and `Q` entries it touches (about
+    /// linear in the problem size), not the square of the number of pairs. Returns whether
+    /// it moved.
+    fn pass(&mut self, tol: f64) -> bool {
         let p = self.p;
-        let mut best: (f64, Vec<usize>, Vec<usize>) = (-tol, Vec::new(), Vec::new());
+        let mut moved = false;
         for b in 0..p.n_blocks() {
             let blk = &p.blocks[b];
-            let range = p.block_vars(b);
-            let selected: Vec<usize> = range.clone().filter(|&v| self.x[v]).collect();
-            // Swaps of columns between two selected pairs.
-            for (t, &a) in selected.iter().enumerate() {
-                let (r1, c1) = p.pair(a);
-                for &bv in &selected[t + 1..] {
-                    let (r2, c2) = p.pair(bv);
-                    let (Some(&a2), Some(&b2)) =
-                        (blk.index.get(&(r1, c2)), blk.index.get(&(r2, c1)))
-                    else {
-                        continue;
-                    };
-                    let (a2, b2) = (a2 + range.start, b2 + range.start);
-                    let d = self.delta(&[a, bv], &[a2, b2]);
-                    if d < best.0 {
-                        best = (d, vec![a, bv], vec![a2, b2]);
-                    }
-                }
-            }
-            // Replace one selected pair by a pair on free row/column (or its own row/column).
-            for v in range.clone() {
+            let off = p.offsets[b];
+            let free = blk.k.is_none();
+            for e in 0..blk.rows.len() {
+                let v = off + e;
+                let (i, j) = (blk.rows[e], blk.cols[e]);
+                let mut best = Move::none(tol);
                 if self.x[v] {
-                    continue;
-                }
-                let (i, j) = p.pair(v);
-                let ri = self.row_var[b][i];
-                let cj = self.col_var[b][j];
-                let out: Vec<usize> = match (ri, cj) {
-                    (None, None) => {
-                        if blk.k.is_none() {
-                            // Free block: add the pair.
-                            let d = self.delta(&[], &[v]);
-                            if d < best.0 {
-                                best = (d, Vec::new(), vec![v]);
-                            }
-                            // Or trade it for any selected pair.
-                            Vec::new()
-                        } else {
-                            // Same cardinality: trade it for any selected pair.
-                            for &a in &selected {
-                                let d = self.delta(&[a], &[v]);
-                                if d < best.0 {
-                                    best = (d, vec![a], vec![v]);
-                                }
-                            }
+                    if free {
+                        best.offer(self.delta(&[v], &[]), &[v], &[]);
+                    }
+                    let row = &blk.row_pairs[blk.row_start[i]..blk.row_start[i + 1]];
+                    for &e2 in row {
+                        let j2 = blk.cols[e2];
+                        if j2 == j {
                             continue;
                         }
-                    }
-                    (Some(a), None) | (None, Some(a)) => vec![a],
-                    (Some(a), Some(c)) => {
-                        if blk.k.is_none() {
-                            vec![a, c]
-                        } else {
+                        let Some(w) = self.col_var[b][j2] else {
                             continue;
+                        };
+                        let i2 = blk.rows[w - off];
+                        let Some(&e3) = blk.index.get(&(i2, j)) else {
+                            continue;
+                        };
+                        let (out, inn) = ([v, w], [off + e2, off + e3]);
+                        best.offer(self.delta(&out, &inn), &out, &inn);
+                    }
+                } else {
+                    match (self.row_var[b][i], self.col_var[b][j]) {
+                        (None, None) if free => best.offer(self.delta(&[], &[v]), &[], &[v]),
+                        (None, None) => {
+                            for a in self.row_var[b].iter().flatten() {
+                                best.offer(self.delta(&[*a], &[v]), &[*a], &[v]);
+                            }
                         }
+                        (Some(a), None) | (None, Some(a)) => {
+                            best.offer(self.delta(&[a], &[v]), &[a], &[v]);
+                        }
+                        (Some(a), Some(c)) if free => {
+                            best.offer(self.delta(&[a, c], &[v]), &[a, c], &[v]);
+                        }
+                        (Some(_), Some(_)) => {}
                     }
-                };
-                if out.is_empty() {
-                    continue;
                 }
-                let d = self.delta(&out, &[v]);
-                if d < best.0 {
-                    best = (d, out, vec![v]);
-                }
-            }
-            if blk.k.is_none() {
-                for &a in &selected {
-                    let d = self.delta(&[a], &[]);
-                    if d < best.0 {
-                        best = (d, vec![a], Vec::new());
-                    }
+                if best.d < -tol {
+                    let (out, inn) = (
+                        best.out[..best.n_out].to_vec(),
+                        best.inn[..best.n_in].to_vec(),
+                    );
+                    self.apply(&out, &inn, best.d);
+                    moved = true;
                 }
             }
         }
-        if best.1.is_empty() && best.2.is_empty() {
-            return false;
+        moved
+    }
+}
+
+/// The best exchange move seen so far (at most two pairs leave and two enter).
+struct Move {
+    d: f64,
+    out: [usize; 2],
+    n_out: usize,
+    inn: [usize; 2],
+    n_in: usize,
+}
+
+impl Move {
+    fn none(tol: f64) -> Self {
+        Move {
+            d: -tol,
+            out: [0; 2],
+            n_out: 0,
+            inn: [0; 2],
+            n_in: 0,
         }
-        let (d, out, inn) = best;
-        self.apply(&out, &inn, d);
-        true
+    }
+
+    fn offer(&mut self, d: f64, out: &[usize], inn: &[usize]) {
+        if d < self.d {
+            self.d = d;
+            self.n_out = out.len();
+            self.n_in = inn.len();
+            self.out[..out.len()].copy_from_slice(out);
+            self.inn[..inn.len()].copy_from_slice(inn);
+        }
     }
 }
 
@@ -345,10 +363,8 @@ pub(crate) fn local_search(
     stop: &Stopper<'_>,
 ) -> (Vec<usize>, f64) {
     let mut s = State::new(p, vars);
-    let mut it = 0usize;
-    while s.improve(tol) {
-        it += 1;
-        if it % 16 == 0 && stop.should_stop() {
+    while s.pass(tol) {
+        if stop.should_stop() {
             break;
         }
     }

@@ -38,6 +38,10 @@ pub(crate) struct BlockData {
     /// `Some(k)`: exactly `k` pairs (every row matched is `k = n_rows`); `None`: free.
     pub k: Option<usize>,
     pub index: HashMap<(usize, usize), usize>,
+    /// The block's pairs by row: `row_pairs[row_start[i]..row_start[i + 1]]` are the entries
+    /// (indices into `rows` / `cols`) of row `i`, by increasing column.
+    pub row_start: Vec<usize>,
+    pub row_pairs: Vec<usize>,
 }
 
 /// The per-variable state of a branch-and-bound node (or of a restricted linear solve).
@@ -137,6 +141,15 @@ impl QuadraticProblem {
                     })
                 }
             };
+            let mut row_pairs: Vec<usize> = (0..blk.rows.len()).collect();
+            row_pairs.sort_unstable_by_key(|&e| (blk.rows[e], blk.cols[e]));
+            let mut row_start = vec![0usize; blk.n_rows + 1];
+            for &i in &blk.rows {
+                row_start[i + 1] += 1;
+            }
+            for i in 0..blk.n_rows {
+                row_start[i + 1] += row_start[i];
+            }
             var_block.extend(std::iter::repeat_n(b, blk.rows.len()));
             offsets.push(offsets[b] + blk.rows.len());
             data.push(BlockData {
@@ -146,6 +159,8 @@ impl QuadraticProblem {
                 cols: blk.cols,
                 k,
                 index,
+                row_start,
+                row_pairs,
             });
         }
         let n = var_block.len();
