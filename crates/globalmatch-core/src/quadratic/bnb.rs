@@ -456,15 +456,17 @@ pub(crate) fn with_reformulation(
     stop: &Stopper<'_>,
     inner: ExactMethod,
 ) -> Result<QuadraticSolution> {
-    match reformulate(p, opts.reformulate, stop)? {
+    // The incumbent first: the rounds of the reformulation stop once its bound is close.
+    let fw = frank_wolfe(p, &opts.fw, stop)?;
+    let close = opts.tol * fw.value.abs().max(1.0);
+    match reformulate(p, opts.reformulate, stop, Some((fw.value, close)))? {
         Some((q, _)) => {
-            let fw = frank_wolfe(p, &opts.fw, stop)?;
             let mut s = inner(&q, opts, stop, Some(fw.vars))?;
             s.objective = p.vertex_value(&s.vars);
             s.lower_bound = s.lower_bound.min(s.objective);
             Ok(s)
         }
-        None => inner(p, opts, stop, None),
+        None => inner(p, opts, stop, Some(fw.vars)),
     }
 }
 

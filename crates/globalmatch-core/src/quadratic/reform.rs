@@ -18,13 +18,21 @@ use crate::error::Result;
 /// Largest number of variables reformulated (the dense coupling matrix has `n^2` entries).
 const MAX_VARS: usize = 1600;
 
-/// The reformulated problem after at most `rounds` rounds (stopping when a round adds less
-/// than 1e-6 relative to the bound), with the number of rounds applied; `None` when the problem
-/// is not a single full-permutation block on a full support, is too large, or does not gain.
+/// A round that raises the bound by less than this fraction of the remaining gap to the
+/// incumbent ends the rounds: later rounds gain less and less, and each costs about as much as
+/// a few branch-and-bound nodes.
+const MIN_GAIN: f64 = 0.01;
+
+/// The reformulated problem after at most `rounds` rounds, with the number of rounds applied;
+/// `None` when the problem is not a single full-permutation block on a full support, is too
+/// large, or does not gain. The rounds stop when one adds less than 1e-6 relative to the
+/// bound, or, given the value of an incumbent vertex, when the bound comes within `close` of it
+/// (the search then ends at the root) or a round closes less than [`MIN_GAIN`] of the gap.
 pub(crate) fn reformulate(
     p: &QuadraticProblem,
     rounds: usize,
     stop: &Stopper<'_>,
+    incumbent: Option<(f64, f64)>,
 ) -> Result<Option<(QuadraticProblem, usize)>> {
     if p.n_blocks() != 1 || rounds == 0 {
         return Ok(None);
@@ -96,7 +104,7 @@ pub(crate) fn reformulate(
         if n_rounds > 0 && bound <= best + 1e-6 * best.abs().max(1.0) {
             break;
         }
-        best = bound;
+        let last = std::mem::replace(&mut best, bound);
         n_rounds += 1;
         c.copy_from_slice(&l);
         for a in 0..nv {
@@ -104,6 +112,12 @@ pub(crate) fn reformulate(
                 let x = 0.5 * (r_mat[a * nv + b] + r_mat[b * nv + a]);
                 q[a * nv + b] = x;
                 q[b * nv + a] = x;
+            }
+        }
+        if let Some((inc, close)) = incumbent {
+            let stalled = n_rounds > 1 && bound - last < MIN_GAIN * (inc - last);
+            if bound >= inc - close || stalled {
+                break;
             }
         }
     }
