@@ -31,7 +31,7 @@ use super::frank_wolfe::{frank_wolfe, local_search, FwOptions, Stopper};
 use super::lap::Hungarian;
 use super::problem::{LinearVertex, QuadraticProblem, FORBIDDEN, FORCED, FREE};
 use super::reform::reformulate;
-use super::warm::child_bounds;
+use super::warm::{child_bounds, InnerStates};
 use crate::error::Result;
 
 /// How a solve ended.
@@ -351,7 +351,12 @@ struct Node {
     unmatched: Option<Vec<usize>>,
     /// The vertex of the node's bound (a start for the local search when expanded).
     vertex: Vec<usize>,
+    /// The node's solved inner problems, when kept (warm starts of its children).
+    inner: Option<InnerStates>,
 }
+
+/// Heap bytes of inner states kept in open nodes at most.
+const STATES_BUDGET: usize = 64 << 20;
 
 min_first_order!(Node, bound, seq);
 
@@ -535,13 +540,17 @@ fn search(
                     children,
                     unmatched,
                     vertex: Vec::new(),
+                    inner: None,
                 });
                 seq += 1;
             }
         }
     }
 
-    'search: while let Some(node) = heap.pop() {
+    let mut kept_bytes = 0usize;
+    'search: while let Some(mut node) = heap.pop() {
+        let cached = node.inner.take();
+        kept_bytes -= cached.as_ref().map_or(0, InnerStates::bytes);
         if node.bound >= inc - tol_abs(inc) {
             heap.clear();
             break;
@@ -576,7 +585,11 @@ fn search(
         }
         // All the children's bounds at once when the warm-started path applies.
         let mut batch = match node.unmatched {
-            None => child_bounds(p, &node.state, &kid_vars)?.map(|b| b.into_iter()),
+            None => {
+                let keep = kept_bytes < STATES_BUDGET;
+                child_bounds(p, &node.state, &kid_vars, cached.as_ref(), keep)?
+                    .map(|b| b.into_iter())
+            }
             Some(_) => None,
         };
         if let Some(row) = &node.unmatched {
@@ -605,9 +618,9 @@ fn search(
             nodes += 1;
             let bound = match batch.as_mut() {
                 Some(it) => it.next().flatten(),
-                None => gl_bound(p, &st)?,
+                None => gl_bound(p, &st)?.map(|b| (b, None)),
             };
-            let Some(b) = bound else {
+            let Some((b, inner)) = bound else {
                 continue;
             };
             let value = b.value.max(pb).max(node.bound);
@@ -621,6 +634,8 @@ fn search(
             }
             match branching(p, &st, &b, inc - tol_abs(inc)) {
                 Some((children, unmatched)) => {
+                    let inner = inner.filter(|x| kept_bytes + x.bytes() <= STATES_BUDGET);
+                    kept_bytes += inner.as_ref().map_or(0, InnerStates::bytes);
                     heap.push(Node {
                         bound: value,
                         seq,
@@ -628,6 +643,7 @@ fn search(
                         children,
                         unmatched,
                         vertex: b.vertex.vars,
+                        inner,
                     });
                     seq += 1;
                 }

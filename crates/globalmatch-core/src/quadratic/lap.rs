@@ -188,6 +188,42 @@ impl Hungarian {
         Some(total)
     }
 
+    /// Appends the square solution held (size `n`) with row `r_del` and column `c_del` taken
+    /// out (as [`Hungarian::solve_without`] leaves it in `work`) to `u`, `v` and `p` (the row
+    /// of each column), in the coordinates of the smaller problem, from 0.
+    pub(crate) fn export_without(
+        &self,
+        n: usize,
+        r_del: usize,
+        c_del: usize,
+        u: &mut Vec<f64>,
+        v: &mut Vec<f64>,
+        p: &mut Vec<u16>,
+    ) {
+        let (r, s) = (r_del + 1, c_del + 1);
+        u.extend((1..=n).filter(|&i| i != r).map(|i| self.u[i]));
+        for j in (1..=n).filter(|&j| j != s) {
+            v.push(self.v[j]);
+            let i = self.p[j];
+            debug_assert!(i != 0 && i != r);
+            p.push((if i > r { i - 2 } else { i - 1 }) as u16);
+        }
+    }
+
+    /// Loads a solution of an `n x n` problem (potentials and the row of each column, from 0)
+    /// as if [`Hungarian::solve`] had found it.
+    pub(crate) fn load(&mut self, u: &[f64], v: &[f64], p: &[u16]) {
+        self.u.clear();
+        self.u.push(0.0);
+        self.u.extend_from_slice(u);
+        self.v.clear();
+        self.v.push(0.0);
+        self.v.extend_from_slice(v);
+        self.p.clear();
+        self.p.push(0);
+        self.p.extend(p.iter().map(|&i| usize::from(i) + 1));
+    }
+
     /// Row and column potentials of the last [`Hungarian::solve`]: `a_ij - u_i - v_j >= 0` on
     /// every pair, with equality on the matched pairs (indices from 0).
     pub(crate) fn duals(&self) -> (&[f64], &[f64]) {
@@ -252,6 +288,21 @@ mod tests {
                         let want = fresh.solve(n - 1, n - 1, &sub);
                         let got = h.solve_without(n, &a, r, c, &mut work);
                         assert_eq!(got, want, "n {n} r {r} c {c} a {a:?}");
+                        if got.is_none() || n < 3 {
+                            continue;
+                        }
+                        // The exported solution, loaded again, starts the next removal.
+                        let (mut u, mut v, mut p) = (Vec::new(), Vec::new(), Vec::new());
+                        work.export_without(n, r, c, &mut u, &mut v, &mut p);
+                        let mut loaded = Hungarian::default();
+                        loaded.load(&u, &v, &p);
+                        let m = n - 1;
+                        let sub2: Vec<f64> = (1..m)
+                            .flat_map(|i| (1..m).map(move |j| (i, j)))
+                            .map(|(i, j)| sub[i * m + j])
+                            .collect();
+                        let want2 = fresh.solve(m - 1, m - 1, &sub2);
+                        assert_eq!(loaded.solve_without(m, &sub, 0, 0, &mut work), want2);
                     }
                 }
             }

@@ -13,13 +13,49 @@ use super::lap::Hungarian;
 use super::problem::{QuadraticProblem, FORBIDDEN, FORCED, FREE};
 use crate::error::Result;
 
+/// The solved inner problems of a node's free pairs, for its own children to start from
+/// (saving the node's full solves when it is expanded).
+pub(crate) struct InnerStates {
+    /// Size of each inner problem.
+    m: usize,
+    /// Per variable, its slot in the arrays (`u32::MAX`: not free, or no completion).
+    slot: Vec<u32>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    p: Vec<u16>,
+}
+
+impl InnerStates {
+    fn new(n: usize, m: usize) -> Self {
+        InnerStates {
+            m,
+            slot: vec![u32::MAX; n],
+            u: Vec::new(),
+            v: Vec::new(),
+            p: Vec::new(),
+        }
+    }
+
+    /// Heap bytes held.
+    pub(crate) fn bytes(&self) -> usize {
+        self.slot.len() * 4 + self.u.len() * 8 + self.v.len() * 8 + self.p.len() * 2
+    }
+}
+
+/// A child's bound and, when asked for, its inner states.
+pub(crate) type ChildBound = (Bound, Option<InnerStates>);
+
 /// The bound of each child of `state` that forces one of `kids` (`None`: the child is empty),
 /// or `None` when the fast path does not apply (then the caller bounds each child alone).
+/// `cached`: the node's own inner states (from its parent's expansion), else they are solved
+/// here; `keep`: also return each child's inner states.
 pub(crate) fn child_bounds(
     p: &QuadraticProblem,
     state: &[u8],
     kids: &[usize],
-) -> Result<Option<Vec<Option<Bound>>>> {
+    cached: Option<&InnerStates>,
+    keep: bool,
+) -> Result<Option<Vec<Option<ChildBound>>>> {
     if p.n_blocks() != 1 || kids.is_empty() {
         return Ok(None);
     }
@@ -94,6 +130,10 @@ pub(crate) fn child_bounds(
         })
         .collect();
     let mut kid_l = vec![vec![f64::INFINITY; n]; kids.len()];
+    let cached = cached.filter(|c| c.m + 1 == m0 && c.slot.len() == n);
+    let mut kid_states: Vec<Option<InnerStates>> = (0..kids.len())
+        .map(|_| (keep && m0 >= 3).then(|| InnerStates::new(n, m0 - 2)))
+        .collect();
     let mut lin_of = vec![0.0; n];
     let m = m0 - 1;
     let mut sub = vec![0.0; m * m];
@@ -142,7 +182,19 @@ pub(crate) fn child_bounds(
                 sub[shift(r, skip_r) * m + shift(c, skip_c)] = w[j];
             }
         }
-        if parent.solve(m, m, &sub).is_some() {
+        let solved = match cached {
+            Some(st) => {
+                let t = st.slot[v];
+                if t != u32::MAX {
+                    let at = t as usize * m;
+                    let r = at..at + m;
+                    parent.load(&st.u[r.clone()], &st.v[r.clone()], &st.p[r]);
+                }
+                t != u32::MAX
+            }
+            None => parent.solve(m, m, &sub).is_some(),
+        };
+        if solved {
             for (t, &f) in kids.iter().enumerate() {
                 let (fr, fc) = kid_pos[t];
                 if fr == skip_r || fc == skip_c {
@@ -155,6 +207,12 @@ pub(crate) fn child_bounds(
                 };
                 if let Some(x) = inner {
                     kid_l[t][v] = lin + 2.0 * w[f] + x;
+                    if let Some(ks) = kid_states[t].as_mut() {
+                        ks.slot[v] = (ks.u.len() / ks.m.max(1)) as u32;
+                        let (r, c) = (shift(fr, skip_r), shift(fc, skip_c));
+                        let src = if m == 1 { &parent } else { &work };
+                        src.export_without(m, r, c, &mut ks.u, &mut ks.v, &mut ks.p);
+                    }
                 }
             }
         }
@@ -184,10 +242,14 @@ pub(crate) fn child_bounds(
             };
         }
         let vertex = p.linear_vertex(&lw, Some(&outer_state))?;
-        out.push(vertex.map(|vertex| Bound {
-            value: constant + lin_of[f] + vertex.value,
-            vertex,
-            l,
+        let states = kid_states[t].take();
+        out.push(vertex.map(|vertex| {
+            let b = Bound {
+                value: constant + lin_of[f] + vertex.value,
+                vertex,
+                l,
+            };
+            (b, states)
         }));
     }
     Ok(Some(out))
@@ -284,7 +346,7 @@ mod tests {
                 })
             };
             let kids: Vec<usize> = (0..nv).filter(|&v| !clash(v)).collect();
-            let Some(batch) = child_bounds(&p, &state, &kids).unwrap() else {
+            let Some(batch) = child_bounds(&p, &state, &kids, None, false).unwrap() else {
                 assert!(n - forced.len() < 2, "the fast path should apply");
                 continue;
             };
@@ -299,7 +361,7 @@ mod tests {
                     .fold(f64::INFINITY, f64::min);
                 match (got, want) {
                     (None, _) => assert!(best.is_infinite(), "empty child has {best}"),
-                    (Some(g), w) => {
+                    (Some((g, _)), w) => {
                         assert!(g.value <= best + 1e-9, "bound {} > optimum {best}", g.value);
                         let w = w.expect("gl_bound finds the child empty");
                         assert!(g.value >= w.value - 1e-9, "{} < {}", g.value, w.value);
@@ -313,5 +375,42 @@ mod tests {
             }
         }
         assert!(checked > 100, "{checked}");
+    }
+
+    #[test]
+    fn kept_inner_states_give_the_same_grandchildren_bounds() {
+        let mut rng = Rng::new(5);
+        let mut compared = 0;
+        for trial in 0..30 {
+            let p = problem(5 + trial % 2, &mut rng, [0.5, 1.0][trial % 2]);
+            let nv = p.n_vars();
+            let root = vec![FREE; nv];
+            let kids: Vec<usize> = (0..nv).collect();
+            let batch = child_bounds(&p, &root, &kids, None, true).unwrap().unwrap();
+            for (&f, kid) in kids.iter().zip(batch) {
+                let Some((_, Some(states))) = kid else {
+                    continue;
+                };
+                let mut st = root.clone();
+                st[f] = FORCED;
+                let (fi, fj) = p.pair(f);
+                let grand: Vec<usize> = (0..nv)
+                    .filter(|&v| p.pair(v).0 != fi && p.pair(v).1 != fj)
+                    .collect();
+                let warm = child_bounds(&p, &st, &grand, Some(&states), false).unwrap();
+                let cold = child_bounds(&p, &st, &grand, None, false).unwrap();
+                for (a, b) in warm.unwrap().into_iter().zip(cold.unwrap()) {
+                    match (a, b) {
+                        (None, None) => {}
+                        (Some((a, _)), Some((b, _))) => {
+                            assert!((a.value - b.value).abs() < 1e-9, "{} {}", a.value, b.value);
+                            compared += 1;
+                        }
+                        _ => panic!("kept and fresh states disagree on an empty child"),
+                    }
+                }
+            }
+        }
+        assert!(compared > 500, "{compared}");
     }
 }
