@@ -579,7 +579,8 @@ def solve_quadratic(
         For ``"bnb"`` and ``"ranking"`` on a single full-permutation block (square, every row
         matched, full support, up to 1600 variables, as QAPs): first apply up to 50 rounds of
         the dual reformulation of Carraresi & Malucelli, an objective equal at every vertex
-        whose Gilmore-Lawler bounds are larger.
+        whose Gilmore-Lawler bounds are larger (the rounds stop early once one closes less
+        than 1% of the gap to the Frank-Wolfe incumbent).
     tol : float, default 1e-9
         Relative gap at which the search stops as optimal.
 
@@ -611,8 +612,9 @@ def solve_quadratic(
     :math:`\sum \alpha + \sum \beta` into :math:`c_v` and leave reduced couplings
     :math:`R_{vj} \ge 0`, replaced by :math:`(R + R^T) / 2`; the value at every vertex is
     unchanged (every row and column is matched once) and the bound never decreases.
-    Branching on the undecided row with fewest children surviving the
-    reduced-cost test; incumbents from Frank-Wolfe and from every bound's vertex improved by
+    Branching on the undecided row (or, when every column is matched, column) with fewest
+    children surviving the reduced-cost test; on a square block the children's inner problems
+    are warm-started from the parent's (one augmenting path each); incumbents from Frank-Wolfe and from every bound's vertex improved by
     local search. The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
     incumbent and bound with ``status="interrupted"``.
 
