@@ -26,6 +26,7 @@ mod problem;
 pub mod ranking;
 mod reform;
 pub mod trinocular;
+mod warm;
 
 pub use bnb::{branch_and_bound, BnbOptions, QuadraticSolution, Status};
 pub use frank_wolfe::{frank_wolfe, FwOptions, FwResult, Rng, Stopper};
