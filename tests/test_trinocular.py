@@ -440,6 +440,9 @@ def test_read_vgg_views_errors(tmp_path):
     (tmp_path / "2D" / "001.corners").write_text("1 2\n3 4\n")
     with pytest.raises(ValueError, match="missing camera file"):
         read_vgg_views(tmp_path)
+    (tmp_path / "2D" / "001.P").write_text("1 0 0 0\n0 1 x 0\n0 0 1 0\n")
+    with pytest.raises(ValueError, match=r"001\.P: not a matrix of numbers"):
+        read_vgg_views(tmp_path)
     (tmp_path / "2D" / "001.P").write_text("1 0 0 0\n0 1 0 0\n0 0 1 0\n")
     (tmp_path / "2D" / "nview-corners").write_text("0\n5\n")
     with pytest.raises(ValueError, match="nview-corners:2: index 5 is out of range"):

@@ -576,7 +576,10 @@ def read_vgg_views(path: str | os.PathLike[str]) -> MultiView:
         cam_file = two_d / f"{name}.P"
         if not cam_file.is_file():
             raise ValueError(f"`path`: missing camera file {cam_file}")
-        cam = np.loadtxt(cam_file, dtype=np.float64, ndmin=2)
+        try:
+            cam = np.loadtxt(cam_file, dtype=np.float64, ndmin=2)
+        except ValueError as exc:
+            raise ValueError(f"{cam_file}: not a matrix of numbers ({exc})") from None
         if cam.shape != (3, 4):
             raise ValueError(f"{cam_file}: expected a 3 x 4 matrix, got shape {cam.shape}")
         cameras.append(cam)
