@@ -561,6 +561,7 @@ struct Relaxed {
 struct Scratch {
     w: Vec<f64>,
     arg: Vec<usize>,
+    c23b: Vec<f64>,
     edges: Vec<(usize, usize, f64)>,
     /// The best pair `e` (or `usize::MAX`) to go with each pair `f`.
     e_of_f: Vec<usize>,
@@ -573,6 +574,7 @@ impl Scratch {
         Scratch {
             w: Vec::new(),
             arg: Vec::new(),
+            c23b: Vec::new(),
             edges: Vec::new(),
             e_of_f: vec![usize::MAX; p.pairs23.len()],
             e_alone: vec![usize::MAX; p.n[1]],
@@ -591,32 +593,37 @@ impl TrinocularProblem {
             let ny = ys.len();
             let forced = state.forced_b[b];
             let tb = &self.t[self.t_start[b]..self.t_start[b + 1]];
+            // w[jy], jy < ny: the best option with pair ys[jy]; w[ny]: without a pair of
+            // views 2-3. Ties keep "no pair of views 1-2", then the first pair.
+            let none = if forced == usize::MAX {
+                0.0
+            } else {
+                f64::INFINITY
+            };
             s.w.clear();
+            s.w.extend(ys.iter().map(|&f| none + self.c23[f]));
+            s.w.push(none);
             s.arg.clear();
-            // jy < ny: with pair ys[jy]; jy == ny: without a pair of views 2-3.
-            for jy in 0..=ny {
-                let c23 = if jy < ny { self.c23[ys[jy]] } else { 0.0 };
-                let mut best = if forced == usize::MAX {
-                    c23
-                } else {
-                    f64::INFINITY
-                };
-                let mut arg = usize::MAX;
-                for (ix, &e) in xs.iter().enumerate() {
-                    if !state.allowed[e] {
-                        continue;
-                    }
-                    let mut v = self.c12[e] + mu[self.pairs12[e].0] + c23;
-                    if jy < ny {
-                        v += tb[ix * ny + jy];
-                    }
-                    if v < best {
-                        best = v;
-                        arg = e;
+            s.arg.resize(ny + 1, usize::MAX);
+            s.c23b.clear();
+            s.c23b.extend(ys.iter().map(|&f| self.c23[f]));
+            for (ix, &e) in xs.iter().enumerate() {
+                if !state.allowed[e] {
+                    continue;
+                }
+                let ce = self.c12[e] + mu[self.pairs12[e].0];
+                let row = &tb[ix * ny..(ix + 1) * ny];
+                for (jy, (&c23, &t)) in s.c23b.iter().zip(row).enumerate() {
+                    let v = ce + c23 + t;
+                    if v < s.w[jy] {
+                        s.w[jy] = v;
+                        s.arg[jy] = e;
                     }
                 }
-                s.w.push(best);
-                s.arg.push(arg);
+                if ce < s.w[ny] {
+                    s.w[ny] = ce;
+                    s.arg[ny] = e;
+                }
             }
             let base = s.w[ny];
             value += base;
@@ -669,6 +676,10 @@ impl TrinocularProblem {
     }
 }
 
+/// Smallest subgradient step factor below the root (the search branches once steps are
+/// this small).
+const MIN_THETA: f64 = 1e-2;
+
 /// An open node: the bound of its parent (or its own), its decisions and warm-start multipliers.
 struct Node {
     bound: f64,
@@ -713,6 +724,40 @@ impl Search<'_> {
         Ok(())
     }
 
+    /// Improves the incumbent from a relaxed solution: descent from its `y`, and from its `x`
+    /// repaired (a point of view 1 used by several pairs keeps the cheapest one with the `y`
+    /// pair through its `b`).
+    fn improve_relaxed(&mut self, r: &Relaxed) -> Result<()> {
+        let p = self.p;
+        self.improve(r.y.clone())?;
+        let mut y_of_b = vec![usize::MAX; p.n[1]];
+        for &f in &r.y {
+            y_of_b[p.pairs23[f].0] = f;
+        }
+        let mut keep = vec![usize::MAX; p.n[0]];
+        let mut keep_cost = vec![f64::INFINITY; p.n[0]];
+        for &e in &r.x {
+            let (a, b) = p.pairs12[e];
+            let f = y_of_b[b];
+            let w = p.c12[e]
+                + if f == usize::MAX {
+                    0.0
+                } else {
+                    p.triplet(e, f)
+                };
+            if w < keep_cost[a] {
+                keep_cost[a] = w;
+                keep[a] = e;
+            }
+        }
+        let mut x_of_b = vec![usize::MAX; p.n[1]];
+        for &e in keep.iter().filter(|&&e| e != usize::MAX) {
+            x_of_b[p.pairs12[e].1] = e;
+        }
+        let y = p.best_y(&x_of_b)?;
+        self.improve(y)
+    }
+
     /// Projected subgradient ascent on the node's Lagrangian bound, from `mu`.
     fn bound(
         &mut self,
@@ -730,6 +775,13 @@ impl Search<'_> {
         }
         let mut best: Option<NodeBound> = None;
         let mut theta = 1.0;
+        // Below the root, children start from their parent's multipliers: a stalled bound is
+        // branched on sooner.
+        let min_theta = if self.iterations == 0 {
+            1e-6
+        } else {
+            MIN_THETA
+        };
         let mut stall = 0;
         for it in 0..iterations.max(1) {
             let r = self.p.relax(state, &mu, s)?;
@@ -750,7 +802,7 @@ impl Search<'_> {
                 });
             }
             if it % 25 == 0 {
-                self.improve(r.y.clone())?;
+                self.improve_relaxed(&r)?;
             }
             let target = self.best.2;
             let step = theta * (target - r.value).max(self.tol(opts.tol)) / norm2;
@@ -777,7 +829,7 @@ impl Search<'_> {
             let closed = best
                 .as_ref()
                 .is_some_and(|b| b.bound >= self.best.2 - self.tol(opts.tol));
-            if closed || theta < 1e-6 || stop.should_stop() {
+            if closed || theta < min_theta || stop.should_stop() {
                 break;
             }
             mu = next;
@@ -879,7 +931,7 @@ pub fn solve_trinocular(
             root_bound = bound;
         }
         nodes += 1;
-        search.improve(nb.relaxed.y.clone())?;
+        search.improve_relaxed(&nb.relaxed)?;
         if nb.exact || bound >= search.best.2 - search.tol(opts.tol) {
             continue;
         }
