@@ -447,3 +447,23 @@ def test_read_vgg_views_errors(tmp_path):
     (tmp_path / "2D" / "nview-corners").write_text("0\n5\n")
     with pytest.raises(ValueError, match="nview-corners:2: index 5 is out of range"):
         read_vgg_views(tmp_path)
+
+
+def test_problem_files_round_trip(rng, tmp_path):
+    p = random_problem(rng, n=(6, 5, 7))
+    p.save(tmp_path / "t.npz")
+    q = gm.TrinocularProblem.load(tmp_path / "t.npz")
+    assert q.shape == p.shape
+    for a, b in zip((*p.pairs12, *p.pairs23, *p.triplets), (*q.pairs12, *q.pairs23, *q.triplets)):
+        assert np.array_equal(a, b)
+    assert np.array_equal(p.triplet_cost, q.triplet_cost) and np.array_equal(p.cost12, q.cost12)
+    assert gm.solve_trinocular(q).objective == gm.solve_trinocular(p).objective
+    # A quadratic problem file is not a trinocular one, and the other way round.
+    p.to_quadratic().save(tmp_path / "q.npz")
+    with pytest.raises(ValueError, match="not this kind of problem file"):
+        gm.TrinocularProblem.load(tmp_path / "q.npz")
+    with pytest.raises(ValueError, match="not this kind of problem file"):
+        gm.QuadraticProblem.load(tmp_path / "t.npz")
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    with pytest.raises(ValueError, match="not a globalmatch problem file"):
+        gm.TrinocularProblem.load(tmp_path / "junk.npz")

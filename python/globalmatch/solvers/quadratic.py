@@ -45,6 +45,31 @@ def _readonly(arr: NDArray[Any]) -> NDArray[Any]:
     return view
 
 
+def _write_problem_file(path: Any, arrays: dict[str, Any]) -> None:
+    """Write a problem file: the arrays and the format version, as a compressed ``.npz``."""
+    file = _v.as_file_path(path, "path")
+    with open(file, "wb") as fh:
+        np.savez_compressed(fh, format=np.array([_FORMAT_VERSION]), **arrays)
+
+
+def _read_problem_file(path: Any, required: tuple[str, ...]) -> dict[str, Any]:
+    """Read a problem file written by :func:`_write_problem_file`, with the ``required`` keys."""
+    file = _v.as_file_path(path, "path")
+    try:
+        with np.load(file, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"`path` {file} is not a globalmatch problem file: {exc}") from None
+    if "format" not in data or int(data["format"][0]) != _FORMAT_VERSION:
+        raise ValueError(
+            f"`path` {file} is not a globalmatch problem file of format {_FORMAT_VERSION}"
+        )
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise ValueError(f"`path` {file} is not this kind of problem file (no {missing[0]!r})")
+    return data
+
+
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
 class Block:
     """The support pairs of one block (an image pair) and its constraint family.
@@ -282,9 +307,7 @@ class QuadraticProblem:
         >>> q, bool(np.array_equal(q.Q.toarray(), p.Q.toarray()))
         (QuadraticProblem(n_blocks=1, n_vars=9, nnz_Q=0), True)
         """
-        file = _v.as_file_path(path, "path")
         arrays: dict[str, Any] = {
-            "format": np.array([_FORMAT_VERSION]),
             "n_blocks": np.array([len(self.blocks)]),
             "Q_rows": np.asarray(self.Q.row, dtype=np.int64),
             "Q_cols": np.asarray(self.Q.col, dtype=np.int64),
@@ -297,8 +320,7 @@ class QuadraticProblem:
             arrays[f"block{b}_cols"] = np.asarray(blk.cols)
             arrays[f"block{b}_constraint"] = np.array([blk.constraint])
             arrays[f"block{b}_k"] = np.array([-1 if blk.k is None else blk.k])
-        with open(file, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+        _write_problem_file(path, arrays)
 
     @classmethod
     def load(cls, path: Any) -> QuadraticProblem:
@@ -309,16 +331,7 @@ class QuadraticProblem:
         ValueError
             Not a problem file, or a file of another format version.
         """
-        file = _v.as_file_path(path, "path")
-        try:
-            with np.load(file, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"`path` {file} is not a globalmatch problem file: {exc}") from None
-        if "format" not in data or int(data["format"][0]) != _FORMAT_VERSION:
-            raise ValueError(
-                f"`path` {file} is not a globalmatch problem file of format {_FORMAT_VERSION}"
-            )
+        data = _read_problem_file(path, ("n_blocks", "Q_rows", "Q_cols", "Q_values", "c"))
         import scipy.sparse as sp
 
         blocks = []

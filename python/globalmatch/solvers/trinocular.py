@@ -212,6 +212,59 @@ class TrinocularProblem:
             self.cost12[sx].sum() + self.cost23[sy].sum() + self.triplet_cost[chained].sum()
         )
 
+    def save(self, path: Any) -> None:
+        """Write the problem to a ``.npz`` file (read it with :meth:`load`).
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> from globalmatch.solvers.trinocular import TrinocularProblem
+        >>> p = TrinocularProblem((1, 1, 1), ([0], [0]), [-1.0], ([0], [0]), [-1.0],
+        ...                       triplets=([0], [0]), triplet_cost=[-0.5])
+        >>> path = os.path.join(tempfile.mkdtemp(), "t.npz")
+        >>> p.save(path)
+        >>> TrinocularProblem.load(path)
+        TrinocularProblem(shape=(1, 1, 1), n_pairs12=1, n_pairs23=1, n_triplets=1)
+        """
+        from globalmatch.solvers.quadratic import _write_problem_file
+
+        names = ("rows12", "cols12", "rows23", "cols23", "triplets12", "triplets23")
+        pairs = (*self.pairs12, *self.pairs23, *self.triplets)
+        arrays: dict[str, Any] = dict(zip(names, (np.asarray(a) for a in pairs)))
+        arrays.update(
+            kind=np.array(["trinocular"]),
+            shape=np.array(self.shape, dtype=np.int64),
+            cost12=np.asarray(self.cost12),
+            cost23=np.asarray(self.cost23),
+            triplet_cost=np.asarray(self.triplet_cost),
+        )
+        _write_problem_file(path, arrays)
+
+    @classmethod
+    def load(cls, path: Any) -> TrinocularProblem:
+        """Read a problem written by :meth:`save` (validated like a new problem).
+
+        Raises
+        ------
+        ValueError
+            Not a trinocular problem file, or one of another format version.
+        """
+        from globalmatch.solvers.quadratic import _read_problem_file
+
+        keys = ("kind", "shape", "rows12", "cols12", "cost12", "rows23", "cols23", "cost23")
+        d = _read_problem_file(path, (*keys, "triplets12", "triplets23", "triplet_cost"))
+        if str(d["kind"][0]) != "trinocular":
+            raise ValueError(f"`path` {path} holds a {d['kind'][0]} problem, not a trinocular one")
+        return cls(
+            tuple(int(n) for n in d["shape"]),  # type: ignore[arg-type]
+            (d["rows12"], d["cols12"]),
+            d["cost12"],
+            (d["rows23"], d["cols23"]),
+            d["cost23"],
+            triplets=(d["triplets12"], d["triplets23"]),
+            triplet_cost=d["triplet_cost"],
+        )
+
     def to_quadratic(self) -> Any:
         """The same objective as a :class:`~globalmatch.QuadraticProblem` with two free blocks.
 
