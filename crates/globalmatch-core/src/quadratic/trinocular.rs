@@ -763,7 +763,7 @@ impl Search<'_> {
         &mut self,
         state: &NodeState,
         mut mu: Vec<f64>,
-        iterations: usize,
+        root: bool,
         opts: &TrinocularOptions,
         s: &mut Scratch,
         stop: &Stopper<'_>,
@@ -777,10 +777,10 @@ impl Search<'_> {
         let mut theta = 1.0;
         // Below the root, children start from their parent's multipliers: a stalled bound is
         // branched on sooner.
-        let min_theta = if self.iterations == 0 {
-            1e-6
+        let (iterations, min_theta) = if root {
+            (opts.root_iterations, 1e-6)
         } else {
-            MIN_THETA
+            (opts.node_iterations, MIN_THETA)
         };
         let mut stall = 0;
         for it in 0..iterations.max(1) {
@@ -920,12 +920,7 @@ pub fn solve_trinocular(
             break;
         }
         let state = NodeState::new(p, &node.decisions);
-        let iterations = if nodes == 0 {
-            opts.root_iterations
-        } else {
-            opts.node_iterations
-        };
-        let nb = search.bound(&state, node.mu, iterations, opts, &mut s, stop)?;
+        let nb = search.bound(&state, node.mu, nodes == 0, opts, &mut s, stop)?;
         let bound = nb.bound.max(node.bound);
         if nodes == 0 {
             root_bound = bound;
