@@ -34,11 +34,12 @@ def _readonly(arr: NDArray[Any]) -> NDArray[Any]:
 
 
 def _as_shape3(shape: object) -> tuple[int, int, int]:
-    if isinstance(shape, (str, bytes)) or not hasattr(shape, "__len__"):
+    if not isinstance(shape, (tuple, list, np.ndarray)):
         raise TypeError(f"`shape` must be (n1, n2, n3), got {type(shape).__name__}")
-    if len(shape) != 3:  # type: ignore[arg-type]
-        raise ValueError(f"`shape` must be (n1, n2, n3), got {len(shape)} entries")  # type: ignore[arg-type]
-    return tuple(_v.check_int(n, f"shape[{i}]", minimum=0) for i, n in enumerate(shape))  # type: ignore[return-value,union-attr]
+    if len(shape) != 3:
+        raise ValueError(f"`shape` must be (n1, n2, n3), got {len(shape)} entries")
+    n1, n2, n3 = (_v.check_int(n, f"shape[{i}]", minimum=0) for i, n in enumerate(shape))
+    return n1, n2, n3
 
 
 def _unique_pairs(rows: NDArray[np.int64], cols: NDArray[np.int64], n2: int, name: str) -> None:
@@ -282,10 +283,10 @@ class TrinocularProblem:
         q = sp.coo_matrix(
             (np.r_[half, half], (np.r_[e, m1 + f], np.r_[m1 + f, e])), shape=(m1 + m2, m1 + m2)
         ).tocsr()
-        blocks = [
+        blocks = (
             Block((n1, n2), rows=self.pairs12[0], cols=self.pairs12[1], constraint="free"),
             Block((n2, n3), rows=self.pairs23[0], cols=self.pairs23[1], constraint="free"),
-        ]
+        )
         return QuadraticProblem(blocks, q, c=np.r_[self.cost12, self.cost23])
 
 
