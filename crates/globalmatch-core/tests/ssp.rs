@@ -262,6 +262,46 @@ proptest! {
     }
 }
 
+proptest! {
+    // Exact ties are rare in random instances: more cases for the tie-breaking of free mode.
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+
+    #[test]
+    fn free_without_curve_matches_brute_force_and_the_curve_run((n1, n2, t) in instance()) {
+        // curve=false solves the free problem one row at a time with dummy columns. The costs
+        // times 7 are integers: ties are exact, and the fewest pairs can be asserted.
+        let t7: Triplets = t.iter().map(|&(i, j, c)| (i, j, (7.0 * c).round())).collect();
+        for (t, integral) in [(t, false), (t7, true)] {
+            let best = brute_force(n1, n2, &t);
+            let free_best = best.iter().flatten().fold(f64::INFINITY, |a, &b| a.min(b));
+            let fewest = best
+                .iter()
+                .position(|b| b.is_some_and(|b| (b - free_best).abs() < 1e-9))
+                .unwrap();
+            for maximize in [false, true] {
+                let s = if maximize { -1.0 } else { 1.0 };
+                let signed: Triplets = t.iter().map(|&(i, j, c)| (i, j, s * c)).collect();
+                let fast = Options { constraint: Constraint::Free, maximize, curve: false };
+                let a = solve_both(n1, n2, &signed, &fast).unwrap();
+                let b = solve_both(n1, n2, &signed, &Options { curve: true, ..fast }).unwrap();
+                prop_assert!(a.curve.is_none());
+                prop_assert!((s * a.cost - free_best).abs() < 1e-9, "{} vs {}", a.cost, free_best);
+                prop_assert!((a.cost - b.cost).abs() < 1e-9, "{} vs curve run {}", a.cost, b.cost);
+                check_certificate(n1, n2, &signed, &a, Constraint::Free, maximize);
+                if integral {
+                    // A pair only if it strictly helps: the fewest pairs, as the curve run.
+                    prop_assert_eq!(a.len(), fewest);
+                    prop_assert_eq!(a.len(), b.len());
+                }
+                for (&i, &j) in a.row_ind.iter().zip(&a.col_ind) {
+                    let c = signed.iter().find(|p| p.0 == i && p.1 == j).unwrap().2;
+                    prop_assert!(s * c < 0.0, "pair ({}, {}) of cost {} does not help", i, j, c);
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn rejects_bad_input() {
     let nan = [1.0, f64::NAN];
@@ -301,4 +341,39 @@ fn huge_sparse_problem_is_cheap() {
     assert_eq!(f.curve, Some(vec![0.0, -5.0, -9.0, -12.0, -14.0, -15.0]));
     assert_eq!(f.len(), 5);
     assert_eq!(f.cost, -15.0);
+    let o = Options {
+        curve: false,
+        ..opts(Constraint::Free)
+    };
+    let fast = solve(&g, &o).unwrap();
+    assert_eq!((&fast.row_ind, &fast.col_ind), (&f.row_ind, &f.col_ind));
+    assert_eq!(fast.cost, -15.0);
+    assert_eq!(fast.n_searches, 5);
+    check_certificate(n, n, &t, &fast, Constraint::Free, false);
+}
+
+#[test]
+fn free_without_curve_adds_no_pair_that_only_ties() {
+    // {(1, 0)} and {(0, 0), (1, 1)} both cost -2: the free rule takes the single pair. Row 1's
+    // search reaches column 1 and, through column 0, row 0's dummy at the same distance.
+    let t: Triplets = vec![(0, 0, -1.0), (1, 0, -2.0), (1, 1, -1.0)];
+    for curve in [true, false] {
+        for maximize in [false, true] {
+            let s = if maximize { -1.0 } else { 1.0 };
+            let signed: Triplets = t.iter().map(|&(i, j, c)| (i, j, s * c)).collect();
+            let o = Options {
+                constraint: Constraint::Free,
+                maximize,
+                curve,
+            };
+            let a = solve_both(2, 2, &signed, &o).unwrap();
+            assert_eq!(
+                (a.row_ind.clone(), a.col_ind.clone()),
+                (vec![1], vec![0]),
+                "{o:?}"
+            );
+            assert_eq!(a.cost, s * -2.0);
+            check_certificate(2, 2, &signed, &a, Constraint::Free, maximize);
+        }
+    }
 }

@@ -37,8 +37,12 @@ pub struct Options {
     /// Maximise the total instead of minimising it.
     pub maximize: bool,
     /// Return the optimal cost for every number of pairs ([`Assignment::curve`]). It comes
-    /// free from the same run, except when every row is to be matched: without it such a
-    /// problem is solved one row at a time, which is faster but skips the intermediate optima.
+    /// free from the same run, except when every row is to be matched and for
+    /// [`Constraint::Free`]: without it such a problem is solved one row at a time, which is
+    /// faster but skips the intermediate optima. (Free mode then gives every row with a pair
+    /// of negative cost a private dummy column of cost 0, leaves out the pairs of cost >= 0
+    /// and matches every such row; a row on its dummy is unmatched. Same optimum, same
+    /// number of pairs, and a certificate of the free problem.)
     pub curve: bool,
 }
 
@@ -100,7 +104,9 @@ impl Assignment {
 /// the columns with non-negative reduced costs, started lazily from the free rows in order of
 /// their potential, stopped at the first free column; only the searched nodes are touched, so
 /// local augmentations cost time proportional to the part of the graph they explore. The
-/// `t`-th search yields the `t`-th marginal cost, hence the whole cost curve. Memory is
+/// `t`-th search yields the `t`-th marginal cost, hence the whole cost curve. Without the
+/// curve, problems that match every row and free problems take the rows one at a time
+/// ([`Options::curve`]), each search local to the rows it displaces. Memory is
 /// `O(n_rows + n_cols)` beyond the graph. Ties are broken by index, so the result is
 /// deterministic.
 ///

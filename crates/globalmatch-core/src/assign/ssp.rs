@@ -24,6 +24,9 @@ use crate::error::{Error, Result};
 use crate::graph::CostGraph;
 
 const NONE: u32 = u32::MAX;
+/// The best target of a free-mode search is a row's own dummy column ([`Solver::dummy_row`]).
+/// Real columns are below `MAX_DIM = u32::MAX - 1`, so this value is never a column.
+const DUMMY: u32 = u32::MAX - 1;
 
 /// A heap entry ordered by smallest key first, ties by smallest index.
 #[derive(Clone, Copy, Debug)]
@@ -88,10 +91,15 @@ struct Solver<'g, G: CostGraph> {
     n_searches: usize,
     /// Largest |cost|, for the overflow check.
     max_abs: f64,
+    /// The free problem solved one row at a time with private dummy columns
+    /// ([`Solver::run_free_dummies`]).
+    free_dummies: bool,
+    /// The row whose dummy column ended the last free-mode search (when it returned `DUMMY`).
+    dummy_row: u32,
 }
 
 impl<'g, G: CostGraph> Solver<'g, G> {
-    fn new(g: &'g G, sign: f64, sequential: bool) -> Self {
+    fn new(g: &'g G, sign: f64, sequential: bool, free_dummies: bool) -> Self {
         let (n1, n2) = (g.n_rows(), g.n_cols());
         let mut p_row = vec![0.0; n1];
         let mut p_s = f64::NEG_INFINITY;
@@ -112,9 +120,14 @@ impl<'g, G: CostGraph> Solver<'g, G> {
                 })
                 .collect()
         };
-        let sources = if sequential {
+        let sources = if sequential || free_dummies {
+            // With dummy columns (cost 0) only the negative pairs count: the row's cheapest
+            // target is its cheapest negative pair, else its dummy.
             for (p, best) in p_row.iter_mut().zip(row_minima(&mut max_abs)) {
-                *p = best.map_or(0.0, |b| -b);
+                *p = match best {
+                    Some(b) if !free_dummies || b < 0.0 => -b,
+                    _ => 0.0,
+                };
             }
             Sources::Sequential { next: 0 }
         } else if n1 > 0 && g.dense_row(0).is_some() {
@@ -180,6 +193,8 @@ impl<'g, G: CostGraph> Solver<'g, G> {
             popped_free: Vec::new(),
             n_searches: 0,
             max_abs,
+            free_dummies,
+            dummy_row: NONE,
         }
     }
 
@@ -421,6 +436,119 @@ impl<'g, G: CostGraph> Solver<'g, G> {
         }
     }
 
+    /// [`Self::scan_row`] for the free problem with private dummy columns: only the pairs of
+    /// negative cost take part, and row `i`'s own dummy (cost 0, potential 0 while free: the
+    /// row is matched to a real column or is the root of the search) is one more free column,
+    /// at `d + p(i)`. On equal distances a dummy beats a real free column (it adds no pair), so
+    /// while the best target is a real column, nodes at exactly its distance are still
+    /// explored.
+    #[inline]
+    fn scan_row_free(&mut self, i: usize, d: f64, best: &mut f64, best_col: &mut u32) {
+        let base = d + self.p_row[i];
+        if base < *best || (base == *best && *best_col != DUMMY) {
+            *best = base;
+            *best_col = DUMMY;
+            self.dummy_row = i as u32;
+        }
+        let own = self.row_match[i];
+        let stamp = self.stamp;
+        let (g, sign) = (self.g, self.sign);
+        g.for_each_in_row(i, |j, c| {
+            let c = sign * c;
+            // Pairs of cost >= 0 are never in a least-cost matching with fewest pairs.
+            if c >= 0.0 || j as u32 == own {
+                return;
+            }
+            let nd = base + c - self.p_col[j];
+            if nd > *best || (nd == *best && *best_col == DUMMY) || self.col_done[j] == stamp {
+                return;
+            }
+            if self.col_stamp[j] == stamp && nd >= self.col_dist[j] {
+                return;
+            }
+            self.col_stamp[j] = stamp;
+            self.col_dist[j] = nd;
+            self.col_pred[j] = i as u32;
+            self.col_pred_cost[j] = c;
+            if self.col_match[j] == NONE {
+                if nd < *best {
+                    *best = nd;
+                    *best_col = j as u32;
+                }
+            } else {
+                self.heap.push(Entry {
+                    key: nd,
+                    node: j as u32,
+                });
+            }
+        });
+    }
+
+    /// One free-mode search from the unmatched row `root` alone: Dijkstra over the matched
+    /// columns to the nearest free column, real or dummy. It always ends (the root's own
+    /// dummy is a target); returns its distance and column (`DUMMY` for a dummy).
+    fn search_free(&mut self, root: usize) -> (f64, u32) {
+        self.n_searches += 1;
+        self.settled_rows.clear();
+        self.settled_cols.clear();
+        self.begin_sparse();
+        let (mut best, mut best_col) = (f64::INFINITY, NONE);
+        self.settled_rows.push((root as u32, 0.0));
+        self.scan_row_free(root, 0.0, &mut best, &mut best_col);
+        while let Some(&e) = self.heap.peek() {
+            if e.key > best || (e.key == best && best_col == DUMMY) {
+                break;
+            }
+            self.heap.pop();
+            let j = e.node as usize;
+            if self.col_done[j] == self.stamp || e.key > self.col_dist[j] {
+                continue; // stale entry
+            }
+            self.col_done[j] = self.stamp;
+            self.settled_cols.push(e.node);
+            let r = self.col_match[j];
+            self.settled_rows.push((r, e.key));
+            self.scan_row_free(r as usize, e.key, &mut best, &mut best_col);
+        }
+        (best, best_col)
+    }
+
+    /// The free problem, one row at a time (the classical method for row-complete problems):
+    /// every row with a pair of negative cost gets a private dummy column of cost 0, the
+    /// pairs of cost >= 0 are left out, and every such row is matched, to a real column or to
+    /// its dummy (= unmatched). Augmenting paths are shortest in (cost, number of pairs), so
+    /// the result is a least-cost matching with the fewest pairs, as with the curve.
+    ///
+    /// A row matched to its dummy is never reached again (its dummy has no other pair), and
+    /// a real column once matched stays matched. Returns the number of pairs.
+    fn run_free_dummies(&mut self) -> usize {
+        let mut matched = 0;
+        for root in 0..self.g.n_rows() {
+            // Rows without a negative pair have p = 0 and stay unmatched; unprocessed rows
+            // are never settled, so p still holds the initial value here (never NaN).
+            if self.p_row[root] <= 0.0 {
+                continue;
+            }
+            let (dist, col) = self.search_free(root);
+            self.update_potentials(dist);
+            if col == DUMMY {
+                // The path ends by moving row r to its dummy: r leaves the matching (unless it
+                // is the root, which then simply stays unmatched), the root enters.
+                let r = self.dummy_row as usize;
+                let j = self.row_match[r];
+                self.p_row[r] = 0.0; // tight with its dummy, and never moved again
+                if j != NONE {
+                    self.row_match[r] = NONE;
+                    self.augment(j);
+                }
+            } else {
+                self.augment(col);
+                matched += 1;
+            }
+        }
+        matched
+    }
+
     fn n_matched(&self) -> usize {
         self.row_match.iter().filter(|&&j| j != NONE).count()
     }
@@ -466,7 +594,9 @@ pub(super) fn solve<G: CostGraph>(
         && target == n1
         && n1 <= n2
         && matches!(constraint, Constraint::Exact(Some(_)) | Constraint::Rows);
-    let mut s = Solver::new(g, sign, sequential);
+    // Free without a curve: one row at a time with private dummy columns.
+    let free_dummies = !want_curve && constraint == Constraint::Free;
+    let mut s = Solver::new(g, sign, sequential, free_dummies);
     let limit = f64::MAX / (HEADROOM * (target as f64 + 1.0));
     if s.max_abs > limit {
         return Err(Error::invalid(
@@ -477,6 +607,11 @@ pub(super) fn solve<G: CostGraph>(
                 s.max_abs, limit
             ),
         ));
+    }
+    if free_dummies {
+        let matched = s.run_free_dummies();
+        debug_assert_eq!(matched, s.n_matched());
+        return Ok(finish(s, constraint, None));
     }
     if let Some(i) = (0..n1).find(|&i| constraint == Constraint::Rows && s.degree_zero(i)) {
         return Err(Error::Infeasible {
@@ -574,7 +709,17 @@ fn finish<G: CostGraph>(
     // v_j = p(j) (<= 0, and 0 on free columns); lam = -p(s), the last marginal cost.
     // A sequential run has no source: every row is matched, so any p(s) <= min_i p(i) gives
     // u <= 0 and the same u_i + lam; take the largest.
+    //
+    // Free with dummy columns: the run solved a row-complete problem on the negative pairs
+    // plus a private dummy column (cost 0) per row, with duals u'_i = -p(i) (free sign) and
+    // v'_j = p(j), u'_i + v'_j <= c_ij on those pairs, tight on the matched ones. A row matched
+    // to a real column has its dummy free (v' = 0), so u'_i <= 0; a row matched to its dummy
+    // gets u_i = 0 (it has u'_i >= 0, so v_j <= c_ij - u'_i <= c_ij on its pairs); rows
+    // without negative pairs get u_i = 0. Pairs of cost >= 0 hold since u, v <= 0. Every
+    // matched pair is tight and every other dual is 0, so sum(u) + sum(v) = cost. That is
+    // u_i = min(p(s) - p(i), 0) on matched rows with p(s) = 0.
     let p_s = match s.sources {
+        _ if s.free_dummies => 0.0,
         Sources::Sequential { .. } => s.p_row.iter().copied().reduce(f64::min).unwrap_or(0.0),
         _ => s.p_s,
     };
@@ -612,7 +757,7 @@ fn finish<G: CostGraph>(
 
 /// Size of a maximum matching of the support (used to state the maximum in errors).
 fn max_matching_size<G: CostGraph>(g: &G, sign: f64) -> usize {
-    let mut s = Solver::new(g, sign, false);
+    let mut s = Solver::new(g, sign, false, false);
     let mut matched = 0;
     while let Search::Found { col, dist } = s.search(f64::INFINITY) {
         s.update_potentials(dist);
