@@ -16,6 +16,8 @@ from _oracles import (
     check_certificate,
     check_matching,
     from_dense,
+    from_triples,
+    lp_optimum,
     random_instance,
 )
 
@@ -42,6 +44,12 @@ def test_certificate(shape, constraint, maximize, form, rng):
     res = gm.solve_assignment(cost, constraint=constraint, maximize=maximize, **kw)
     check_matching(res, inst, constraint=constraint, maximize=maximize)
     check_certificate(res, inst, constraint=constraint, maximize=maximize)
+    if constraint == "free":
+        # without the curve: one row at a time with dummy columns, its own certificate
+        fast = gm.solve_assignment(cost, constraint="free", maximize=maximize, curve=False, **kw)
+        check_matching(fast, inst, constraint="free", maximize=maximize, k=res.k)
+        check_certificate(fast, inst, constraint="free", maximize=maximize)
+        assert fast.curve is None and fast.cost == pytest.approx(res.cost, rel=1e-12, abs=1e-12)
     if constraint == "k":
         assert res.k >= 2
         for k in sorted({0, 1, res.k // 2, res.k - 1}):
@@ -59,9 +67,12 @@ def test_certificate_dense_full(constraint, maximize, rng):
         cost = rng.normal(size=shape)
         inst = from_dense(cost)
         for k in [None, min(shape) // 2] if constraint == "k" else [None]:
-            res = gm.solve_assignment(cost, k=k, constraint=constraint, maximize=maximize)
-            check_matching(res, inst, constraint=constraint, maximize=maximize, k=k)
-            check_certificate(res, inst, constraint=constraint, maximize=maximize)
+            for curve in (True, False):
+                res = gm.solve_assignment(
+                    cost, k=k, constraint=constraint, maximize=maximize, curve=curve
+                )
+                check_matching(res, inst, constraint=constraint, maximize=maximize, k=k)
+                check_certificate(res, inst, constraint=constraint, maximize=maximize)
 
 
 @pytest.mark.parametrize("maximize", [False, True])
@@ -71,9 +82,15 @@ def test_certificate_integer_ties(maximize, rng):
         inst = random_instance(rng, 12, 12, 0.4, integer=True, low=0, high=2, plant_rows=True)
         for constraint in ("k", "rows", "free"):
             cost, kw = as_input(inst, "sparsecost")
-            res = gm.solve_assignment(cost, constraint=constraint, maximize=maximize, **kw)
-            check_matching(res, inst, constraint=constraint, maximize=maximize)
-            check_certificate(res, inst, constraint=constraint, maximize=maximize)
+            sizes = set()
+            for curve in (True, False):
+                res = gm.solve_assignment(
+                    cost, constraint=constraint, maximize=maximize, curve=curve, **kw
+                )
+                check_matching(res, inst, constraint=constraint, maximize=maximize)
+                check_certificate(res, inst, constraint=constraint, maximize=maximize)
+                sizes.add(res.k)
+            assert len(sizes) == 1  # exact ties: the fewest pairs either way
 
 
 @pytest.mark.parametrize("maximize", [False, True])
@@ -89,8 +106,9 @@ def test_certificate_every_k(maximize, rng):
 def test_certificate_badly_scaled(scale, rng):
     inst = random_instance(rng, 30, 30, 0.25, low=-scale, high=scale, plant_rows=True)
     for constraint in ("k", "rows", "free"):
-        res = gm.solve_assignment(as_input(inst, "coo")[0], constraint=constraint)
-        check_certificate(res, inst, constraint=constraint, maximize=False)
+        for curve in (True, False):
+            res = gm.solve_assignment(as_input(inst, "coo")[0], constraint=constraint, curve=curve)
+            check_certificate(res, inst, constraint=constraint, maximize=False)
 
 
 def test_certificate_checker_rejects_a_wrong_dual():
@@ -147,3 +165,57 @@ def test_without_curve_infeasible_rows_states_the_maximum():
         with pytest.raises(gm.InfeasibleError, match="at most 2 of the 3 rows") as info:
             gm.solve_assignment(cost, constraint="rows", curve=curve)
         assert info.value.maximum == 2
+
+
+def _free_both_ways(inst, form, maximize, rng):
+    """The free problem without and with the curve: same cost and size, both certified."""
+    cost, kw = as_input(inst, form, rng)
+    fast = gm.solve_assignment(cost, constraint="free", maximize=maximize, curve=False, **kw)
+    slow = gm.solve_assignment(cost, constraint="free", maximize=maximize, **kw)
+    assert fast.curve is None
+    for res in (fast, slow):
+        check_matching(res, inst, constraint="free", maximize=maximize)
+        check_certificate(res, inst, constraint="free", maximize=maximize)
+    assert fast.k == slow.k
+    assert fast.cost == pytest.approx(slow.cost, rel=1e-12, abs=1e-12)
+    return fast
+
+
+@pytest.mark.parametrize("maximize", [False, True])
+@pytest.mark.parametrize("form", ["dense", "sparsecost", "csr", "coo"])
+def test_free_without_curve_edge_cases(form, maximize, rng):
+    s = -1.0 if maximize else 1.0  # the costs that help are s * (negative)
+    # empty support on a non-empty shape
+    inst = from_triples((4, 3), [], [], [])
+    assert _free_both_ways(inst, form, maximize, rng).k == 0
+    # rows whose pairs all cost >= 0 (explicit zeros included) stay unmatched
+    inst = from_triples(
+        (4, 4),
+        [0, 0, 1, 1, 2, 2, 3, 3],
+        [0, 1, 0, 2, 1, 3, 2, 3],
+        s * np.array([0.0, 2.0, -3.0, 0.0, 1.0, 0.0, -1.0, 5.0]),
+    )
+    res = _free_both_ways(inst, form, maximize, rng)
+    assert set(res.row_ind.tolist()) == {1, 3} and res.cost == s * -4.0
+    # only zeros: nothing helps
+    inst = from_dense(np.zeros((3, 5)))
+    assert _free_both_ways(inst, form, maximize, rng).k == 0
+    # every pair helps on a wide and on a tall dense matrix: as many pairs as fit
+    for shape in ((3, 7), (7, 3)):
+        inst = from_dense(s * -rng.uniform(1, 2, size=shape))
+        assert _free_both_ways(inst, form, maximize, rng).k == 3
+
+
+@pytest.mark.parametrize("maximize", [False, True])
+@pytest.mark.parametrize("size", [(30, 40), (80, 60), (120, 120)])
+def test_free_without_curve_against_highs(size, maximize, rng):
+    # sparse supports with costs of both signs (explicit zeros too) and a band support
+    inst = random_instance(rng, *size, 0.08, low=-10, high=6, zero_fraction=0.1)
+    res = _free_both_ways(inst, "csr", maximize, rng)
+    assert res.cost == pytest.approx(lp_optimum(inst, "free", maximize=maximize), rel=1e-9)
+    p1, p2 = size
+    i, j = np.meshgrid(np.arange(p1), np.arange(p2), indexing="ij")
+    mask = np.abs(i * p2 / p1 - j) <= 3
+    inst = from_dense(rng.normal(size=size) - 0.3, mask)
+    res = _free_both_ways(inst, "dense", maximize, rng)
+    assert res.cost == pytest.approx(lp_optimum(inst, "free", maximize=maximize), rel=1e-9)

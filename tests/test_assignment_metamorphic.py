@@ -180,6 +180,10 @@ def test_free_is_the_best_point_of_the_curve(maximize, rng):
         assert close(res.cost, best, inst.scale * len(curve))
         if integer:  # exact: the smallest number of pairs that reaches the optimum
             assert res.k == int(np.flatnonzero(curve == best)[0])
+        fast = solve(inst, constraint="free", maximize=maximize, curve=False)
+        assert close(fast.cost, best, inst.scale * len(curve))
+        if integer:
+            assert fast.k == res.k
 
 
 @pytest.mark.parametrize("maximize", [False, True])
@@ -190,8 +194,9 @@ def test_free_pairs_are_the_brute_force_ones(maximize, rng):
         bf = brute_force(inst, maximize=maximize)
         t = bf.free_size()
         assert len(bf.optimal[t]) == 1
-        res = solve(inst, "dense", rng, constraint="free", maximize=maximize)
-        assert pair_set(res) == next(iter(bf.optimal[t]))
+        for curve in (True, False):
+            res = solve(inst, "dense", rng, constraint="free", maximize=maximize, curve=curve)
+            assert pair_set(res) == next(iter(bf.optimal[t]))
 
 
 # --------------------------------------------------------------------------------------------
@@ -201,6 +206,9 @@ def test_free_pairs_are_the_brute_force_ones(maximize, rng):
 def assert_identical(a, b):
     for name in ("row_ind", "col_ind", "row_dual", "col_dual", "curve"):
         x, y = getattr(a, name), getattr(b, name)
+        if x is None or y is None:
+            assert x is None and y is None, name
+            continue
         assert x.dtype == y.dtype and np.array_equal(x, y), name
     assert a.cost == b.cost and a.k_dual == b.k_dual and a.k == b.k and a.nit == b.nit
 
@@ -217,6 +225,22 @@ def test_determinism_with_many_ties(constraint, rng):
             c = gm.solve_assignment(cost2, constraint=constraint, **kw2)
             assert_identical(a, b)
             assert_identical(a, c)
+
+
+@pytest.mark.parametrize("maximize", [False, True])
+def test_free_without_curve_is_deterministic_with_many_ties(maximize, rng):
+    for low, high in ((-1, 1), (-1, 0), (0, 1)):
+        inst = random_instance(rng, 30, 30, 0.3, integer=True, low=low, high=high)
+        for form in ("dense", "sparsecost", "csr"):
+            runs = []
+            for _ in range(2):
+                cost, kw = as_input(inst, form, np.random.default_rng(0))  # a fresh copy
+                runs.append(
+                    gm.solve_assignment(
+                        cost, constraint="free", maximize=maximize, curve=False, **kw
+                    )
+                )
+            assert_identical(*runs)
 
 
 @pytest.mark.parametrize("constraint", FAMILIES)

@@ -102,13 +102,17 @@ def test_brute_force_free(seed, integer, maximize):
         bf = brute_force(inst, maximize=maximize)
         form = ALL_FORMS[int(rng.integers(len(ALL_FORMS)))]
         cost, kw = as_input(inst, form, rng)
-        res = gm.solve_assignment(cost, constraint="free", maximize=maximize, **kw)
         t = bf.free_size()
-        # a pair is added only if it strictly improves the total: the smallest optimal size
-        check_matching(res, inst, constraint="free", maximize=maximize, k=t)
-        assert close(res.cost, bf.best[t], inst.scale * max(t, 1))
-        assert pair_set(res) in bf.optimal[t]
-        assert_curve(res, bf, inst.scale)
+        for curve in (True, False):  # False: one row at a time with dummy columns
+            res = gm.solve_assignment(cost, constraint="free", maximize=maximize, curve=curve, **kw)
+            # a pair is added only if it strictly improves the total: the smallest optimal size
+            check_matching(res, inst, constraint="free", maximize=maximize, k=t)
+            assert close(res.cost, bf.best[t], inst.scale * max(t, 1))
+            assert pair_set(res) in bf.optimal[t]
+            if curve:
+                assert_curve(res, bf, inst.scale)
+            else:
+                assert res.curve is None
 
 
 def test_free_with_zero_gain_pairs_adds_nothing():
@@ -117,6 +121,10 @@ def test_free_with_zero_gain_pairs_adds_nothing():
         res = gm.solve_assignment(np.zeros((3, 4)), constraint="free", maximize=maximize)
         assert res.k == 0 and res.cost == 0.0
         assert np.array_equal(res.curve, [0.0])
+        res = gm.solve_assignment(
+            np.zeros((3, 4)), constraint="free", maximize=maximize, curve=False
+        )
+        assert res.k == 0 and res.cost == 0.0 and res.curve is None
 
 
 def test_free_hand_example():
@@ -129,6 +137,24 @@ def test_free_hand_example():
     # the 6 permutations total -1, 6, 4, 10, 5, 4; the best 2 pairs only 9
     assert res.cost == 10.0
     assert pair_set(res) == {(0, 1), (1, 2), (2, 0)}
+    for maximize, pairs, total in ((False, {(0, 0), (1, 1)}, -5.0), (True, None, 10.0)):
+        res = gm.solve_assignment(cost, constraint="free", maximize=maximize, curve=False)
+        assert res.cost == total and res.curve is None
+        assert pairs is None or pair_set(res) == pairs
+
+
+def test_free_without_curve_prefers_fewer_pairs_on_ties():
+    # {(1, 0)} and {(0, 0), (1, 1)} both total -2: the single pair (the second adds nothing);
+    # row 1's search reaches column 1 and, through column 0, row 0's dummy at the same distance
+    cost = np.array([[-1.0, np.nan], [-2.0, -1.0]])
+    support = ~np.isnan(cost)
+    for maximize in (False, True):
+        s = -1.0 if maximize else 1.0
+        for curve in (True, False):
+            res = gm.solve_assignment(
+                s * cost, support=support, constraint="free", maximize=maximize, curve=curve
+            )
+            assert pair_set(res) == {(1, 0)} and res.cost == s * -2.0
 
 
 # --------------------------------------------------------------------------------------------

@@ -309,10 +309,11 @@ def solve_assignment(
     curve : bool, default True
         Return the optimal cost for every number of pairs (``result.curve``). It comes from
         the same run at no extra cost, except when every row is to be matched
-        (``constraint="rows"``, or ``k == n_rows <= n_cols``): then ``curve=False`` lets the
-        solver take the rows one at a time, which is faster (the classical shortest
-        augmenting path method) but skips the intermediate optima, and ``result.curve`` is
-        None.
+        (``constraint="rows"``, or ``k == n_rows <= n_cols``) and for ``constraint="free"``:
+        then ``curve=False`` lets the solver take the rows one at a time, which is faster (the
+        classical shortest augmenting path method; much faster for ``"free"`` on large
+        sparse supports) but skips the intermediate optima, and ``result.curve`` is None.
+        The matching has the same cost and, for ``"free"``, the same number of pairs.
 
     Returns
     -------
@@ -352,7 +353,10 @@ def solve_assignment(
     After :math:`t` augmentations the matching is optimal among matchings of exactly :math:`t`
     pairs, so ``curve`` (the optimum for every :math:`t \le k`) comes from the same run; it is
     convex in :math:`t` when minimising. ``"free"`` stops at the first :math:`t` where the
-    next increment is not negative. Costs must stay below about ``1e308 / (8 (k + 1))`` in
+    next increment is not negative. Without the curve, ``"free"`` gives every row with a
+    pair of negative cost a private dummy column of cost 0, leaves out the pairs of cost
+    :math:`\ge 0` and matches every such row, one at a time (a row on its dummy is
+    unmatched); on equal costs a path to a dummy wins, so the fewest pairs are taken. Costs must stay below about ``1e308 / (8 (k + 1))`` in
     magnitude so that the potentials cannot overflow (a ValueError says so).
 
     The certificate, for minimisation with ``constraint="k"``: :math:`u` = ``row_dual``,
