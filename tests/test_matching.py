@@ -77,6 +77,35 @@ def test_auto_rule_is_the_marginal_rule_on_the_brute_force_curve(rng, maximize):
         assert close(_total(inst, sel.rows, sel.cols), bf.best[sel.k], inst.scale)
         # the curve of the auto solve is in the original units
         np.testing.assert_allclose(sel.curve, bf.best[: sel.curve.size], atol=tol)
+        # without the curve (the free problem one row at a time): the same size and total
+        fast = select_matches(
+            inst.values,
+            inst.rows,
+            inst.cols,
+            inst.shape,
+            k="auto",
+            threshold=threshold,
+            maximize=maximize,
+            curve=False,
+        )
+        assert fast.curve is None and fast.assignment.curve is None and fast.rule == "auto"
+        assert fast.k == sel.k
+        assert close(_total(inst, fast.rows, fast.cols), bf.best[sel.k], inst.scale)
+        assert close(float(fast.scores.sum()), bf.best[sel.k], inst.scale)
+
+
+@pytest.mark.parametrize("k", ["auto", "max", "knee", 2])
+def test_select_matches_without_curve_same_matches(rng, k):
+    # float scores: no ties, so the matches themselves are the same
+    for _ in range(10):
+        inst = random_instance(rng, 30, 30, 0.2, plant_rows=True)
+        kw = {"k": k, "threshold": 2.0}
+        sel = select_matches(inst.values, inst.rows, inst.cols, inst.shape, **kw)
+        fast = select_matches(inst.values, inst.rows, inst.cols, inst.shape, curve=False, **kw)
+        assert np.array_equal(fast.rows, sel.rows) and np.array_equal(fast.cols, sel.cols)
+        assert (fast.curve is None) == (k != "knee")
+    with pytest.raises(TypeError, match="`curve`"):
+        select_matches([1.0], [0], [0], (1, 1), curve=1)
 
 
 def test_knee_rule_solves_at_the_knee_of_the_full_curve(rng):

@@ -448,6 +448,7 @@ def _cmd_match(args: argparse.Namespace) -> int:
         patch_size=args.patch,
         descriptor=args.descriptor,
         max_distance=args.max_distance,
+        curve=False,  # not printed; --curve plots the full curve (its own solve)
     )
     if args.out:
         table = np.column_stack([res.matches, res.scores])

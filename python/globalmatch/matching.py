@@ -161,6 +161,7 @@ def select_matches(
     k: int | KRule = "auto",
     threshold: float = 0.8,
     maximize: bool = True,
+    curve: bool = True,
 ) -> Selection:
     """Globally optimal matching over a scored support, with ``k`` chosen by a rule.
 
@@ -179,6 +180,12 @@ def select_matches(
         (the largest cost it may add when minimising).
     maximize : bool, default True
         Scores are similarities (True) or costs (False).
+    curve : bool, default True
+        Also return the optimal value curve (``Selection.curve``). ``False`` skips it where
+        that makes the solve faster, with the same matching size and total: ``k="auto"`` (the
+        free problem, then solved one row at a time; much faster on large supports), and a
+        ``k`` that matches every row. ``Selection.curve`` is then None (``"knee"`` always
+        computes its curve).
 
     Returns
     -------
@@ -200,6 +207,7 @@ def select_matches(
     from globalmatch import SparseCost, solve_assignment
 
     maximize = _v.check_bool(maximize, "maximize")
+    want_curve = _v.check_bool(curve, "curve")
     shape = _v.as_shape(shape)
     s = _v.as_value_array(scores, "scores")
     r = _v.as_index_array(rows, "rows")
@@ -214,13 +222,17 @@ def select_matches(
         raise ValueError(f"`threshold` must be finite, got {threshold!r}")
 
     if k == "auto":
-        res = solve_assignment(SparseCost(shape, r, c, s - t), constraint="free", maximize=maximize)
+        res = solve_assignment(
+            SparseCost(shape, r, c, s - t), constraint="free", maximize=maximize, curve=want_curve
+        )
         curve = None
         if res.curve is not None:
             curve = np.asarray(res.curve) + t * np.arange(len(res.curve))
         rule = "auto"
     elif k in ("knee", "max"):
-        res = solve_assignment(SparseCost(shape, r, c, s), k=None, maximize=maximize)
+        res = solve_assignment(
+            SparseCost(shape, r, c, s), k=None, maximize=maximize, curve=want_curve or k == "knee"
+        )
         curve = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
         rule = str(k)
         if k == "knee" and curve is not None:
@@ -239,7 +251,7 @@ def select_matches(
                 f"points), {k} were asked for (`k`)",
                 most,
             )
-        res = solve_assignment(SparseCost(shape, r, c, s), k=k, maximize=maximize)
+        res = solve_assignment(SparseCost(shape, r, c, s), k=k, maximize=maximize, curve=want_curve)
         curve = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
         rule = "given"
     mi = np.asarray(res.row_ind, dtype=np.int64)
@@ -417,6 +429,7 @@ def match_images(
     descriptors2=None,
     metric: Literal["euclidean", "sqeuclidean", "cosine", "hamming"] | None = None,
     max_distance: float | None = None,
+    curve: bool = True,
 ) -> MatchResult:
     r"""Globally optimal correlation matches between two images.
 
@@ -481,6 +494,10 @@ def match_images(
     k : int or {"auto", "knee", "max"}, default "auto"
         See :func:`select_matches`; ``"auto"`` keeps pairs whose marginal correlation exceeds
         ``min_correlation``.
+    curve : bool, default True
+        Keep the optimal value curve of the solve (``MatchResult.curve``). ``False`` makes
+        ``k="auto"`` solve faster, with the same matches (:func:`select_matches`);
+        :meth:`MatchResult.full_curve` still gives the whole curve on demand.
 
     Returns
     -------
@@ -606,7 +623,14 @@ def match_images(
         threshold = float(max_distance)  # type: ignore[arg-type]
     lap("costs")
     sel = select_matches(
-        scores, rows, cols, (len(p1), len(p2)), k=k, threshold=threshold, maximize=maximize
+        scores,
+        rows,
+        cols,
+        (len(p1), len(p2)),
+        k=k,
+        threshold=threshold,
+        maximize=maximize,
+        curve=curve,
     )
     lap("solve")
     return MatchResult(
