@@ -375,7 +375,8 @@ def run():
     c1 = detect_corners(L, n, min_distance=md); c2 = detect_corners(R, n, min_distance=md)
     det = time.perf_counter() - t
     res = match_images(L, R, points1=c1, points2=c2, rectified=True, band=1.0,
-                       min_disparity=0.0, max_disparity=dmax, k="auto", min_correlation=0.8)
+                       min_disparity=0.0, max_disparity=dmax, k="auto", min_correlation=0.8,
+                       curve=False)
     return det, res
 
 run()  # warm-up
@@ -439,8 +440,8 @@ def speed_large(images, tmp: Path, scale: float, n: int, md: int, repeats: int) 
     return {
         "status": "ok",
         "loadavg_after": list(os.getloadavg()),
-        "what": f"match_images (fresh process), Motorcycle upsampled x{scale:g} "
-        f"({L.shape[1]} x {L.shape[0]}), detect_corners(n={n}, min_distance={md})",
+        "what": f"match_images(..., curve=False) (fresh process), Motorcycle upsampled "
+        f"x{scale:g} ({L.shape[1]} x {L.shape[0]}), detect_corners(n={n}, min_distance={md})",
         "image": [int(L.shape[1]), int(L.shape[0])],
         "n_features": [out["n1"], out["n2"]],
         "n_support": out["n_support"],
