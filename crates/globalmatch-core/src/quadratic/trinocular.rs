@@ -392,53 +392,27 @@ impl TrinocularProblem {
     }
 }
 
-/// Minimum-cost matching of any size on the given (row, col, cost) triplets, and its cost.
-///
-/// Solved as a row-complete problem in which each row also has a private zero-cost column
-/// (leaving the row unmatched), one row at a time: every search then ends at the latest at
-/// the row's own column, which is much faster than the free-mode search of the linear solver
-/// on these many small, local problems. Only negative costs can be selected with profit, so
-/// the rest are dropped first.
+/// Minimum-cost matching of any size on the given (row, col, cost) triplets, and its cost
+/// (the linear solver's free mode without the curve: one row at a time, each row with a
+/// private zero-cost column that leaves it unmatched).
 fn free_assignment(
     n_rows: usize,
     n_cols: usize,
     triplets: &[(usize, usize, f64)],
 ) -> Result<(Vec<(usize, usize)>, f64)> {
-    let mut used_row = vec![usize::MAX; n_rows];
-    let mut rows: Vec<usize> = Vec::new();
-    for &(r, _, w) in triplets {
-        if w < 0.0 && used_row[r] == usize::MAX {
-            used_row[r] = rows.len();
-            rows.push(r);
-        }
-    }
-    if rows.is_empty() {
+    if triplets.is_empty() {
         return Ok((Vec::new(), 0.0));
     }
-    let m = rows.len();
-    let mut t: Vec<(usize, usize, f64)> = triplets
-        .iter()
-        .filter(|&&(_, _, w)| w < 0.0)
-        .map(|&(r, c, w)| (used_row[r], c, w))
-        .collect();
-    t.extend((0..m).map(|i| (i, n_cols + i, 0.0)));
-    let g = CsrCost::from_triplets(m, n_cols + m, &t)?;
+    let g = CsrCost::from_triplets(n_rows, n_cols, triplets)?;
     let a = assign::solve(
         &g,
         &Options {
-            constraint: Constraint::Rows,
+            constraint: Constraint::Free,
             maximize: false,
             curve: false,
         },
     )?;
-    let pairs = a
-        .row_ind
-        .into_iter()
-        .zip(a.col_ind)
-        .filter(|&(_, c)| c < n_cols)
-        .map(|(i, c)| (rows[i], c))
-        .collect();
-    Ok((pairs, a.cost))
+    Ok((a.row_ind.into_iter().zip(a.col_ind).collect(), a.cost))
 }
 
 /// Options of [`solve_trinocular`].
