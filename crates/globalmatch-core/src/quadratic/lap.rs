@@ -2,6 +2,32 @@
 //! many tiny inner problems of the Gilmore-Lawler bound: the O(n^2 m) shortest augmenting path
 //! form of the Hungarian method (Kuhn-Munkres with potentials), `+inf` marking missing pairs.
 
+/// Row access to a square matrix for [`Hungarian::solve_without`], which reads only the rows
+/// its augmenting path visits (a matrix may build its rows on demand).
+pub(crate) trait Rows {
+    /// Row `i` (from 0).
+    fn row(&mut self, i: usize) -> &[f64];
+    /// Entry `(i, j)` (from 0), without building row `i`.
+    fn entry(&mut self, i: usize, j: usize) -> f64;
+}
+
+/// A row-major square matrix held in full.
+#[cfg(test)]
+pub(crate) struct Full<'a> {
+    pub a: &'a [f64],
+    pub n: usize,
+}
+
+#[cfg(test)]
+impl Rows for Full<'_> {
+    fn row(&mut self, i: usize) -> &[f64] {
+        &self.a[i * self.n..(i + 1) * self.n]
+    }
+    fn entry(&mut self, i: usize, j: usize) -> f64 {
+        self.a[i * self.n + j]
+    }
+}
+
 /// Reusable buffers of [`Hungarian::solve`].
 #[derive(Debug, Default, Clone)]
 pub(crate) struct Hungarian {
@@ -99,10 +125,10 @@ impl Hungarian {
     /// feasible and the remaining matched pairs tight, so one shortest augmenting path from the
     /// row that lost its column, to the column that lost its row, restores optimality. `work`
     /// receives the new solution (its potentials and matching); `self` is unchanged.
-    pub(crate) fn solve_without(
+    pub(crate) fn solve_without<A: Rows + ?Sized>(
         &self,
         n: usize,
-        a: &[f64],
+        a: &mut A,
         r_del: usize,
         c_del: usize,
         work: &mut Hungarian,
@@ -135,7 +161,7 @@ impl Hungarian {
                 let i0 = pm[j0];
                 let mut delta = inf;
                 let mut j1 = 0usize;
-                let row = &a[(i0 - 1) * n..i0 * n];
+                let row = a.row(i0 - 1);
                 let ui = u[i0];
                 for j in 1..=n {
                     if !work.used[j] {
@@ -182,7 +208,7 @@ impl Hungarian {
         for j in 1..=n {
             let i = work.p[j];
             if j != s && i != 0 && i != r {
-                total += a[(i - 1) * n + (j - 1)];
+                total += a.entry(i - 1, j - 1);
             }
         }
         Some(total)
@@ -233,7 +259,7 @@ impl Hungarian {
 
 #[cfg(test)]
 mod tests {
-    use super::Hungarian;
+    use super::{Full, Hungarian};
 
     #[test]
     fn small_cases() {
@@ -286,7 +312,7 @@ mod tests {
                             .map(|(i, j)| a[i * n + j])
                             .collect();
                         let want = fresh.solve(n - 1, n - 1, &sub);
-                        let got = h.solve_without(n, &a, r, c, &mut work);
+                        let got = h.solve_without(n, &mut Full { a: &a, n }, r, c, &mut work);
                         assert_eq!(got, want, "n {n} r {r} c {c} a {a:?}");
                         if got.is_none() || n < 3 {
                             continue;
@@ -302,7 +328,8 @@ mod tests {
                             .map(|(i, j)| sub[i * m + j])
                             .collect();
                         let want2 = fresh.solve(m - 1, m - 1, &sub2);
-                        assert_eq!(loaded.solve_without(m, &sub, 0, 0, &mut work), want2);
+                        let mut full = Full { a: &sub, n: m };
+                        assert_eq!(loaded.solve_without(m, &mut full, 0, 0, &mut work), want2);
                     }
                 }
             }

@@ -9,7 +9,7 @@
 //! [`gl_bound`](super::bnb::gl_bound) on each child's state (the tests compare them).
 
 use super::bnb::Bound;
-use super::lap::Hungarian;
+use super::lap::{Hungarian, Rows};
 use super::problem::{QuadraticProblem, FORBIDDEN, FORCED, FREE};
 use crate::error::Result;
 
@@ -116,10 +116,11 @@ pub(crate) fn child_bounds(
             }
         }
     }
-    let mut base = vec![f64::INFINITY; m0 * m0];
+    // The node's grid: the free variable at each (free row, free column), u32::MAX if none.
+    let mut grid = vec![u32::MAX; m0 * m0];
     for v in (0..n).filter(|&v| in_v[v]) {
         let (i, j) = p.pair(v);
-        base[row_pos[i] * m0 + col_pos[j]] = 0.0;
+        grid[row_pos[i] * m0 + col_pos[j]] = v as u32;
     }
     // Per child: its forced pair's position and the l of its free pairs.
     let kid_pos: Vec<(usize, usize)> = kids
@@ -136,11 +137,12 @@ pub(crate) fn child_bounds(
         .collect();
     let mut lin_of = vec![0.0; n];
     let m = m0 - 1;
-    let mut sub = vec![0.0; m * m];
+    let mut data = vec![0.0; m * m];
+    let mut built = vec![false; m];
     let mut w = vec![0.0; n];
-    let mut touched: Vec<usize> = Vec::new();
     let mut parent = Hungarian::default();
     let mut work = Hungarian::default();
+    let shift = |t: usize, skip: usize| if t > skip { t - 1 } else { t };
     for v in 0..n {
         if !in_v[v] {
             continue;
@@ -154,34 +156,24 @@ pub(crate) fn child_bounds(
                 lin += q;
             } else if is_forced[j] {
                 lin += 2.0 * q;
-            } else if in_v[j] && q != 0.0 {
+            } else if in_v[j] {
                 w[j] = q;
-                touched.push(j);
             }
         }
         lin_of[v] = lin;
-        // The parent's inner matrix of v: the base without v's row and column.
-        let shift = |t: usize, skip: usize| if t > skip { t - 1 } else { t };
-        let mut at = 0;
-        for r in 0..m0 {
-            if r == skip_r {
-                continue;
-            }
-            let row = &base[r * m0..(r + 1) * m0];
-            for (c, &x) in row.iter().enumerate() {
-                if c != skip_c {
-                    sub[at] = x;
-                    at += 1;
-                }
-            }
-        }
-        for &j in &touched {
-            let (i2, j2) = p.pair(j);
-            let (r, c) = (row_pos[i2], col_pos[j2]);
-            if r != skip_r && c != skip_c {
-                sub[shift(r, skip_r) * m + shift(c, skip_c)] = w[j];
-            }
-        }
+        // The parent's inner matrix of v (the grid without v's row and column, Q_vj on
+        // free pairs), its rows built when an augmenting path first visits them.
+        built.fill(false);
+        let mut sub = LazySub {
+            m,
+            m0,
+            skip_r,
+            skip_c,
+            grid: &grid,
+            w: &w,
+            data: &mut data,
+            built: &mut built,
+        };
         let solved = match cached {
             Some(st) => {
                 let t = st.slot[v];
@@ -192,7 +184,7 @@ pub(crate) fn child_bounds(
                 }
                 t != u32::MAX
             }
-            None => parent.solve(m, m, &sub).is_some(),
+            None => parent.solve(m, m, sub.full()).is_some(),
         };
         if solved {
             for (t, &f) in kids.iter().enumerate() {
@@ -200,26 +192,25 @@ pub(crate) fn child_bounds(
                 if fr == skip_r || fc == skip_c {
                     continue; // v is not free in that child
                 }
+                let (r, c) = (shift(fr, skip_r), shift(fc, skip_c));
                 let inner = if m == 1 {
                     Some(0.0) // the child leaves v alone in its rows and columns
                 } else {
-                    parent.solve_without(m, &sub, shift(fr, skip_r), shift(fc, skip_c), &mut work)
+                    parent.solve_without(m, &mut sub, r, c, &mut work)
                 };
                 if let Some(x) = inner {
                     kid_l[t][v] = lin + 2.0 * w[f] + x;
                     if let Some(ks) = kid_states[t].as_mut() {
                         ks.slot[v] = (ks.u.len() / ks.m.max(1)) as u32;
-                        let (r, c) = (shift(fr, skip_r), shift(fc, skip_c));
                         let src = if m == 1 { &parent } else { &work };
                         src.export_without(m, r, c, &mut ks.u, &mut ks.v, &mut ks.p);
                     }
                 }
             }
         }
-        for &j in &touched {
+        for &j in idx {
             w[j] = 0.0;
         }
-        touched.clear();
     }
     // Outer problems: min sum l_v x_v over each child's vertices.
     let mut out = Vec::with_capacity(kids.len());
@@ -253,6 +244,75 @@ pub(crate) fn child_bounds(
         }));
     }
     Ok(Some(out))
+}
+
+/// The inner matrix of one free pair `v` of a node: the node's grid without `v`'s row
+/// `skip_r` and column `skip_c`, `Q_vj` (from the dense row `w`) on free pairs and `+inf`
+/// elsewhere. Rows are built on first use: an augmenting path visits few of them.
+struct LazySub<'a> {
+    m: usize,
+    m0: usize,
+    skip_r: usize,
+    skip_c: usize,
+    grid: &'a [u32],
+    w: &'a [f64],
+    data: &'a mut [f64],
+    built: &'a mut [bool],
+}
+
+impl LazySub<'_> {
+    fn build(&mut self, i: usize) {
+        let (m, m0, sc, w) = (self.m, self.m0, self.skip_c, self.w);
+        let cell = |g: u32| {
+            if g == u32::MAX {
+                f64::INFINITY
+            } else {
+                w[g as usize]
+            }
+        };
+        let r = i + usize::from(i >= self.skip_r);
+        let g = &self.grid[r * m0..(r + 1) * m0];
+        let row = &mut self.data[i * m..(i + 1) * m];
+        for (o, &x) in row[..sc].iter_mut().zip(&g[..sc]) {
+            *o = cell(x);
+        }
+        for (o, &x) in row[sc..].iter_mut().zip(&g[sc + 1..]) {
+            *o = cell(x);
+        }
+        self.built[i] = true;
+    }
+
+    /// The whole matrix, row-major.
+    fn full(&mut self) -> &[f64] {
+        for i in 0..self.m {
+            if !self.built[i] {
+                self.build(i);
+            }
+        }
+        self.data
+    }
+}
+
+impl Rows for LazySub<'_> {
+    fn row(&mut self, i: usize) -> &[f64] {
+        if !self.built[i] {
+            self.build(i);
+        }
+        &self.data[i * self.m..(i + 1) * self.m]
+    }
+
+    fn entry(&mut self, i: usize, j: usize) -> f64 {
+        if self.built[i] {
+            self.data[i * self.m + j]
+        } else {
+            let r = i + usize::from(i >= self.skip_r);
+            let c = j + usize::from(j >= self.skip_c);
+            match self.grid[r * self.m0 + c] {
+                u32::MAX => f64::INFINITY,
+                g => self.w[g as usize],
+            }
+        }
+    }
 }
 
 #[cfg(test)]
