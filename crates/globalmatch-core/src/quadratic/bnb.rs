@@ -355,6 +355,10 @@ struct Node {
     inner: Option<InnerStates>,
 }
 
+/// Largest number of expanded nodes skipped between two local searches that found nothing
+/// (the gap doubles after each such search and closes after one that improves).
+const LS_MAX_BACKOFF: usize = 63;
+
 /// Heap bytes of inner states kept in open nodes at most.
 const STATES_BUDGET: usize = 64 << 20;
 
@@ -548,6 +552,7 @@ fn search(
     }
 
     let mut kept_bytes = 0usize;
+    let (mut ls_skip, mut ls_backoff) = (0usize, 0usize);
     'search: while let Some(mut node) = heap.pop() {
         let cached = node.inner.take();
         kept_bytes -= cached.as_ref().map_or(0, InnerStates::bytes);
@@ -564,10 +569,23 @@ fn search(
             };
             break;
         }
+        // The local search from the node's bound vertex, backing off while it finds nothing
+        // (its vertex value was already compared with the incumbent when it was bounded).
         if !node.vertex.is_empty() {
-            consider(&node.vertex, &mut inc, &mut inc_vars);
-            if node.bound >= inc - tol_abs(inc) {
-                continue;
+            if ls_skip == 0 {
+                let before = inc;
+                consider(&node.vertex, &mut inc, &mut inc_vars);
+                ls_backoff = if inc < before {
+                    0
+                } else {
+                    (2 * ls_backoff + 1).min(LS_MAX_BACKOFF)
+                };
+                ls_skip = ls_backoff;
+                if node.bound >= inc - tol_abs(inc) {
+                    continue;
+                }
+            } else {
+                ls_skip -= 1;
             }
         }
         let mut kids: Vec<Vec<u8>> = Vec::new();
