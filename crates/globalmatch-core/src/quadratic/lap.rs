@@ -11,14 +11,12 @@ pub(crate) trait Rows {
     fn entry(&mut self, i: usize, j: usize) -> f64;
 }
 
-/// A row-major square matrix held in full.
-#[cfg(test)]
+/// A row-major matrix held in full (`n` columns).
 pub(crate) struct Full<'a> {
     pub a: &'a [f64],
     pub n: usize,
 }
 
-#[cfg(test)]
 impl Rows for Full<'_> {
     fn row(&mut self, i: usize) -> &[f64] {
         &self.a[i * self.n..(i + 1) * self.n]
@@ -28,18 +26,114 @@ impl Rows for Full<'_> {
     }
 }
 
-/// Reusable buffers of [`Hungarian::solve`].
+/// Reusable buffers of [`Hungarian::solve`]. Rows and columns count from 1 inside (`p[j] = 0`:
+/// column `j` unmatched).
 #[derive(Debug, Default, Clone)]
 pub(crate) struct Hungarian {
     u: Vec<f64>,
     v: Vec<f64>,
     p: Vec<usize>,
+    /// Per column: the row its shortest path comes from.
     way: Vec<usize>,
+    /// Per column: its shortest path length.
     minv: Vec<f64>,
-    used: Vec<bool>,
+    /// Per row reached: the matched column it was reached through.
+    col_of: Vec<usize>,
+    /// Columns not yet scanned, and columns scanned, by the current path search.
+    todo: Vec<usize>,
+    done: Vec<usize>,
+}
+
+/// One shortest augmenting path from the unmatched row `t` (Dijkstra on the reduced costs,
+/// in the form of Crouse 2016 / scipy: one pass over the unscanned columns per step, the
+/// potentials updated once at the end) over the columns of `todo`, to the nearest unmatched
+/// one; then the matching is augmented along it. Keeps the potentials feasible and the
+/// matched pairs tight. `false` when no unmatched column is reachable (nothing changed but
+/// the scratch buffers).
+#[allow(clippy::too_many_arguments)]
+fn augment<A: Rows + ?Sized>(
+    a: &mut A,
+    t: usize,
+    u: &mut [f64],
+    v: &mut [f64],
+    p: &mut [usize],
+    way: &mut [usize],
+    minv: &mut [f64],
+    col_of: &mut [usize],
+    todo: &mut Vec<usize>,
+    done: &mut Vec<usize>,
+) -> bool {
+    for &j in todo.iter() {
+        minv[j] = f64::INFINITY;
+    }
+    done.clear();
+    let mut dist = 0.0;
+    let mut i = t;
+    let sink = loop {
+        let row = a.row(i - 1);
+        let base = dist - u[i];
+        let mut low = f64::INFINITY;
+        let mut at = usize::MAX;
+        for (k, &j) in todo.iter().enumerate() {
+            let r = base + row[j - 1] - v[j];
+            if r < minv[j] {
+                minv[j] = r;
+                way[j] = i;
+            }
+            let mj = minv[j];
+            if mj < low || (mj == low && p[j] == 0) {
+                low = mj;
+                at = k;
+            }
+        }
+        if !low.is_finite() {
+            return false;
+        }
+        dist = low;
+        let j = todo.swap_remove(at);
+        done.push(j);
+        if p[j] == 0 {
+            break j;
+        }
+        i = p[j];
+        col_of[i] = j;
+    };
+    // Potentials: the rows and columns scanned move by how much closer than the sink they are.
+    u[t] += dist;
+    for &j in &done[..done.len() - 1] {
+        let d = dist - minv[j];
+        u[p[j]] += d;
+        v[j] -= d;
+    }
+    let mut j = sink;
+    loop {
+        let i = way[j];
+        p[j] = i;
+        if i == t {
+            break;
+        }
+        j = col_of[i];
+    }
+    todo.extend_from_slice(done);
+    true
 }
 
 impl Hungarian {
+    fn reset(&mut self, nr: usize, nc: usize) {
+        self.u.clear();
+        self.u.resize(nr + 1, 0.0);
+        self.v.clear();
+        self.v.resize(nc + 1, 0.0);
+        self.p.clear();
+        self.p.resize(nc + 1, 0);
+        self.way.clear();
+        self.way.resize(nc + 1, 0);
+        self.minv.clear();
+        self.minv.resize(nc + 1, f64::INFINITY);
+        self.col_of.clear();
+        self.col_of.resize(nr + 1, 0);
+    }
+
     /// Least total of a matching of every row of the row-major `nr x nc` matrix `a`
     /// (`nr <= nc`, `+inf` = pair not allowed); `None` when no such matching exists.
     pub(crate) fn solve(&mut self, nr: usize, nc: usize, a: &[f64]) -> Option<f64> {
@@ -49,65 +143,25 @@ impl Hungarian {
         if nr > nc {
             return None;
         }
-        let inf = f64::INFINITY;
-        self.u.clear();
-        self.u.resize(nr + 1, 0.0);
-        self.v.clear();
-        self.v.resize(nc + 1, 0.0);
-        self.p.clear();
-        self.p.resize(nc + 1, 0);
-        self.way.clear();
-        self.way.resize(nc + 1, 0);
+        self.reset(nr, nc);
+        self.todo.clear();
+        self.todo.extend(1..=nc);
+        let mut m = Full { a, n: nc };
         for i in 1..=nr {
-            self.p[0] = i;
-            let mut j0 = 0usize;
-            self.minv.clear();
-            self.minv.resize(nc + 1, inf);
-            self.used.clear();
-            self.used.resize(nc + 1, false);
-            loop {
-                self.used[j0] = true;
-                let i0 = self.p[j0];
-                let mut delta = inf;
-                let mut j1 = 0usize;
-                let row = &a[(i0 - 1) * nc..i0 * nc];
-                let ui = self.u[i0];
-                for j in 1..=nc {
-                    if !self.used[j] {
-                        let cur = row[j - 1] - ui - self.v[j];
-                        if cur < self.minv[j] {
-                            self.minv[j] = cur;
-                            self.way[j] = j0;
-                        }
-                        if self.minv[j] < delta {
-                            delta = self.minv[j];
-                            j1 = j;
-                        }
-                    }
-                }
-                if !delta.is_finite() {
-                    return None;
-                }
-                for j in 0..=nc {
-                    if self.used[j] {
-                        self.u[self.p[j]] += delta;
-                        self.v[j] -= delta;
-                    } else {
-                        self.minv[j] -= delta;
-                    }
-                }
-                j0 = j1;
-                if self.p[j0] == 0 {
-                    break;
-                }
-            }
-            loop {
-                let j1 = self.way[j0];
-                self.p[j0] = self.p[j1];
-                j0 = j1;
-                if j0 == 0 {
-                    break;
-                }
+            let ok = augment(
+                &mut m,
+                i,
+                &mut self.u,
+                &mut self.v,
+                &mut self.p,
+                &mut self.way,
+                &mut self.minv,
+                &mut self.col_of,
+                &mut self.todo,
+                &mut self.done,
+            );
+            if !ok {
+                return None;
             }
         }
         let mut total = 0.0;
@@ -124,7 +178,8 @@ impl Hungarian {
     /// path instead of `n`: `O(n^2)`). Removing a row and a column keeps the potentials
     /// feasible and the remaining matched pairs tight, so one shortest augmenting path from the
     /// row that lost its column, to the column that lost its row, restores optimality. `work`
-    /// receives the new solution (its potentials and matching); `self` is unchanged.
+    /// receives the new solution (its potentials and matching); `self` is unchanged. `a` is
+    /// only read along the path (its rows) and at the matched pairs.
     pub(crate) fn solve_without<A: Rows + ?Sized>(
         &self,
         n: usize,
@@ -140,68 +195,30 @@ impl Hungarian {
         work.p.clone_from(&self.p);
         let t = self.p[s];
         if t != r {
-            let inf = f64::INFINITY;
             let Some(cr) = (1..=n).find(|&j| self.p[j] == r) else {
                 return None; // not a full matching: the last solve failed
             };
-            let (u, v, pm) = (&mut work.u, &mut work.v, &mut work.p);
-            pm[cr] = 0;
-            pm[s] = 0;
-            work.way.clear();
+            work.p[cr] = 0;
+            work.p[s] = 0;
             work.way.resize(n + 1, 0);
-            work.minv.clear();
-            work.minv.resize(n + 1, inf);
-            work.used.clear();
-            work.used.resize(n + 1, false);
-            work.used[s] = true;
-            pm[0] = t;
-            let mut j0 = 0usize;
-            loop {
-                work.used[j0] = true;
-                let i0 = pm[j0];
-                let mut delta = inf;
-                let mut j1 = 0usize;
-                let row = a.row(i0 - 1);
-                let ui = u[i0];
-                for j in 1..=n {
-                    if !work.used[j] {
-                        let cur = row[j - 1] - ui - v[j];
-                        if cur < work.minv[j] {
-                            work.minv[j] = cur;
-                            work.way[j] = j0;
-                        }
-                        if work.minv[j] < delta {
-                            delta = work.minv[j];
-                            j1 = j;
-                        }
-                    }
-                }
-                if !delta.is_finite() {
-                    return None;
-                }
-                for j in 0..=n {
-                    if j == s {
-                        continue;
-                    }
-                    if work.used[j] {
-                        u[pm[j]] += delta;
-                        v[j] -= delta;
-                    } else {
-                        work.minv[j] -= delta;
-                    }
-                }
-                j0 = j1;
-                if pm[j0] == 0 {
-                    break;
-                }
-            }
-            loop {
-                let j1 = work.way[j0];
-                pm[j0] = pm[j1];
-                j0 = j1;
-                if j0 == 0 {
-                    break;
-                }
+            work.minv.resize(n + 1, f64::INFINITY);
+            work.col_of.resize(n + 1, 0);
+            work.todo.clear();
+            work.todo.extend((1..=n).filter(|&j| j != s));
+            let ok = augment(
+                a,
+                t,
+                &mut work.u,
+                &mut work.v,
+                &mut work.p,
+                &mut work.way,
+                &mut work.minv,
+                &mut work.col_of,
+                &mut work.todo,
+                &mut work.done,
+            );
+            if !ok {
+                return None;
             }
         }
         let mut total = 0.0;
