@@ -116,6 +116,7 @@ pub(crate) fn child_bounds(
             }
         }
     }
+    let forced: Vec<usize> = (0..n).filter(|&f| is_forced[f]).collect();
     // The node's grid: the free variable at each (free row, free column), u32::MAX if none.
     let mut grid = vec![u32::MAX; m0 * m0];
     for v in (0..n).filter(|&v| in_v[v]) {
@@ -149,17 +150,12 @@ pub(crate) fn child_bounds(
         }
         let (vi, vj) = p.pair(v);
         let (skip_r, skip_c) = (row_pos[vi], col_pos[vj]);
+        // v's row of Q, dense in w (only its free pairs' entries are read as couplings).
         let (idx, val) = p.q_row(v);
-        let mut lin = p.c[v];
         for (&j, &q) in idx.iter().zip(val) {
-            if j == v {
-                lin += q;
-            } else if is_forced[j] {
-                lin += 2.0 * q;
-            } else if in_v[j] {
-                w[j] = q;
-            }
+            w[j] = q;
         }
+        let lin = p.c[v] + w[v] + 2.0 * forced.iter().map(|&f| w[f]).sum::<f64>();
         lin_of[v] = lin;
         // The parent's inner matrix of v (the grid without v's row and column, Q_vj on
         // free pairs), its rows built when an augmenting path first visits them.
