@@ -243,6 +243,35 @@ impl QuadraticProblem {
         Ok(p)
     }
 
+    /// The same blocks with another objective: `c` and `Q` in compressed rows (`q_idx`
+    /// increasing within each row, no duplicates, symmetric; the caller guarantees it).
+    pub(crate) fn with_objective(
+        &self,
+        c: Vec<f64>,
+        q_ptr: Vec<usize>,
+        q_idx: Vec<usize>,
+        q_val: Vec<f64>,
+    ) -> Self {
+        debug_assert!(c.len() == self.n_vars() && q_ptr.len() == self.n_vars() + 1);
+        let scale = q_val
+            .iter()
+            .chain(&c)
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+            .max(1e-300);
+        let p = QuadraticProblem {
+            blocks: self.blocks.clone(),
+            offsets: self.offsets.clone(),
+            c,
+            q_ptr,
+            q_idx,
+            q_val,
+            var_block: self.var_block.clone(),
+            scale,
+        };
+        debug_assert!(p.check_symmetric().is_ok());
+        p
+    }
+
     fn check_symmetric(&self) -> Result<()> {
         let qmax = self.q_val.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let tol = 1e-12 * qmax;

@@ -11,8 +11,7 @@
 
 use super::frank_wolfe::Stopper;
 use super::lap::Hungarian;
-use super::problem::{Block, QuadraticProblem};
-use crate::assign::Constraint;
+use super::problem::QuadraticProblem;
 use crate::error::Result;
 
 /// Largest number of variables reformulated (the dense coupling matrix has `n^2` entries).
@@ -124,23 +123,28 @@ pub(crate) fn reformulate(
     if n_rounds < 2 {
         return Ok(None); // the first round only restates the original bound
     }
-    let mut trip = Vec::new();
-    for a in 0..nv {
-        for b in 0..nv {
-            let x = q[a * nv + b];
+    // Compressed rows in variable order (q is symmetric by construction).
+    let mut q_ptr = Vec::with_capacity(nv + 1);
+    q_ptr.push(0);
+    let mut q_idx = Vec::new();
+    let mut q_val = Vec::new();
+    let mut row: Vec<(usize, f64)> = Vec::with_capacity(nv);
+    for v in 0..nv {
+        let a = id(v);
+        row.clear();
+        for (b, &x) in q[a * nv..(a + 1) * nv].iter().enumerate() {
             if x != 0.0 {
-                trip.push((var_of[a], var_of[b], x));
+                row.push((var_of[b], x));
             }
         }
+        if row.windows(2).any(|w| w[0].0 > w[1].0) {
+            row.sort_unstable_by_key(|t| t.0);
+        }
+        q_idx.extend(row.iter().map(|t| t.0));
+        q_val.extend(row.iter().map(|t| t.1));
+        q_ptr.push(q_idx.len());
     }
     let cv: Vec<f64> = (0..nv).map(|v| c[id(v)]).collect();
-    let block = Block {
-        n_rows: n,
-        n_cols: n,
-        rows: blk.rows.clone(),
-        cols: blk.cols.clone(),
-        constraint: Constraint::Rows,
-    };
-    let reformed = QuadraticProblem::new(vec![block], cv, &trip)?;
+    let reformed = p.with_objective(cv, q_ptr, q_idx, q_val);
     Ok(Some((reformed, n_rounds)))
 }
