@@ -331,12 +331,20 @@ pub(crate) fn fw_descent(
     let mut x = vars;
     let mut value = p.vertex_value(&x);
     let mut n_linear = 0;
+    let mut g = vec![0.0; p.n_vars()];
     for _ in 0..max_iter {
-        let mut q = vec![0.0; p.n_vars()];
-        for &v in &x {
-            q[v] = 1.0;
+        // The gradient of J_eps at the vertex x: c + eps (1 - 2 x) + 2 Q x, with Q x the sum
+        // of the rows of the selected pairs (Q is symmetric): O(|x| row length), not O(nnz).
+        for (i, gi) in g.iter_mut().enumerate() {
+            *gi = p.c[i] + eps[i];
         }
-        let g = super::concave::concave_gradient(p, eps, &q);
+        for &v in &x {
+            g[v] -= 2.0 * eps[v];
+            let (idx, val) = p.q_row(v);
+            for (&j, &q) in idx.iter().zip(val) {
+                g[j] += 2.0 * q;
+            }
+        }
         n_linear += 1;
         let Some(y) = p.linear_vertex(&g, None)? else {
             break;

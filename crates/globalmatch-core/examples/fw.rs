@@ -1,0 +1,73 @@
+//! Times the Frank-Wolfe heuristic on a QAPLIB instance:
+//! `cargo run --release --example fw -- nug30.dat [n_starts] [repeats]`.
+
+use std::time::Instant;
+
+use globalmatch_core::assign::Constraint;
+use globalmatch_core::quadratic::{
+    frank_wolfe, heuristic, Block, FwOptions, QuadraticProblem, Stopper,
+};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let text = std::fs::read_to_string(&args[1])?;
+    let n_starts: usize = args.get(2).map_or(Ok(1), |s| s.parse())?;
+    let repeats: usize = args.get(3).map_or(Ok(5), |s| s.parse())?;
+    let tok: Vec<f64> = text
+        .split_whitespace()
+        .map(|t| t.parse())
+        .collect::<Result<_, _>>()?;
+    let n = tok[0] as usize;
+    let a = &tok[1..1 + n * n];
+    let b = &tok[1 + n * n..1 + 2 * n * n];
+    let t0 = Instant::now();
+    let (rows, cols): (Vec<usize>, Vec<usize>) = (0..n * n).map(|v| (v / n, v % n)).unzip();
+    let mut c = vec![0.0; n * n];
+    let mut q = Vec::new();
+    for i in 0..n {
+        for k in 0..n {
+            c[i * n + k] = a[i * n + i] * b[k * n + k];
+            for j in (0..n).filter(|&j| j != i) {
+                for l in (0..n).filter(|&l| l != k) {
+                    let v = 0.5 * (a[i * n + j] * b[k * n + l] + a[j * n + i] * b[l * n + k]);
+                    if v != 0.0 {
+                        q.push((i * n + k, j * n + l, v));
+                    }
+                }
+            }
+        }
+    }
+    let blocks = vec![Block {
+        n_rows: n,
+        n_cols: n,
+        rows,
+        cols,
+        constraint: Constraint::Rows,
+    }];
+    let p = QuadraticProblem::new(blocks, c, &q)?;
+    println!("build {:.2} ms", t0.elapsed().as_secs_f64() * 1e3);
+    let never = || false;
+    let opts = FwOptions {
+        n_starts,
+        ..FwOptions::default()
+    };
+    let (mut t_fw, mut t_h) = (f64::INFINITY, f64::INFINITY);
+    let mut value = 0.0;
+    let mut n_linear = 0;
+    for _ in 0..repeats {
+        let stop = Stopper::new(None, &never);
+        let r = frank_wolfe(&p, &opts, &stop)?;
+        t_fw = t_fw.min(stop.elapsed());
+        value = r.value;
+        n_linear = r.n_linear;
+        let stop = Stopper::new(None, &never);
+        heuristic(&p, &opts, &stop)?;
+        t_h = t_h.min(stop.elapsed());
+    }
+    println!(
+        "n={n} starts {n_starts}: value {value} linear solves {n_linear}; frank_wolfe {:.2} ms, with the root bound {:.2} ms",
+        t_fw * 1e3,
+        t_h * 1e3
+    );
+    Ok(())
+}
