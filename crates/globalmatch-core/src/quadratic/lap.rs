@@ -297,6 +297,61 @@ mod tests {
         ((*state >> 33) % 1000) as f64 / 10.0
     }
 
+    /// The least total over every injective map of the rows into the columns (brute force).
+    fn brute(nr: usize, nc: usize, a: &[f64], row: usize, used: &mut Vec<bool>) -> f64 {
+        if row == nr {
+            return 0.0;
+        }
+        let mut best = f64::INFINITY;
+        for j in 0..nc {
+            if !used[j] && a[row * nc + j].is_finite() {
+                used[j] = true;
+                best = best.min(a[row * nc + j] + brute(nr, nc, a, row + 1, used));
+                used[j] = false;
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn solve_matches_enumeration_and_its_duals_certify_it() {
+        let inf = f64::INFINITY;
+        let mut seed = 11u64;
+        let mut h = Hungarian::default();
+        for nr in 1..=5 {
+            for nc in nr..=6 {
+                for _ in 0..30 {
+                    let a: Vec<f64> = (0..nr * nc)
+                        .map(|_| {
+                            let x = lcg(&mut seed);
+                            if x < 15.0 {
+                                inf
+                            } else {
+                                x.floor() - 40.0
+                            }
+                        })
+                        .collect();
+                    let want = brute(nr, nc, &a, 0, &mut vec![false; nc]);
+                    let got = h.solve(nr, nc, &a);
+                    if want.is_infinite() {
+                        assert_eq!(got, None, "{nr}x{nc} {a:?}");
+                        continue;
+                    }
+                    assert_eq!(got, Some(want), "{nr}x{nc} {a:?}");
+                    // Dual feasibility on every allowed pair.
+                    let (u, v) = h.duals();
+                    for i in 0..nr {
+                        for j in 0..nc {
+                            if a[i * nc + j].is_finite() {
+                                assert!(a[i * nc + j] - u[i] - v[j] >= -1e-9);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn solve_without_matches_a_fresh_solve() {
         let inf = f64::INFINITY;
