@@ -614,8 +614,9 @@ def solve_quadratic(
     unchanged (every row and column is matched once) and the bound never decreases.
     Branching on the undecided row (or, when every column is matched, column) with fewest
     children surviving the reduced-cost test; on a square block the children's inner problems
-    are warm-started from the parent's (one augmenting path each); incumbents from Frank-Wolfe and from every bound's vertex improved by
-    local search. The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
+    are warm-started from the parent's (one augmenting path each); incumbents from Frank-Wolfe
+    and from every bound's vertex, improved by local search at expanded nodes (backing off
+    while it finds nothing). The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
     incumbent and bound with ``status="interrupted"``.
 
     References
