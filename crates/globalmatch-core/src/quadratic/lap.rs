@@ -2,18 +2,138 @@
 //! many tiny inner problems of the Gilmore-Lawler bound: the O(n^2 m) shortest augmenting path
 //! form of the Hungarian method (Kuhn-Munkres with potentials), `+inf` marking missing pairs.
 
-/// Reusable buffers of [`Hungarian::solve`].
+/// Row access to a square matrix for [`Hungarian::solve_without`], which reads only the rows
+/// its augmenting path visits (a matrix may build its rows on demand).
+pub(crate) trait Rows {
+    /// Row `i` (from 0).
+    fn row(&mut self, i: usize) -> &[f64];
+    /// Entry `(i, j)` (from 0), without building row `i`.
+    fn entry(&mut self, i: usize, j: usize) -> f64;
+}
+
+/// A row-major matrix held in full (`n` columns).
+pub(crate) struct Full<'a> {
+    pub a: &'a [f64],
+    pub n: usize,
+}
+
+impl Rows for Full<'_> {
+    fn row(&mut self, i: usize) -> &[f64] {
+        &self.a[i * self.n..(i + 1) * self.n]
+    }
+    fn entry(&mut self, i: usize, j: usize) -> f64 {
+        self.a[i * self.n + j]
+    }
+}
+
+/// Reusable buffers of [`Hungarian::solve`]. Rows and columns count from 1 inside (`p[j] = 0`:
+/// column `j` unmatched).
 #[derive(Debug, Default, Clone)]
 pub(crate) struct Hungarian {
     u: Vec<f64>,
     v: Vec<f64>,
     p: Vec<usize>,
+    /// Per column: the row its shortest path comes from.
     way: Vec<usize>,
+    /// Per column: its shortest path length.
     minv: Vec<f64>,
-    used: Vec<bool>,
+    /// Per row reached: the matched column it was reached through.
+    col_of: Vec<usize>,
+    /// Columns not yet scanned, and columns scanned, by the current path search.
+    todo: Vec<usize>,
+    done: Vec<usize>,
+}
+
+/// One shortest augmenting path from the unmatched row `t` (Dijkstra on the reduced costs,
+/// in the form of Crouse 2016 / scipy: one pass over the unscanned columns per step, the
+/// potentials updated once at the end) over the columns of `todo`, to the nearest unmatched
+/// one; then the matching is augmented along it. Keeps the potentials feasible and the
+/// matched pairs tight. `false` when no unmatched column is reachable (nothing changed but
+/// the scratch buffers).
+#[allow(clippy::too_many_arguments)]
+fn augment<A: Rows + ?Sized>(
+    a: &mut A,
+    t: usize,
+    u: &mut [f64],
+    v: &mut [f64],
+    p: &mut [usize],
+    way: &mut [usize],
+    minv: &mut [f64],
+    col_of: &mut [usize],
+    todo: &mut Vec<usize>,
+    done: &mut Vec<usize>,
+) -> bool {
+    for &j in todo.iter() {
+        minv[j] = f64::INFINITY;
+    }
+    done.clear();
+    let mut dist = 0.0;
+    let mut i = t;
+    let sink = loop {
+        let row = a.row(i - 1);
+        let base = dist - u[i];
+        let mut low = f64::INFINITY;
+        let mut at = usize::MAX;
+        for (k, &j) in todo.iter().enumerate() {
+            let r = base + row[j - 1] - v[j];
+            if r < minv[j] {
+                minv[j] = r;
+                way[j] = i;
+            }
+            let mj = minv[j];
+            if mj < low || (mj == low && p[j] == 0) {
+                low = mj;
+                at = k;
+            }
+        }
+        if !low.is_finite() {
+            return false;
+        }
+        dist = low;
+        let j = todo.swap_remove(at);
+        done.push(j);
+        if p[j] == 0 {
+            break j;
+        }
+        i = p[j];
+        col_of[i] = j;
+    };
+    // Potentials: the rows and columns scanned move by how much closer than the sink they are.
+    u[t] += dist;
+    for &j in &done[..done.len() - 1] {
+        let d = dist - minv[j];
+        u[p[j]] += d;
+        v[j] -= d;
+    }
+    let mut j = sink;
+    loop {
+        let i = way[j];
+        p[j] = i;
+        if i == t {
+            break;
+        }
+        j = col_of[i];
+    }
+    todo.extend_from_slice(done);
+    true
 }
 
 impl Hungarian {
+    fn reset(&mut self, nr: usize, nc: usize) {
+        self.u.clear();
+        self.u.resize(nr + 1, 0.0);
+        self.v.clear();
+        self.v.resize(nc + 1, 0.0);
+        self.p.clear();
+        self.p.resize(nc + 1, 0);
+        self.way.clear();
+        self.way.resize(nc + 1, 0);
+        self.minv.clear();
+        self.minv.resize(nc + 1, f64::INFINITY);
+        self.col_of.clear();
+        self.col_of.resize(nr + 1, 0);
+    }
+
     /// Least total of a matching of every row of the row-major `nr x nc` matrix `a`
     /// (`nr <= nc`, `+inf` = pair not allowed); `None` when no such matching exists.
     pub(crate) fn solve(&mut self, nr: usize, nc: usize, a: &[f64]) -> Option<f64> {
@@ -23,65 +143,25 @@ impl Hungarian {
         if nr > nc {
             return None;
         }
-        let inf = f64::INFINITY;
-        self.u.clear();
-        self.u.resize(nr + 1, 0.0);
-        self.v.clear();
-        self.v.resize(nc + 1, 0.0);
-        self.p.clear();
-        self.p.resize(nc + 1, 0);
-        self.way.clear();
-        self.way.resize(nc + 1, 0);
+        self.reset(nr, nc);
+        self.todo.clear();
+        self.todo.extend(1..=nc);
+        let mut m = Full { a, n: nc };
         for i in 1..=nr {
-            self.p[0] = i;
-            let mut j0 = 0usize;
-            self.minv.clear();
-            self.minv.resize(nc + 1, inf);
-            self.used.clear();
-            self.used.resize(nc + 1, false);
-            loop {
-                self.used[j0] = true;
-                let i0 = self.p[j0];
-                let mut delta = inf;
-                let mut j1 = 0usize;
-                let row = &a[(i0 - 1) * nc..i0 * nc];
-                let ui = self.u[i0];
-                for j in 1..=nc {
-                    if !self.used[j] {
-                        let cur = row[j - 1] - ui - self.v[j];
-                        if cur < self.minv[j] {
-                            self.minv[j] = cur;
-                            self.way[j] = j0;
-                        }
-                        if self.minv[j] < delta {
-                            delta = self.minv[j];
-                            j1 = j;
-                        }
-                    }
-                }
-                if !delta.is_finite() {
-                    return None;
-                }
-                for j in 0..=nc {
-                    if self.used[j] {
-                        self.u[self.p[j]] += delta;
-                        self.v[j] -= delta;
-                    } else {
-                        self.minv[j] -= delta;
-                    }
-                }
-                j0 = j1;
-                if self.p[j0] == 0 {
-                    break;
-                }
-            }
-            loop {
-                let j1 = self.way[j0];
-                self.p[j0] = self.p[j1];
-                j0 = j1;
-                if j0 == 0 {
-                    break;
-                }
+            let ok = augment(
+                &mut m,
+                i,
+                &mut self.u,
+                &mut self.v,
+                &mut self.p,
+                &mut self.way,
+                &mut self.minv,
+                &mut self.col_of,
+                &mut self.todo,
+                &mut self.done,
+            );
+            if !ok {
+                return None;
             }
         }
         let mut total = 0.0;
@@ -98,11 +178,12 @@ impl Hungarian {
     /// path instead of `n`: `O(n^2)`). Removing a row and a column keeps the potentials
     /// feasible and the remaining matched pairs tight, so one shortest augmenting path from the
     /// row that lost its column, to the column that lost its row, restores optimality. `work`
-    /// receives the new solution (its potentials and matching); `self` is unchanged.
-    pub(crate) fn solve_without(
+    /// receives the new solution (its potentials and matching); `self` is unchanged. `a` is
+    /// only read along the path (its rows) and at the matched pairs.
+    pub(crate) fn solve_without<A: Rows + ?Sized>(
         &self,
         n: usize,
-        a: &[f64],
+        a: &mut A,
         r_del: usize,
         c_del: usize,
         work: &mut Hungarian,
@@ -114,75 +195,37 @@ impl Hungarian {
         work.p.clone_from(&self.p);
         let t = self.p[s];
         if t != r {
-            let inf = f64::INFINITY;
             let Some(cr) = (1..=n).find(|&j| self.p[j] == r) else {
                 return None; // not a full matching: the last solve failed
             };
-            let (u, v, pm) = (&mut work.u, &mut work.v, &mut work.p);
-            pm[cr] = 0;
-            pm[s] = 0;
-            work.way.clear();
+            work.p[cr] = 0;
+            work.p[s] = 0;
             work.way.resize(n + 1, 0);
-            work.minv.clear();
-            work.minv.resize(n + 1, inf);
-            work.used.clear();
-            work.used.resize(n + 1, false);
-            work.used[s] = true;
-            pm[0] = t;
-            let mut j0 = 0usize;
-            loop {
-                work.used[j0] = true;
-                let i0 = pm[j0];
-                let mut delta = inf;
-                let mut j1 = 0usize;
-                let row = &a[(i0 - 1) * n..i0 * n];
-                let ui = u[i0];
-                for j in 1..=n {
-                    if !work.used[j] {
-                        let cur = row[j - 1] - ui - v[j];
-                        if cur < work.minv[j] {
-                            work.minv[j] = cur;
-                            work.way[j] = j0;
-                        }
-                        if work.minv[j] < delta {
-                            delta = work.minv[j];
-                            j1 = j;
-                        }
-                    }
-                }
-                if !delta.is_finite() {
-                    return None;
-                }
-                for j in 0..=n {
-                    if j == s {
-                        continue;
-                    }
-                    if work.used[j] {
-                        u[pm[j]] += delta;
-                        v[j] -= delta;
-                    } else {
-                        work.minv[j] -= delta;
-                    }
-                }
-                j0 = j1;
-                if pm[j0] == 0 {
-                    break;
-                }
-            }
-            loop {
-                let j1 = work.way[j0];
-                pm[j0] = pm[j1];
-                j0 = j1;
-                if j0 == 0 {
-                    break;
-                }
+            work.minv.resize(n + 1, f64::INFINITY);
+            work.col_of.resize(n + 1, 0);
+            work.todo.clear();
+            work.todo.extend((1..=n).filter(|&j| j != s));
+            let ok = augment(
+                a,
+                t,
+                &mut work.u,
+                &mut work.v,
+                &mut work.p,
+                &mut work.way,
+                &mut work.minv,
+                &mut work.col_of,
+                &mut work.todo,
+                &mut work.done,
+            );
+            if !ok {
+                return None;
             }
         }
         let mut total = 0.0;
         for j in 1..=n {
             let i = work.p[j];
             if j != s && i != 0 && i != r {
-                total += a[(i - 1) * n + (j - 1)];
+                total += a.entry(i - 1, j - 1);
             }
         }
         Some(total)
@@ -233,7 +276,7 @@ impl Hungarian {
 
 #[cfg(test)]
 mod tests {
-    use super::Hungarian;
+    use super::{Full, Hungarian};
 
     #[test]
     fn small_cases() {
@@ -252,6 +295,61 @@ mod tests {
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         ((*state >> 33) % 1000) as f64 / 10.0
+    }
+
+    /// The least total over every injective map of the rows into the columns (brute force).
+    fn brute(nr: usize, nc: usize, a: &[f64], row: usize, used: &mut Vec<bool>) -> f64 {
+        if row == nr {
+            return 0.0;
+        }
+        let mut best = f64::INFINITY;
+        for j in 0..nc {
+            if !used[j] && a[row * nc + j].is_finite() {
+                used[j] = true;
+                best = best.min(a[row * nc + j] + brute(nr, nc, a, row + 1, used));
+                used[j] = false;
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn solve_matches_enumeration_and_its_duals_certify_it() {
+        let inf = f64::INFINITY;
+        let mut seed = 11u64;
+        let mut h = Hungarian::default();
+        for nr in 1..=5 {
+            for nc in nr..=6 {
+                for _ in 0..30 {
+                    let a: Vec<f64> = (0..nr * nc)
+                        .map(|_| {
+                            let x = lcg(&mut seed);
+                            if x < 15.0 {
+                                inf
+                            } else {
+                                x.floor() - 40.0
+                            }
+                        })
+                        .collect();
+                    let want = brute(nr, nc, &a, 0, &mut vec![false; nc]);
+                    let got = h.solve(nr, nc, &a);
+                    if want.is_infinite() {
+                        assert_eq!(got, None, "{nr}x{nc} {a:?}");
+                        continue;
+                    }
+                    assert_eq!(got, Some(want), "{nr}x{nc} {a:?}");
+                    // Dual feasibility on every allowed pair.
+                    let (u, v) = h.duals();
+                    for i in 0..nr {
+                        for j in 0..nc {
+                            if a[i * nc + j].is_finite() {
+                                assert!(a[i * nc + j] - u[i] - v[j] >= -1e-9);
+                            }
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]
@@ -286,7 +384,7 @@ mod tests {
                             .map(|(i, j)| a[i * n + j])
                             .collect();
                         let want = fresh.solve(n - 1, n - 1, &sub);
-                        let got = h.solve_without(n, &a, r, c, &mut work);
+                        let got = h.solve_without(n, &mut Full { a: &a, n }, r, c, &mut work);
                         assert_eq!(got, want, "n {n} r {r} c {c} a {a:?}");
                         if got.is_none() || n < 3 {
                             continue;
@@ -302,7 +400,8 @@ mod tests {
                             .map(|(i, j)| sub[i * m + j])
                             .collect();
                         let want2 = fresh.solve(m - 1, m - 1, &sub2);
-                        assert_eq!(loaded.solve_without(m, &sub, 0, 0, &mut work), want2);
+                        let mut full = Full { a: &sub, n: m };
+                        assert_eq!(loaded.solve_without(m, &mut full, 0, 0, &mut work), want2);
                     }
                 }
             }
