@@ -670,8 +670,11 @@ def solve_quadratic(
     reformulate = _v.check_bool(reformulate, "reformulate")
     tol = _v.check_positive_float(tol, "tol")
     seed = int(_v.as_rng(rng).integers(0, 2**63 - 1))
+    weights: NDArray[np.float64] | None
     if isinstance(eps, str):
-        weights = concavify(problem, method=eps).eps  # type: ignore[arg-type]
+        eps = _v.check_choice(eps, "eps", ("diagonal", "eigen"))
+        # The core computes the diagonal weights itself (no second pass over Q from here).
+        weights = None if eps == "diagonal" else concavify(problem, method="eigen").eps
     else:
         weights = _v.as_linear_term(eps, problem.n_vars, "eps")
     out = _core.solve_quadratic(
@@ -682,7 +685,7 @@ def solve_quadratic(
         n_starts=n_starts,
         seed=seed,
         max_iter=max_iter,
-        eps=np.ascontiguousarray(weights, dtype=np.float64),
+        eps=None if weights is None else np.ascontiguousarray(weights, dtype=np.float64),
         tol=tol,
         local_search=local_search,
         reformulate=50 if reformulate else 0,
