@@ -13,7 +13,8 @@ lambda (1 - NCC of 11 x 11 patches) - 1 per pair, the pairs of P12, P23 and the 
 - ``HiGHS MIP``: highspy on the option formulation (one 0-1 variable per view-2 point and
   choice of pair12-or-none x pair23-or-none; the three-index assignment model), same run;
 - ``generic B&B``: :func:`globalmatch.solve_quadratic` on the equivalent two-block quadratic
-  problem (Gilmore-Lawler bounds), with a time limit (``--generic-limit``).
+  problem with ``structured=False`` (Gilmore-Lawler bounds; by default it would recognise the
+  chained structure and call the trinocular solver), with a time limit (``--generic-limit``).
 
 Correct-match rate = precision against the tracks (a returned pair is correct when a track
 holds both points); recall = correct / ground-truth pairs. Usage::
@@ -177,7 +178,7 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
     if args.highs:
         rec["highs"] = highs_mip(p, args.highs_limit)
     if lam == args.generic_lambda and delta == args.generic_delta and args.generic_limit > 0:
-        g = gm.solve_quadratic(p.to_quadratic(), time_limit=args.generic_limit)
+        g = gm.solve_quadratic(p.to_quadratic(), time_limit=args.generic_limit, structured=False)
         rec["generic"] = {
             "status": g.status,
             "seconds": g.time,

@@ -177,10 +177,64 @@ def test_some_instances_need_branching():
 def test_agrees_with_the_generic_quadratic_solver(rng):
     for _ in range(5):
         p = random_problem(rng, n=(4, 5, 4), density=0.45)
-        generic = gm.solve_quadratic(p.to_quadratic())
-        assert generic.status == "optimal"
+        generic = gm.solve_quadratic(p.to_quadratic(), structured=False)
+        assert generic.status == "optimal" and "trinocular" not in generic.message
         res = gm.solve_trinocular(p)
         assert res.objective == pytest.approx(generic.objective, abs=1e-6)
+
+
+def test_solve_quadratic_recognises_the_chained_structure(rng):
+    from globalmatch.solvers.trinocular import as_trinocular
+
+    p = random_problem(rng, n=(7, 6, 8))
+    q = p.to_quadratic()
+    # Round trip: the same problem, up to the order of the triplets.
+    back = as_trinocular(q)
+    assert back is not None and back.shape == p.shape
+    assert np.allclose(back.cost12, p.cost12) and np.allclose(back.cost23, p.cost23)
+    assert sorted(zip(*map(np.ndarray.tolist, back.triplets), back.triplet_cost.round(12))) == (
+        sorted(zip(*map(np.ndarray.tolist, p.triplets), p.triplet_cost.round(12)))
+    )
+    res = gm.solve_quadratic(q)
+    assert "trinocular" in res.message and res.status == "optimal"
+    ref = gm.solve_trinocular(p)
+    assert res.objective == pytest.approx(ref.objective, abs=1e-9)
+    assert res.objective == pytest.approx(q.value(res.x), abs=1e-9)
+    assert np.array_equal(res.blocks[0], ref.pairs12) and np.array_equal(res.blocks[1], ref.pairs23)
+    # Diagonal entries of Q join the linear costs (q_v^2 = q_v at a vertex).
+    import scipy.sparse as sp
+
+    d = rng.uniform(-1, 1, q.n_vars)
+    q2 = gm.QuadraticProblem(q.blocks, q.Q + sp.diags(d), c=q.c)
+    res2 = gm.solve_quadratic(q2)
+    assert "trinocular" in res2.message
+    generic = gm.solve_quadratic(q2, structured=False, time_limit=30)
+    assert res2.objective <= generic.objective + 1e-9
+    if generic.status == "optimal":
+        assert res2.objective == pytest.approx(generic.objective, abs=1e-6)
+
+
+def test_other_structures_are_not_taken_for_chains(rng):
+    from globalmatch.solvers.trinocular import as_trinocular
+
+    p = random_problem(rng, n=(5, 5, 5))
+    q = p.to_quadratic()
+    blocks = q.blocks
+    m1 = blocks[0].nnz
+    import scipy.sparse as sp
+
+    # A coupling inside block 0, or between pairs through different middle points.
+    inside = sp.coo_matrix(([1.0, 1.0], ([0, 1], [1, 0])), shape=q.Q.shape)
+    assert as_trinocular(gm.QuadraticProblem(blocks, q.Q + inside, c=q.c)) is None
+    c12, r23 = p.pairs12[1], p.pairs23[0]
+    e, f = 0, int(np.flatnonzero(r23 != c12[0])[0])
+    across = sp.coo_matrix(([1.0, 1.0], ([e, m1 + f], [m1 + f, e])), shape=q.Q.shape)
+    assert as_trinocular(gm.QuadraticProblem(blocks, q.Q + across, c=q.c)) is None
+    # Blocks that are not free, or do not chain.
+    k_blocks = (gm.Block(blocks[0].shape, blocks[0].rows, blocks[0].cols, constraint="k", k=1),
+                blocks[1])  # fmt: skip
+    assert as_trinocular(gm.QuadraticProblem(k_blocks, q.Q, c=q.c)) is None
+    assert as_trinocular(gm.QuadraticProblem((blocks[0],), q.Q[:m1, :m1], c=q.c[:m1])) is None
 
 
 def test_limits_return_the_incumbent_with_a_bound():

@@ -555,6 +555,7 @@ def solve_quadratic(
     local_search: bool = True,
     reformulate: bool = True,
     tol: float = 1e-9,
+    structured: bool = True,
 ) -> QuadraticResult:
     r"""Globally minimise :math:`J(q) = q^T Q q + c^T q` over the partial permutations.
 
@@ -569,7 +570,12 @@ def solve_quadratic(
     ----------
     problem : QuadraticProblem
     method : {"bnb", "ranking", "frank_wolfe"}, default "bnb"
-        ``"bnb"``: best-first branch-and-bound with Gilmore-Lawler bounds (exact).
+        ``"bnb"``: best-first branch-and-bound with Gilmore-Lawler bounds (exact). Problems
+        with the chained structure of three views (two free blocks ``(n1, n2)``, ``(n2, n3)``
+        coupled only through shared points of the middle set; see
+        :func:`globalmatch.solvers.trinocular.as_trinocular`) are solved by
+        :func:`globalmatch.solve_trinocular` instead, whose Lagrangian bound is far stronger
+        (unless ``structured=False``).
         ``"ranking"``: the paper's extreme-point ranking (Cabot & Francis) on the root
         Gilmore-Lawler underestimator, vertices in order by Murty's k-best (exact; practical
         when the root bound is tight). ``"frank_wolfe"``: the multi-start heuristic alone,
@@ -596,6 +602,10 @@ def solve_quadratic(
         than 1% of the gap to the Frank-Wolfe incumbent).
     tol : float, default 1e-9
         Relative gap at which the search stops as optimal.
+    structured : bool, default True
+        With ``method="bnb"``, recognise structures that have a dedicated exact solver (the
+        chained three-view structure) and use it; ``False`` always runs the Gilmore-Lawler
+        branch-and-bound.
 
     Returns
     -------
@@ -670,6 +680,31 @@ def solve_quadratic(
     reformulate = _v.check_bool(reformulate, "reformulate")
     tol = _v.check_positive_float(tol, "tol")
     seed = int(_v.as_rng(rng).integers(0, 2**63 - 1))
+    structured = _v.check_bool(structured, "structured")
+    if method == "bnb" and structured:
+        from globalmatch.solvers.trinocular import as_trinocular, solve_trinocular
+
+        chained = as_trinocular(problem)
+        if chained is not None:
+            res = solve_trinocular(chained, time_limit=time_limit, node_limit=node_limit, tol=tol)
+            m1 = problem.blocks[0].nnz
+            x = np.zeros(problem.n_vars)
+            x[res.x] = 1.0
+            x[m1 + res.y] = 1.0
+            return QuadraticResult(
+                blocks=(res.pairs12, res.pairs23),
+                x=x,
+                objective=res.objective,
+                lower_bound=res.lower_bound,
+                gap=res.gap,
+                status=res.status,
+                success=res.success,
+                nodes=res.nodes,
+                root_bound=res.root_bound,
+                time=res.time,
+                method=method,
+                message=f"{res.message}; chained blocks: trinocular Lagrangian bound",
+            )
     weights: NDArray[np.float64] | None
     if isinstance(eps, str):
         eps = _v.check_choice(eps, "eps", ("diagonal", "eigen"))

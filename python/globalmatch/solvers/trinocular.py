@@ -24,7 +24,13 @@ from numpy.typing import ArrayLike, NDArray
 from globalmatch import _core
 from globalmatch import _validation as _v
 
-__all__ = ["TrinocularProblem", "TrinocularResult", "chain_pairs", "solve_trinocular"]
+__all__ = [
+    "TrinocularProblem",
+    "TrinocularResult",
+    "as_trinocular",
+    "chain_pairs",
+    "solve_trinocular",
+]
 
 
 def _readonly(arr: NDArray[Any]) -> NDArray[Any]:
@@ -461,4 +467,59 @@ def solve_trinocular(
         iterations=int(out["iterations"]),
         time=float(out["seconds"]),
         message=f"{message} (gap {gap:.3g})",
+    )
+
+
+def as_trinocular(problem: Any) -> TrinocularProblem | None:
+    """The :class:`TrinocularProblem` of a :class:`~globalmatch.QuadraticProblem` with the
+    chained structure, or None.
+
+    The structure: two free blocks of shapes ``(n1, n2)`` and ``(n2, n3)``, and ``Q`` coupling
+    only a pair ``(a, b)`` of the first with a pair ``(b, c)`` of the second through the same
+    ``b`` (diagonal entries are allowed: at a vertex :math:`q_v^2 = q_v`, so they join ``c``).
+    Each triplet cost is ``2 Q[e, m12 + f]`` (both halves of the symmetric ``Q``).
+    :func:`~globalmatch.solve_quadratic` uses it to solve such problems with the trinocular
+    solver's Lagrangian bound.
+
+    Examples
+    --------
+    >>> import globalmatch as gm
+    >>> from globalmatch.solvers.trinocular import as_trinocular
+    >>> p = gm.TrinocularProblem((1, 1, 1), ([0], [0]), [-1.0], ([0], [0]), [-1.0],
+    ...                          triplets=([0], [0]), triplet_cost=[-0.5])
+    >>> as_trinocular(p.to_quadratic())
+    TrinocularProblem(shape=(1, 1, 1), n_pairs12=1, n_pairs23=1, n_triplets=1)
+    >>> as_trinocular(gm.QuadraticProblem.from_qap([[0, 1], [1, 0]], [[0, 2], [2, 0]])) is None
+    True
+    """
+    blocks = getattr(problem, "blocks", ())
+    if len(blocks) != 2 or any(b.constraint != "free" for b in blocks):
+        return None
+    b12, b23 = blocks
+    if b12.shape[1] != b23.shape[0]:
+        return None
+    m1 = b12.nnz
+    q = problem.Q.tocsr()
+    q.sum_duplicates()
+    q = q.tocoo()
+    i, j, v = q.row.astype(np.int64), q.col.astype(np.int64), q.data
+    nonzero = v != 0
+    i, j, v = i[nonzero], j[nonzero], v[nonzero]
+    diag = i == j
+    cross = (i < m1) & (j >= m1)
+    if not np.all(diag | cross | ((i >= m1) & (j < m1))):
+        return None  # couplings within a block
+    e, f, t = i[cross], j[cross] - m1, 2.0 * v[cross]
+    if np.any(b12.cols[e] != b23.rows[f]):
+        return None  # couplings between pairs through different points of view 2
+    c = np.array(problem.c, dtype=np.float64)
+    np.add.at(c, i[diag], v[diag])
+    return TrinocularProblem(
+        (b12.shape[0], b12.shape[1], b23.shape[1]),
+        (b12.rows, b12.cols),
+        c[:m1],
+        (b23.rows, b23.cols),
+        c[m1:],
+        triplets=(e, f),
+        triplet_cost=t,
     )
