@@ -34,9 +34,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 import globalmatch as gm
+from globalmatch.baselines.trinocular import highs_trinocular
 from globalmatch.io import read_vgg_views
 from globalmatch.trinocular import pairwise_matches, trinocular_problem
 
@@ -46,67 +46,6 @@ HERE = Path(__file__).resolve().parent
 def data_root() -> Path:
     env = os.environ.get("GLOBALMATCH_DATA")
     return Path(env) if env else HERE.parents[1] / "shared" / "data"
-
-
-def highs_mip(p: gm.TrinocularProblem, time_limit: float) -> dict[str, Any]:
-    """HiGHS on the option formulation; model building excluded from the time."""
-    import highspy
-
-    n1, n2, n3 = p.shape
-    (r12, c12), (r23, c23) = p.pairs12, p.pairs23
-    tcost = dict(zip(zip(p.triplets[0].tolist(), p.triplets[1].tolist()), p.triplet_cost))
-    by_b12 = [[] for _ in range(n2)]
-    by_b23 = [[] for _ in range(n2)]
-    for e, b in enumerate(c12.tolist()):
-        by_b12[b].append(e)
-    for f, b in enumerate(r23.tolist()):
-        by_b23[b].append(f)
-    cost, rows, cols = [], [], []
-    for b in range(n2):
-        for e in [*by_b12[b], -1]:
-            for f in [*by_b23[b], -1]:
-                if e < 0 and f < 0:
-                    continue
-                k = len(cost)
-                cost.append(
-                    (p.cost12[e] if e >= 0 else 0.0)
-                    + (p.cost23[f] if f >= 0 else 0.0)
-                    + tcost.get((e, f), 0.0)
-                )
-                rows.append(b)
-                cols.append(k)
-                if e >= 0:
-                    rows += [n2 + int(r12[e])]
-                    cols.append(k)
-                if f >= 0:
-                    rows += [n2 + n1 + int(c23[f])]
-                    cols.append(k)
-    nr, nv = n1 + n2 + n3, len(cost)
-    a = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(nr, nv))
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    h.setOptionValue("time_limit", float(time_limit))
-    h.setOptionValue("threads", 1)
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = nv, nr
-    lp.col_cost_ = np.asarray(cost)
-    lp.col_lower_, lp.col_upper_ = np.zeros(nv), np.ones(nv)
-    lp.row_lower_, lp.row_upper_ = np.full(nr, -np.inf), np.ones(nr)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
-    lp.integrality_ = [highspy.HighsVarType.kInteger] * nv
-    h.passModel(lp)
-    t0 = time.perf_counter()
-    h.run()
-    seconds = time.perf_counter() - t0
-    info = h.getInfo()
-    return {
-        "status": h.modelStatusToString(h.getModelStatus()),
-        "objective": float(info.objective_function_value),
-        "bound": float(info.mip_dual_bound),
-        "seconds": seconds,
-        "variables": nv,
-    }
 
 
 def conflicts(pairs: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -176,7 +115,7 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
         "pairwise": {"p12": scores(p12, g12), "p23": scores(p23, g23)},
     }
     if args.highs:
-        rec["highs"] = highs_mip(p, args.highs_limit)
+        rec["highs"] = highs_trinocular(p, time_limit=args.highs_limit)
     if lam == args.generic_lambda and delta == args.generic_delta and args.generic_limit > 0:
         g = gm.solve_quadratic(p.to_quadratic(), time_limit=args.generic_limit, structured=False)
         rec["generic"] = {

@@ -56,49 +56,13 @@ def brute_force(p: gm.TrinocularProblem) -> float:
 
 
 def highs_optimum(p: gm.TrinocularProblem) -> float:
-    """HiGHS MIP on the option formulation: per view-2 point one of (pair12 or none) x (pair23
-    or none); every point of views 1 and 3 used at most once."""
-    highspy = pytest.importorskip("highspy")
-    n1, n2, n3 = p.shape
-    (r12, c12), (r23, c23) = p.pairs12, p.pairs23
-    t = dict(zip(zip(*p.triplets), p.triplet_cost))
-    cost, rows, cols = [], [], []
-    for b in range(n2):
-        for e in [*np.flatnonzero(c12 == b), -1]:
-            for f in [*np.flatnonzero(r23 == b), -1]:
-                if e < 0 and f < 0:
-                    continue
-                k = len(cost)
-                cost.append(
-                    (p.cost12[e] if e >= 0 else 0.0)
-                    + (p.cost23[f] if f >= 0 else 0.0)
-                    + t.get((e, f), 0.0)
-                )
-                rows.append(b)
-                cols.append(k)
-                if e >= 0:
-                    rows.append(n2 + r12[e])
-                    cols.append(k)
-                if f >= 0:
-                    rows.append(n2 + n1 + c23[f])
-                    cols.append(k)
-    if not cost:
-        return 0.0
-    nr, nv = n1 + n2 + n3, len(cost)
-    a = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(nr, nv))
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = nv, nr
-    lp.col_cost_ = np.asarray(cost)
-    lp.col_lower_, lp.col_upper_ = np.zeros(nv), np.ones(nv)
-    lp.row_lower_, lp.row_upper_ = np.full(nr, -np.inf), np.ones(nr)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
-    lp.integrality_ = [highspy.HighsVarType.kInteger] * nv
-    h.passModel(lp)
-    h.run()
-    return float(h.getInfo().objective_function_value)
+    """HiGHS MIP on the option model (an independent exact solver)."""
+    pytest.importorskip("highspy")
+    from globalmatch.baselines.trinocular import highs_trinocular
+
+    out = highs_trinocular(p)
+    assert out["status"] == "Optimal"
+    return out["objective"]
 
 
 def check_solution(p: gm.TrinocularProblem, res, optimum: float) -> None:
@@ -202,7 +166,6 @@ def test_solve_quadratic_recognises_the_chained_structure(rng):
     assert res.objective == pytest.approx(q.value(res.x), abs=1e-9)
     assert np.array_equal(res.blocks[0], ref.pairs12) and np.array_equal(res.blocks[1], ref.pairs23)
     # Diagonal entries of Q join the linear costs (q_v^2 = q_v at a vertex).
-    import scipy.sparse as sp
 
     d = rng.uniform(-1, 1, q.n_vars)
     q2 = gm.QuadraticProblem(q.blocks, q.Q + sp.diags(d), c=q.c)
@@ -221,7 +184,6 @@ def test_other_structures_are_not_taken_for_chains(rng):
     q = p.to_quadratic()
     blocks = q.blocks
     m1 = blocks[0].nnz
-    import scipy.sparse as sp
 
     # A coupling inside block 0, or between pairs through different middle points.
     inside = sp.coo_matrix(([1.0, 1.0], ([0, 1], [1, 0])), shape=q.Q.shape)
@@ -244,9 +206,9 @@ def test_limits_return_the_incumbent_with_a_bound():
     assert full.status == "optimal"
     limited = gm.solve_trinocular(p, node_limit=1)
     assert limited.lower_bound <= full.objective + 1e-9 <= limited.objective + 2e-9
-    if full.nodes > 1:
-        assert limited.status == "node_limit" and not limited.success and limited.gap > 0
-        assert "node limit" in limited.message
+    assert full.nodes > 1  # the instance needs branching, so one node cannot prove it
+    assert limited.status == "node_limit" and not limited.success and limited.gap > 0
+    assert "node limit" in limited.message
     timed = gm.solve_trinocular(p, time_limit=1e-9)
     assert timed.status in ("time_limit", "optimal")
     assert timed.lower_bound <= full.objective + 1e-9 <= timed.objective + 2e-9
@@ -294,12 +256,12 @@ def base_args():
         ({"shape": (2, 2)}, ValueError, "`shape` must be (n1, n2, n3)"),
         ({"shape": 3}, TypeError, "`shape`"),
         ({"pairs12": ([0, 2], [0, 1])}, ValueError, "pairs12 rows"),
-        ({"pairs12": ([0, 0], [1, 1])}, ValueError, "`pairs12` must hold unique pairs"),
+        ({"pairs12": ([0, 0], [1, 1])}, ValueError, "`pairs12` must be unique pairs"),
         ({"cost12": [-1.0]}, ValueError, "`cost12` must have one value per entry of `pairs12`"),
         ({"cost23": [np.nan, 0.0]}, ValueError, "`cost23` must be finite"),
         ({"cost12": ["a", "b"]}, TypeError, "`cost12`"),
         ({"triplets": ([0, 1], [1, 0])}, ValueError, "must chain pairs through the same point"),
-        ({"triplets": ([0, 0], [0, 0])}, ValueError, "`triplets` must hold unique pairs"),
+        ({"triplets": ([0, 0], [0, 0])}, ValueError, "`triplets` must be unique pairs"),
         ({"triplets": ([0, 5], [0, 1])}, ValueError, "triplets rows"),
         ({"triplet_cost": [0.5]}, ValueError, "`triplet_cost` must have one value"),
         ({"triplet_cost": [np.inf, 0.0]}, ValueError, "`triplet_cost` must be finite"),

@@ -60,26 +60,8 @@ def add_parsers(commands: Any) -> None:
     tri.set_defaults(func=_cmd_trinocular)
 
 
-def _read_matrix(path: str, shape: tuple[int, int], what: str) -> np.ndarray:
-    try:
-        m = np.loadtxt(path, dtype=np.float64, ndmin=2)
-    except OSError:
-        raise ValueError(f"{what}: no such file: {path}") from None
-    except ValueError as exc:
-        raise ValueError(f"{what}: {path} is not a matrix of numbers ({exc})") from None
-    if m.size == shape[0] * shape[1]:
-        m = m.reshape(shape)
-    if m.shape != shape:
-        raise ValueError(
-            f"{what}: expected a {shape[0]} x {shape[1]} matrix in {path}, got {m.shape}"
-        )
-    if not np.all(np.isfinite(m)):
-        raise ValueError(f"{what}: the matrix in {path} has NaN or inf entries")
-    return m
-
-
 def _cmd_trinocular(args: argparse.Namespace) -> int:
-    from globalmatch.cli import _read_image
+    from globalmatch.cli import _read_image, _read_matrix
     from globalmatch.io import read_points
     from globalmatch.trinocular import match_trinocular
 

@@ -444,6 +444,7 @@ __all__ += [
     "as_support",
     "check_pairs",
     "check_positive_int",
+    "check_unique_pairs",
 ]
 
 
@@ -515,6 +516,19 @@ def check_pairs(
                 f"`{label}` must lie in [0, {bound}) for shape {tuple(shape)}, got {bad}"
             )
     return r, c
+
+
+def check_unique_pairs(
+    rows: NDArray[np.int64], cols: NDArray[np.int64], n_cols: int, label: str
+) -> None:
+    """Refuse a pair that appears twice; ``label`` names the argument(s) in the message."""
+    keys = rows * max(n_cols, 1) + cols
+    if np.unique(keys).size != keys.size:
+        order = np.argsort(keys, kind="stable")
+        dup = order[np.flatnonzero(np.diff(keys[order]) == 0)[0]]
+        raise ValueError(
+            f"{label} must be unique pairs, got ({int(rows[dup])}, {int(cols[dup])}) more than once"
+        )
 
 
 def as_support(

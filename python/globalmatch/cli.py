@@ -408,20 +408,27 @@ def _read_image(path: str, what: str) -> NDArray[Any]:
     return image
 
 
-def _read_fundamental(path: str) -> NDArray[np.float64]:
+def _read_matrix(path: str, shape: tuple[int, int], what: str) -> NDArray[np.float64]:
+    """A finite ``shape`` matrix from a text file; ``what`` names the option in errors."""
     try:
-        f = np.loadtxt(path, dtype=np.float64, ndmin=2)
+        m = np.loadtxt(path, dtype=np.float64, ndmin=2)
     except OSError:
-        raise ValueError(f"--fundamental: no such file: {path}") from None
+        raise ValueError(f"{what}: no such file: {path}") from None
     except ValueError as exc:
-        raise ValueError(f"--fundamental: {path} is not a matrix of numbers ({exc})") from None
-    if f.size == 9:
-        f = f.reshape(3, 3)
-    if f.shape != (3, 3):
-        raise ValueError(f"--fundamental: expected a 3 x 3 matrix in {path}, got shape {f.shape}")
-    if not np.all(np.isfinite(f)):
-        raise ValueError(f"--fundamental: the matrix in {path} has NaN or inf entries")
-    return f
+        raise ValueError(f"{what}: {path} is not a matrix of numbers ({exc})") from None
+    if m.size == shape[0] * shape[1]:
+        m = m.reshape(shape)
+    if m.shape != shape:
+        raise ValueError(
+            f"{what}: expected a {shape[0]} x {shape[1]} matrix in {path}, got shape {m.shape}"
+        )
+    if not np.all(np.isfinite(m)):
+        raise ValueError(f"{what}: the matrix in {path} has NaN or inf entries")
+    return m
+
+
+def _read_fundamental(path: str) -> NDArray[np.float64]:
+    return _read_matrix(path, (3, 3), "--fundamental")
 
 
 def _cmd_match(args: argparse.Namespace) -> int:

@@ -198,12 +198,11 @@ fn node_limit_is_an_outcome() {
         ..TrinocularOptions::default()
     };
     let limited = solve_trinocular(&p, &opts, &stop).unwrap();
+    assert!(full.nodes > 1, "the instance must need branching");
     assert!(limited.lower_bound <= full.objective + 1e-9);
     assert!(limited.objective >= full.objective - 1e-9);
-    if limited.status != Status::Optimal {
-        assert_eq!(limited.status, Status::NodeLimit);
-        assert!(limited.lower_bound < limited.objective);
-    }
+    assert_eq!(limited.status, Status::NodeLimit);
+    assert!(limited.lower_bound < limited.objective);
 }
 
 #[test]

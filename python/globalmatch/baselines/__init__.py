@@ -6,6 +6,9 @@ users run exactly the same code.
   mutual nearest neighbours + ratio test + RANSAC (Maciel & Costeira 2003, Sec. 4.1.2).
 - :mod:`globalmatch.baselines.registration`: ICP (affine and rigid), Scott & Longuet-Higgins and
   Shapiro & Brady (Secs. 4.3-4.4).
+- :mod:`globalmatch.baselines.trinocular`: HiGHS (a general MIP solver) on the trinocular
+  option model, the exact peer of :func:`globalmatch.solve_trinocular` (Sec. 4.2).
 
-They are baselines: they make no optimality claim and return no certificate.
+They are baselines: apart from the MIP peer, they make no optimality claim and return no
+certificate.
 """

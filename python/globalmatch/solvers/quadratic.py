@@ -106,14 +106,7 @@ class Block:
         constraint = _v.check_constraint(self.constraint)
         _v.check_rows_fit(constraint, shape)
         k = _v.check_k(self.k, constraint, shape)
-        keys = rows * max(shape[1], 1) + cols
-        if np.unique(keys).size != keys.size:
-            order = np.argsort(keys, kind="stable")
-            dup = order[np.flatnonzero(np.diff(keys[order]) == 0)[0]]
-            raise ValueError(
-                f"`rows`, `cols` must be unique pairs, got ({int(rows[dup])}, {int(cols[dup])}) "
-                "more than once"
-            )
+        _v.check_unique_pairs(rows, cols, shape[1], "`rows`, `cols`")
         object.__setattr__(self, "shape", shape)
         object.__setattr__(self, "rows", _readonly(rows))
         object.__setattr__(self, "cols", _readonly(cols))
@@ -741,16 +734,7 @@ def _result(problem: QuadraticProblem, out: dict[str, Any], method: str) -> Quad
     objective = float(out["objective"])
     lower = float(out["lower_bound"])
     status = str(out["status"])
-    gap = max(0.0, objective - lower) / max(1.0, abs(objective)) if np.isfinite(lower) else np.inf
-    if status == "optimal":
-        gap = 0.0
-    message = {
-        "optimal": "optimal: the lower bound meets the objective",
-        "time_limit": "time limit reached: best vertex found with its lower bound",
-        "node_limit": "node limit reached: best vertex found with its lower bound",
-        "interrupted": "interrupted: best vertex found with its lower bound",
-        "heuristic": "heuristic: no lower bound meets the objective",
-    }[status]
+    gap, message = _outcome(status, objective, lower, "vertex")
     return QuadraticResult(
         blocks=tuple(blocks),
         x=x,
@@ -763,8 +747,23 @@ def _result(problem: QuadraticProblem, out: dict[str, Any], method: str) -> Quad
         root_bound=float(out["root_bound"]),
         time=float(out["seconds"]),
         method=method,
-        message=f"{message} (gap {gap:.3g})",
+        message=message,
     )
+
+
+def _outcome(status: str, objective: float, lower: float, found: str) -> tuple[float, str]:
+    """The relative gap and the message of an exact solve that ended with ``status``."""
+    gap = max(0.0, objective - lower) / max(1.0, abs(objective)) if np.isfinite(lower) else np.inf
+    if status == "optimal":
+        gap = 0.0
+    message = {
+        "optimal": "optimal: the lower bound meets the objective",
+        "time_limit": f"time limit reached: best {found} found with its lower bound",
+        "node_limit": f"node limit reached: best {found} found with its lower bound",
+        "interrupted": f"interrupted: best {found} found with its lower bound",
+        "heuristic": "heuristic: no lower bound meets the objective",
+    }[status]
+    return float(gap), f"{message} (gap {gap:.3g})"
 
 
 # --------------------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
+from globalmatch.solvers.quadratic import _outcome, _readonly
 
 __all__ = [
     "TrinocularProblem",
@@ -33,12 +34,6 @@ __all__ = [
 ]
 
 
-def _readonly(arr: NDArray[Any]) -> NDArray[Any]:
-    view = arr.view()
-    view.flags.writeable = False
-    return view
-
-
 def _as_shape3(shape: object) -> tuple[int, int, int]:
     if not isinstance(shape, (tuple, list, np.ndarray)):
         raise TypeError(f"`shape` must be (n1, n2, n3), got {type(shape).__name__}")
@@ -46,14 +41,6 @@ def _as_shape3(shape: object) -> tuple[int, int, int]:
         raise ValueError(f"`shape` must be (n1, n2, n3), got {len(shape)} entries")
     n1, n2, n3 = (_v.check_int(n, f"shape[{i}]", minimum=0) for i, n in enumerate(shape))
     return n1, n2, n3
-
-
-def _unique_pairs(rows: NDArray[np.int64], cols: NDArray[np.int64], n2: int, name: str) -> None:
-    keys = rows * max(n2, 1) + cols
-    uniq, counts = np.unique(keys, return_counts=True)
-    if uniq.size != keys.size:
-        k = int(uniq[np.argmax(counts > 1)])
-        raise ValueError(f"`{name}` must hold unique pairs, got ({k // n2}, {k % n2}) twice")
 
 
 def chain_pairs(
@@ -162,8 +149,8 @@ class TrinocularProblem:
         n = _as_shape3(self.shape)
         r12, c12 = _v.as_support(self.pairs12, (n[0], n[1]), "pairs12")
         r23, c23 = _v.as_support(self.pairs23, (n[1], n[2]), "pairs23")
-        _unique_pairs(r12, c12, n[1], "pairs12")
-        _unique_pairs(r23, c23, n[2], "pairs23")
+        _v.check_unique_pairs(r12, c12, n[1], "`pairs12`")
+        _v.check_unique_pairs(r23, c23, n[2], "`pairs23`")
         w12 = self._costs(self.cost12, len(r12), "cost12", "pairs12")
         w23 = self._costs(self.cost23, len(r23), "cost23", "pairs23")
         e, f = _v.as_support(self.triplets, (len(r12), len(r23)), "triplets")
@@ -174,7 +161,7 @@ class TrinocularProblem:
                 f"pairs12[{e[t]}] = ({r12[e[t]]}, {c12[e[t]]}) to pairs23[{f[t]}] = "
                 f"({r23[f[t]]}, {c23[f[t]]})"
             )
-        _unique_pairs(e, f, len(r23), "triplets")
+        _v.check_unique_pairs(e, f, len(r23), "`triplets`")
         w = self._costs(self.triplet_cost, len(e), "triplet_cost", "triplets")
         object.__setattr__(self, "shape", n)
         object.__setattr__(self, "pairs12", (_readonly(r12), _readonly(c12)))
@@ -444,13 +431,7 @@ def solve_trinocular(
     objective = float(out["objective"])
     lower = float(out["lower_bound"])
     status = str(out["status"])
-    gap = 0.0 if status == "optimal" else max(0.0, objective - lower) / max(1.0, abs(objective))
-    message = {
-        "optimal": "optimal: the lower bound meets the objective",
-        "time_limit": "time limit reached: best matching found with its lower bound",
-        "node_limit": "node limit reached: best matching found with its lower bound",
-        "interrupted": "interrupted: best matching found with its lower bound",
-    }[status]
+    gap, message = _outcome(status, objective, lower, "matching")
     return TrinocularResult(
         x=_readonly(x),
         y=_readonly(y),
@@ -459,14 +440,14 @@ def solve_trinocular(
         triplets=_readonly(triplets.reshape(-1, 3)),
         objective=objective,
         lower_bound=lower,
-        gap=float(gap),
+        gap=gap,
         status=status,
         success=status == "optimal",
         nodes=int(out["nodes"]),
         root_bound=float(out["root_bound"]),
         iterations=int(out["iterations"]),
         time=float(out["seconds"]),
-        message=f"{message} (gap {gap:.3g})",
+        message=message,
     )
 
 

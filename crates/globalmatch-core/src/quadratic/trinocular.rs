@@ -312,54 +312,33 @@ impl TrinocularProblem {
 
     /// The best `x` for a fixed `y` (`y_of_b[b]`: the pair `f` through `b`, or `usize::MAX`).
     fn best_x(&self, y_of_b: &[usize]) -> Result<Vec<usize>> {
-        let mut triplets = Vec::new();
-        for (e, &(a, b)) in self.pairs12.iter().enumerate() {
-            let f = y_of_b[b];
-            let w = self.c12[e]
-                + if f == usize::MAX {
-                    0.0
-                } else {
-                    self.triplet(e, f)
-                };
-            if w < 0.0 {
-                triplets.push((a, b, w));
-            }
-        }
-        let (sol, _) = free_assignment(self.n[0], self.n[1], &triplets)?;
-        let mut x: Vec<usize> = Vec::with_capacity(sol.len());
-        for (a, b) in sol {
-            if let Some(&e) = self.xs(b).iter().find(|&&e| self.pairs12[e].0 == a) {
-                x.push(e);
-            }
-        }
-        x.sort_unstable();
-        Ok(x)
+        let partner = |e: usize| y_of_b[self.pairs12[e].1];
+        let by_row = |a: usize| &self.xa[self.xa_start[a]..self.xa_start[a + 1]];
+        best_side(
+            &self.pairs12,
+            &self.c12,
+            [self.n[0], self.n[1]],
+            by_row,
+            |e| {
+                let f = partner(e);
+                (f != usize::MAX).then(|| self.triplet(e, f))
+            },
+        )
     }
 
     /// The best `y` for a fixed `x` (`x_of_b[b]`: the pair `e` through `b`, or `usize::MAX`).
     fn best_y(&self, x_of_b: &[usize]) -> Result<Vec<usize>> {
-        let mut triplets = Vec::new();
-        for (f, &(b, c)) in self.pairs23.iter().enumerate() {
-            let e = x_of_b[b];
-            let w = self.c23[f]
-                + if e == usize::MAX {
-                    0.0
-                } else {
-                    self.triplet(e, f)
-                };
-            if w < 0.0 {
-                triplets.push((b, c, w));
-            }
-        }
-        let (sol, _) = free_assignment(self.n[1], self.n[2], &triplets)?;
-        let mut y: Vec<usize> = Vec::with_capacity(sol.len());
-        for (b, c) in sol {
-            if let Some(&f) = self.ys(b).iter().find(|&&f| self.pairs23[f].1 == c) {
-                y.push(f);
-            }
-        }
-        y.sort_unstable();
-        Ok(y)
+        let partner = |f: usize| x_of_b[self.pairs23[f].0];
+        best_side(
+            &self.pairs23,
+            &self.c23,
+            [self.n[1], self.n[2]],
+            |b| self.ys(b),
+            |f| {
+                let e = partner(f);
+                (e != usize::MAX).then(|| self.triplet(e, f))
+            },
+        )
     }
 
     /// Block-coordinate descent from `y`: alternately the exact best `x` given `y` and the
@@ -390,6 +369,31 @@ impl TrinocularProblem {
         }
         Ok(best.unwrap_or_else(|| (Vec::new(), Vec::new(), 0.0)))
     }
+}
+
+/// The best matching of one side (`pairs` with `costs`, on `shape` points) when each pair also
+/// pays its triplet cost with the fixed other side (`coupled(pair)`, `None` without a
+/// partner); `by_row(row)` lists the pairs of a row. Returns the selected pairs, increasing.
+fn best_side<'a>(
+    pairs: &[(usize, usize)],
+    costs: &[f64],
+    shape: [usize; 2],
+    by_row: impl Fn(usize) -> &'a [usize],
+    coupled: impl Fn(usize) -> Option<f64>,
+) -> Result<Vec<usize>> {
+    let triplets: Vec<(usize, usize, f64)> = pairs
+        .iter()
+        .enumerate()
+        .map(|(e, &(i, j))| (i, j, costs[e] + coupled(e).unwrap_or(0.0)))
+        .filter(|t| t.2 < 0.0) // never selected in a free minimisation
+        .collect();
+    let (sol, _) = free_assignment(shape[0], shape[1], &triplets)?;
+    let mut chosen: Vec<usize> = sol
+        .into_iter()
+        .filter_map(|(i, j)| by_row(i).iter().copied().find(|&e| pairs[e].1 == j))
+        .collect();
+    chosen.sort_unstable();
+    Ok(chosen)
 }
 
 /// Minimum-cost matching of any size on the given (row, col, cost) triplets, and its cost
