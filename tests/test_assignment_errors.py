@@ -390,6 +390,8 @@ def test_empty_shapes(shape, form, constraint):
         assert res.row_ind.shape == (0,) and res.row_ind.dtype == np.int64
         assert res.col_ind.shape == (0,) and res.col_ind.dtype == np.int64
         assert res.row_dual.shape == (shape[0],) and res.col_dual.shape == (shape[1],)
+        assert res.curve is None
+        res = gm.solve_assignment(cost, k=k, constraint=constraint, curve=True, **kw)
         assert np.array_equal(res.curve, [0.0]) and res.curve.dtype == np.float64
     if constraint == "k":
         with pytest.raises(ValueError, match=r"\bk\b"):
@@ -397,7 +399,7 @@ def test_empty_shapes(shape, form, constraint):
 
 
 def test_no_support_pairs():
-    res = gm.solve_assignment(np.ones((3, 3)), support=np.zeros((3, 3), dtype=bool))
+    res = gm.solve_assignment(np.ones((3, 3)), support=np.zeros((3, 3), dtype=bool), curve=True)
     assert res.k == 0 and res.cost == 0.0 and np.array_equal(res.curve, [0.0])
     with pytest.raises(InfeasibleError) as info:
         gm.solve_assignment(np.ones((3, 3)), support=np.zeros((3, 3), dtype=bool), k=1)

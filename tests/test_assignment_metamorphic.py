@@ -27,7 +27,9 @@ def instance_for(rng, constraint, p1=25, p2=30, density=0.2, **kw):
 
 
 def solve(inst, form="sparsecost", rng=None, **kw):
+    """Solve with the curve unless told otherwise (most properties here are the curve's)."""
     cost, extra = as_input(inst, form, rng)
+    kw.setdefault("curve", True)
     return gm.solve_assignment(cost, **extra, **kw)
 
 

@@ -69,12 +69,19 @@ def test_brute_force_every_k(seed, integer, maximize):
             check_matching(res, inst, constraint="k", maximize=maximize, k=k)
             assert close(res.cost, bf.best[k], inst.scale * max(k, 1)), (form, k)
             assert pair_set(res) in bf.optimal[k]
-            assert_curve(res, bf, inst.scale)
-        # k=None: the largest number of pairs the support admits
-        res = gm.solve_assignment(cost, maximize=maximize, **kw)
-        check_matching(res, inst, constraint="k", maximize=maximize, k=bf.max_size)
-        assert close(res.cost, bf.best[-1], inst.scale * max(bf.max_size, 1))
-        assert_curve(res, bf, inst.scale)
+            assert res.curve is None
+            with_curve = gm.solve_assignment(cost, k=k, maximize=maximize, curve=True, **kw)
+            assert with_curve.cost == pytest.approx(res.cost, rel=1e-12, abs=1e-12)
+            assert_curve(with_curve, bf, inst.scale)
+        # k=None: the largest number of pairs the support admits (Hopcroft-Karp first, then
+        # the row-complete path when it fills a side)
+        for curve in (False, True):
+            res = gm.solve_assignment(cost, maximize=maximize, curve=curve, **kw)
+            check_matching(res, inst, constraint="k", maximize=maximize, k=bf.max_size)
+            assert close(res.cost, bf.best[-1], inst.scale * max(bf.max_size, 1))
+            assert pair_set(res) in bf.optimal[bf.max_size]
+            if curve:
+                assert_curve(res, bf, inst.scale)
 
 
 @pytest.mark.parametrize("maximize", [False, True])
@@ -86,11 +93,15 @@ def test_brute_force_rows(seed, integer, maximize):
         bf = brute_force(inst, maximize=maximize)
         form = ALL_FORMS[int(rng.integers(len(ALL_FORMS)))]
         cost, kw = as_input(inst, form, rng)
-        res = gm.solve_assignment(cost, constraint="rows", maximize=maximize, **kw)
-        check_matching(res, inst, constraint="rows", maximize=maximize)
-        assert close(res.cost, bf.best[inst.p1], inst.scale * inst.p1)
-        assert pair_set(res) in bf.optimal[inst.p1]
-        assert_curve(res, bf, inst.scale)
+        for curve in (False, True):
+            res = gm.solve_assignment(
+                cost, constraint="rows", maximize=maximize, curve=curve, **kw
+            )
+            check_matching(res, inst, constraint="rows", maximize=maximize)
+            assert close(res.cost, bf.best[inst.p1], inst.scale * inst.p1)
+            assert pair_set(res) in bf.optimal[inst.p1]
+            if curve:
+                assert_curve(res, bf, inst.scale)
 
 
 @pytest.mark.parametrize("maximize", [False, True])
@@ -118,7 +129,9 @@ def test_brute_force_free(seed, integer, maximize):
 def test_free_with_zero_gain_pairs_adds_nothing():
     # every pair costs exactly 0: no pair strictly lowers (or raises) the total
     for maximize in (False, True):
-        res = gm.solve_assignment(np.zeros((3, 4)), constraint="free", maximize=maximize)
+        res = gm.solve_assignment(
+            np.zeros((3, 4)), constraint="free", maximize=maximize, curve=True
+        )
         assert res.k == 0 and res.cost == 0.0
         assert np.array_equal(res.curve, [0.0])
         res = gm.solve_assignment(
@@ -129,7 +142,7 @@ def test_free_with_zero_gain_pairs_adds_nothing():
 
 def test_free_hand_example():
     cost = np.array([[-3.0, 1.0, 2.0], [-1.0, -2.0, 5.0], [4.0, 4.0, 4.0]])
-    res = gm.solve_assignment(cost, constraint="free")
+    res = gm.solve_assignment(cost, constraint="free", curve=True)
     assert pair_set(res) == {(0, 0), (1, 1)}
     assert res.cost == -5.0
     np.testing.assert_array_equal(res.curve, [0.0, -3.0, -5.0])
@@ -206,8 +219,11 @@ def test_lp_k(size, maximize, rng):
     top = lp_max_matching_size(inst)
     form = ALL_FORMS[int(rng.integers(len(ALL_FORMS)))]
     cost, kw = as_input(inst, form, rng)
-    res_all = gm.solve_assignment(cost, maximize=maximize, **kw)
+    res_all = gm.solve_assignment(cost, maximize=maximize, curve=True, **kw)
     check_matching(res_all, inst, maximize=maximize, k=top)
+    fast = gm.solve_assignment(cost, maximize=maximize, **kw)
+    check_matching(fast, inst, maximize=maximize, k=top)
+    assert close(fast.cost, res_all.cost, inst.scale * max(top, 1))
     for k in sorted({0, 1, top // 3, top // 2, top - 1, top} - {-1}):
         ref = lp_optimum(inst, "k", k, maximize=maximize)
         res = gm.solve_assignment(cost, k=k, maximize=maximize, **kw)
@@ -231,7 +247,10 @@ def test_lp_rows(size, maximize, rng):
     ref = lp_optimum(inst, "rows", maximize=maximize)
     form = ALL_FORMS[int(rng.integers(len(ALL_FORMS)))]
     cost, kw = as_input(inst, form, rng)
-    res = gm.solve_assignment(cost, constraint="rows", maximize=maximize, **kw)
+    fast = gm.solve_assignment(cost, constraint="rows", maximize=maximize, **kw)
+    check_matching(fast, inst, constraint="rows", maximize=maximize)
+    assert close(fast.cost, ref, inst.scale * p1), (fast.cost, ref)
+    res = gm.solve_assignment(cost, constraint="rows", maximize=maximize, curve=True, **kw)
     check_matching(res, inst, constraint="rows", maximize=maximize)
     assert close(res.cost, ref, inst.scale * p1), (res.cost, ref)
     for t in (1, p1 // 2, p1 - 1):

@@ -103,7 +103,7 @@ def test_select_matches_without_curve_same_matches(rng, k):
         sel = select_matches(inst.values, inst.rows, inst.cols, inst.shape, **kw)
         fast = select_matches(inst.values, inst.rows, inst.cols, inst.shape, curve=False, **kw)
         assert np.array_equal(fast.rows, sel.rows) and np.array_equal(fast.cols, sel.cols)
-        assert (fast.curve is None) == (k != "knee")
+        assert fast.curve is None  # "knee" too: two free solves, no curve
     with pytest.raises(TypeError, match="`curve`"):
         select_matches([1.0], [0], [0], (1, 1), curve=1)
 

@@ -41,7 +41,8 @@ def solve_coo(
     mode: _Mode,
     k: int | None,
     maximize: bool,
-    curve: bool = True,
+    curve: bool = False,
+    warm: NDArray[np.float64] | None = None,
 ) -> SolveOutput:
     """Solve on the support given as COO triplets (rows[e], cols[e], values[e])."""
 
@@ -55,7 +56,8 @@ def solve_csr(
     mode: _Mode,
     k: int | None,
     maximize: bool,
-    curve: bool = True,
+    curve: bool = False,
+    warm: NDArray[np.float64] | None = None,
 ) -> SolveOutput:
     """Solve on the support given in CSR form (indptr of length n_rows + 1)."""
 
@@ -66,7 +68,8 @@ def solve_dense(
     mode: _Mode,
     k: int | None,
     maximize: bool,
-    curve: bool = True,
+    curve: bool = False,
+    warm: NDArray[np.float64] | None = None,
 ) -> SolveOutput:
     """Solve on a dense C-contiguous cost; ``mask`` (same shape) is the support, None = all."""
 

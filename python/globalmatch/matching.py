@@ -229,10 +229,8 @@ def select_matches(
         if res.curve is not None:
             curve = np.asarray(res.curve) + t * np.arange(len(res.curve))
         rule = "auto"
-    elif k in ("knee", "max"):
-        res = solve_assignment(
-            SparseCost(shape, r, c, s), k=None, maximize=maximize, curve=want_curve or k == "knee"
-        )
+    elif k == "max" or (k == "knee" and want_curve):
+        res = solve_assignment(SparseCost(shape, r, c, s), k=None, maximize=maximize, curve=want_curve)
         curve = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
         rule = str(k)
         if k == "knee" and curve is not None:
@@ -240,6 +238,10 @@ def select_matches(
             res = solve_assignment(
                 SparseCost(shape, r, c, s), k=k_knee, maximize=maximize, curve=False
             )
+    elif k == "knee":
+        res = _knee_without_curve(SparseCost(shape, r, c, s), maximize)
+        curve = None
+        rule = "knee"
     else:
         if k > min(shape):
             # Say the maximum, as the solver does when the support is what limits k.
@@ -258,6 +260,27 @@ def select_matches(
     mj = np.asarray(res.col_ind, dtype=np.int64)
     ms = s[_lookup(r, c, shape[1], mi, mj)] if mi.size else np.empty(0)
     return Selection(mi, mj, ms, int(mi.size), rule, curve, res.status, res.message, res)
+
+
+def _knee_without_curve(cost: Any, maximize: bool) -> Any:
+    """The ``"knee"`` matching of :func:`choose_k` from two free solves instead of the curve.
+
+    On the optimal value curve ``v(t)`` (concave when maximising) the knee maximises
+    ``v(t) - t * v(t_best) / t_best`` over ``t <= t_best``, the distance above the chord from
+    ``(0, 0)`` to the best point ``(t_best, v(t_best))``; with the axes scaled to ``[0, 1]``
+    the maximiser is the same. The first free solve gives ``t_best`` (the fewest pairs of
+    best total) and ``v(t_best)``; the second, on the scores less the chord's slope, gives the
+    maximiser with the fewest pairs and an optimal matching of that size.
+    """
+    from globalmatch import SparseCost, solve_assignment
+
+    best = solve_assignment(cost, constraint="free", maximize=maximize)
+    if best.k == 0 or (best.cost <= 0 if maximize else best.cost >= 0):
+        return solve_assignment(cost, k=0, maximize=maximize)
+    slope = best.cost / best.k
+    shifted = SparseCost(cost.shape, cost.rows, cost.cols, np.asarray(cost.values) - slope)
+    knee = solve_assignment(shifted, constraint="free", maximize=maximize)
+    return solve_assignment(cost, k=knee.k, maximize=maximize)
 
 
 @dataclass(frozen=True, repr=False)

@@ -458,6 +458,38 @@ impl CsrCost<'static, u32> {
     }
 }
 
+/// The transpose of a cost graph (columns as rows) as an owned CSR structure, in `O(nnz)`
+/// time and memory (a counting sort by column). Columns stay increasing within each new row
+/// when the rows of `g` are visited in order, so ties keep the same index order.
+pub fn transpose<G: CostGraph>(g: &G) -> Result<CsrCost<'static, u32>> {
+    let (n1, n2) = (g.n_rows(), g.n_cols());
+    let mut counts = vec![0usize; n2 + 1];
+    for i in 0..n1 {
+        g.for_each_in_row(i, |j, _| counts[j + 1] += 1);
+    }
+    for j in 0..n2 {
+        counts[j + 1] += counts[j];
+    }
+    let m = counts[n2];
+    let mut next = counts.clone();
+    let mut indices = vec![0u32; m];
+    let mut values = vec![0f64; m];
+    for i in 0..n1 {
+        g.for_each_in_row(i, |j, c| {
+            indices[next[j]] = i as u32;
+            values[next[j]] = c;
+            next[j] += 1;
+        });
+    }
+    CsrCost::validated(
+        n2,
+        n1,
+        Cow::Owned(counts),
+        Cow::Owned(indices),
+        Cow::Owned(values),
+    )
+}
+
 /// What [`CsrCost::from_coo`] built: borrowed columns (rows were sorted) or sorted copies.
 #[derive(Debug, Clone)]
 pub enum CooCsr<'a> {

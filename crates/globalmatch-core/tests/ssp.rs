@@ -377,3 +377,87 @@ fn free_without_curve_adds_no_pair_that_only_ties() {
         }
     }
 }
+
+/// Medium instances for the paths that small ones do not reach (auction prices from 64 rows
+/// on, exact bidding, Hopcroft-Karp, the transpose): a random support of a few pairs per row,
+/// with or without a planted perfect matching, integer costs (many ties) or fractional ones,
+/// sometimes more rows than columns.
+fn medium_instance() -> impl Strategy<Value = (usize, usize, Triplets)> {
+    (
+        20usize..160,
+        0usize..3,
+        1usize..8,
+        any::<bool>(),
+        any::<bool>(),
+        any::<u64>(),
+    )
+        .prop_map(|(n, shape, degree, planted, integral, seed)| {
+            let (n1, n2) = match shape {
+                0 => (n, n),
+                1 => (n, n + n / 3),
+                _ => (n + n / 3, n),
+            };
+            let mut x = seed | 1;
+            let mut next = move || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x
+            };
+            let mut t = Triplets::new();
+            let mut seen = std::collections::HashSet::new();
+            for i in 0..n1 {
+                let mut cols: Vec<usize> = (0..degree).map(|_| (next() % n2 as u64) as usize).collect();
+                if planted && i < n2 {
+                    cols.push(i);
+                }
+                for j in cols {
+                    if seen.insert((i, j)) {
+                        let c = (next() % 41) as f64 - 20.0;
+                        t.push((i, j, if integral { c } else { c / 7.0 + 1e-3 * (next() % 997) as f64 }));
+                    }
+                }
+            }
+            (n1, n2, t)
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(120))]
+
+    /// Without the curve, the maximum-cardinality and row-complete problems take the fast
+    /// paths (Hopcroft-Karp, transpose, auction prices, bidding, one search per row left):
+    /// the same optimum as the successive shortest paths run with the curve, and a valid
+    /// certificate; infeasible requests state the same maximum.
+    #[test]
+    fn fast_paths_match_the_curve_run((n1, n2, t) in medium_instance()) {
+        let g = CsrCost::from_triplets(n1, n2, &t).unwrap();
+        for maximize in [false, true] {
+            let curve_run = solve(&g, &Options { constraint: Constraint::Exact(None), maximize, curve: true }).unwrap();
+            let kmax = curve_run.len();
+            let fast = Options { constraint: Constraint::Exact(None), maximize, curve: false };
+            let a = solve(&g, &fast).unwrap();
+            prop_assert_eq!(a.len(), kmax);
+            prop_assert!((a.cost - curve_run.cost).abs() < 1e-7, "{} vs {}", a.cost, curve_run.cost);
+            check_certificate(n1, n2, &t, &a, Constraint::Exact(None), maximize);
+            for c in [Constraint::Rows, Constraint::Exact(Some(n1.min(n2)))] {
+                let o = Options { constraint: c, maximize, curve: false };
+                match solve(&g, &o) {
+                    Ok(b) => {
+                        prop_assert_eq!(b.len(), kmax);
+                        prop_assert!((b.cost - curve_run.cost).abs() < 1e-7);
+                        check_certificate(n1, n2, &t, &b, c, maximize);
+                    }
+                    Err(Error::Infeasible { maximum, .. }) => {
+                        prop_assert_eq!(maximum, kmax);
+                        prop_assert!(kmax < n1.min(n2) || (c == Constraint::Rows && kmax < n1));
+                    }
+                    Err(Error::InvalidInput { arg, .. }) => {
+                        prop_assert!(c == Constraint::Rows && n1 > n2);
+                        prop_assert_eq!(arg, "cost");
+                    }
+                }
+            }
+        }
+    }
+}

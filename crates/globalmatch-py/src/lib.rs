@@ -67,8 +67,16 @@ fn slice<'a, T: numpy::Element>(a: &'a PyReadonlyArray1<'_, T>, name: &str) -> P
         .map_err(|_| PyValueError::new_err(format!("`{name}` must be a contiguous 1-D array")))
 }
 
-fn solve_graph<G: CostGraph>(g: &G, opts: &Options) -> Result<Assignment, Error> {
-    assign::solve(g, opts)
+fn solve_graph<G: CostGraph>(g: &G, opts: &Options, warm: Option<&[f64]>) -> Result<Assignment, Error> {
+    match warm {
+        Some(v) => assign::solve_warm(g, opts, v),
+        None => assign::solve(g, opts),
+    }
+}
+
+/// The column duals of a `warm_start` result, borrowed.
+fn warm_slice<'a>(warm: &'a Option<PyReadonlyArray1<'_, f64>>) -> PyResult<Option<&'a [f64]>> {
+    warm.as_ref().map(|w| slice(w, "warm_start")).transpose()
 }
 
 fn to_dict(py: Python<'_>, a: Assignment) -> PyResult<Bound<'_, PyDict>> {
@@ -90,7 +98,7 @@ fn to_dict(py: Python<'_>, a: Assignment) -> PyResult<Bound<'_, PyDict>> {
 
 /// Solves on a COO support (rows, cols, values); see `globalmatch.solve_assignment`.
 #[pyfunction]
-#[pyo3(signature = (n_rows, n_cols, rows, cols, values, *, mode, k, maximize, curve=true))]
+#[pyo3(signature = (n_rows, n_cols, rows, cols, values, *, mode, k, maximize, curve=false, warm=None))]
 #[allow(clippy::too_many_arguments)]
 fn solve_coo<'py>(
     py: Python<'py>,
@@ -103,23 +111,25 @@ fn solve_coo<'py>(
     k: Option<usize>,
     maximize: bool,
     curve: bool,
+    warm: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let opts = parse_options(mode, k, maximize, curve)?;
+    let warm = warm_slice(&warm)?;
     let (r, c, v) = (
         slice(&rows, "rows")?,
         slice(&cols, "cols")?,
         slice(&values, "values")?,
     );
     let a = run(py, || match CsrCost::from_coo(n_rows, n_cols, r, c, v)? {
-        CooCsr::Borrowed(g) => solve_graph(&g, &opts),
-        CooCsr::Sorted(g) => solve_graph(&g, &opts),
+        CooCsr::Borrowed(g) => solve_graph(&g, &opts, warm),
+        CooCsr::Sorted(g) => solve_graph(&g, &opts, warm),
     })?;
     to_dict(py, a)
 }
 
 /// Solves on a CSR support (indptr, indices, values); see `globalmatch.solve_assignment`.
 #[pyfunction]
-#[pyo3(signature = (n_rows, n_cols, indptr, indices, values, *, mode, k, maximize, curve=true))]
+#[pyo3(signature = (n_rows, n_cols, indptr, indices, values, *, mode, k, maximize, curve=false, warm=None))]
 #[allow(clippy::too_many_arguments)]
 fn solve_csr<'py>(
     py: Python<'py>,
@@ -132,8 +142,10 @@ fn solve_csr<'py>(
     k: Option<usize>,
     maximize: bool,
     curve: bool,
+    warm: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let opts = parse_options(mode, k, maximize, curve)?;
+    let warm = warm_slice(&warm)?;
     let (p, c, v) = (
         slice(&indptr, "indptr")?,
         slice(&indices, "indices")?,
@@ -141,14 +153,15 @@ fn solve_csr<'py>(
     );
     let a = run(py, || {
         let g = CsrCost::from_csr(n_rows, n_cols, p, c, v)?;
-        solve_graph(&g, &opts)
+        solve_graph(&g, &opts, warm)
     })?;
     to_dict(py, a)
 }
 
 /// Solves on a dense cost matrix, optionally restricted to a boolean support mask.
 #[pyfunction]
-#[pyo3(signature = (cost, mask, *, mode, k, maximize, curve=true))]
+#[pyo3(signature = (cost, mask, *, mode, k, maximize, curve=false, warm=None))]
+#[allow(clippy::too_many_arguments)]
 fn solve_dense<'py>(
     py: Python<'py>,
     cost: PyReadonlyArray2<'py, f64>,
@@ -157,8 +170,10 @@ fn solve_dense<'py>(
     k: Option<usize>,
     maximize: bool,
     curve: bool,
+    warm: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let opts = parse_options(mode, k, maximize, curve)?;
+    let warm = warm_slice(&warm)?;
     let shape = cost.shape().to_vec();
     let (n1, n2) = (shape[0], shape[1]);
     let values = cost
@@ -167,7 +182,7 @@ fn solve_dense<'py>(
     let a = match &mask {
         None => run(py, || {
             let g = DenseCost::new(n1, n2, values)?;
-            solve_graph(&g, &opts)
+            solve_graph(&g, &opts, warm)
         })?,
         Some(m) => {
             if m.shape() != shape {
@@ -182,7 +197,7 @@ fn solve_dense<'py>(
                 .map_err(|_| PyValueError::new_err("`support` must be a C-contiguous 2-D array"))?;
             run(py, || {
                 let g = CsrCost::from_dense_mask(n1, n2, values, mask)?;
-                solve_graph(&g, &opts)
+                solve_graph(&g, &opts, warm)
             })?
         }
     };

@@ -267,7 +267,8 @@ def solve_assignment(
     k: int | None = None,
     constraint: _v.Constraint = "k",
     maximize: bool = False,
-    curve: bool = True,
+    curve: bool = False,
+    warm_start: AssignmentResult | None = None,
 ) -> AssignmentResult:
     r"""Optimal partial matching of rows to columns on a sparse support.
 
@@ -306,15 +307,23 @@ def solve_assignment(
         ``maximize``).
     maximize : bool, default False
         Maximise the total instead of minimising it.
-    curve : bool, default True
-        Return the optimal cost for every number of pairs (``result.curve``). It comes from
-        the same run at no extra cost, except when every row is to be matched
-        (``constraint="rows"``, or ``k == n_rows <= n_cols``) and for ``constraint="free"``:
-        then ``curve=False`` lets the solver take the rows one at a time, which is faster (the
-        classical shortest augmenting path method; much faster for ``"free"`` on large
-        sparse supports) but skips the intermediate optima, and ``result.curve`` is None.
-        The matching has the same cost and, for ``"free"``, the same number of pairs.
-
+    curve : bool, default False
+        Also return the optimal cost for every number of pairs ``t = 0..k``
+        (``result.curve``), from one run of successive shortest paths (the ``t``-th search
+        gives the ``t``-th marginal cost). Without it, the solver picks the fastest exact
+        method for the regime (see Notes) and ``result.curve`` is None. What the curve
+        costs: nothing for ``k`` well below the maximum (the same run), up to tens of times
+        one solve when ``k`` nears the maximum or for ``"rows"`` and ``"free"``, where the
+        last augmenting paths are global searches. ``choose_k``'s ``"auto"`` and ``"knee"``
+        rules in :mod:`globalmatch.matching` need only one or two solves, not the curve.
+    warm_start : AssignmentResult, optional
+        The result of an earlier solve of a problem of the same shape, ``constraint`` and
+        ``maximize``, whose costs or support changed a little (consecutive frames, guided
+        re-matching on a new support). Its column duals seed the potentials of the exact
+        phase, so the answer is the one a cold solve gives, with its own certificate (when
+        the optimum is not unique, ties may break otherwise). It speeds up the paths that
+        match every row of a square problem (``"rows"``, and ``"k"`` with every row
+        matchable); the other paths solve cold.
     Returns
     -------
     AssignmentResult
@@ -324,10 +333,11 @@ def solve_assignment(
     Raises
     ------
     TypeError
-        ``cost`` is not real-valued, ``support`` is not boolean or is given with a sparse
+        ``warm_start`` is not an :class:`AssignmentResult`. ``cost`` is not real-valued, ``support`` is not boolean or is given with a sparse
         ``cost``, ``k`` is not an int (bool included) or ``maximize`` is not a bool.
     ValueError
-        A shape, index or value that does not fit: ``cost`` not 2-D, ``support`` of another
+        A ``warm_start`` from another shape, constraint or sign (``maximize``). A shape,
+        index or value that does not fit: ``cost`` not 2-D, ``support`` of another
         shape, a non-finite support value, an index out of range, a duplicated pair, ``k`` out
         of range or given without ``constraint="k"``, an unknown ``constraint``, ``"rows"``
         with ``n_rows > n_cols``.
@@ -349,6 +359,26 @@ def solve_assignment(
     :math:`O(k\,(m + n) \log n)` time, :math:`O(m + n)` memory for :math:`m` support pairs
     and :math:`n` = n_rows + n_cols; nothing of size n_rows x n_cols is formed for sparse
     input. Ties are broken by index, so the same input always gives the same matching.
+
+    The method is chosen by regime; every path is exact and returns the certificate below:
+
+    - ``k`` given (below the maximum) or ``curve=True``: successive shortest paths from all
+      free rows at once, as above. Local and fast while free columns abound.
+    - ``k=None``: a maximum-cardinality matching (Hopcroft-Karp, :math:`O(m\sqrt{n})`)
+      gives the maximum first. When it matches every row (or every column: the transpose
+      is solved), the problem is row-complete and takes the next path; otherwise the
+      successive shortest paths run up to that maximum.
+    - every row matched (``"rows"``, ``k = n_rows <= n_cols``, or the case above): on a
+      square problem, near-optimal column prices from an epsilon-scaling auction
+      (Bertsekas) seed the potentials, exact bidding (the augmenting row reduction of
+      Jonker-Volgenant) matches most rows, and one shortest augmenting path per row left
+      finishes; with near-optimal potentials those searches are short. The auction's
+      matching is never used, only its prices, so the result is exact. The same
+      requests on a rectangular problem skip the auction.
+    - ``"free"``: one row at a time with private dummy columns (below).
+
+    ``k`` at or above half of ``min(n_rows, n_cols)`` is checked against the maximum before
+    any weighted work, so an infeasible ``k`` fails at once.
 
     After :math:`t` augmentations the matching is optimal among matchings of exactly :math:`t`
     pairs, so ``curve`` (the optimum for every :math:`t \le k`) comes from the same run; it is
@@ -389,7 +419,7 @@ def solve_assignment(
     [[0, 1], [1, 0], [2, 2]]
     >>> res.cost
     5.0
-    >>> res.curve.tolist()  # best total with exactly 0, 1, 2, 3 pairs
+    >>> gm.solve_assignment(cost, curve=True).curve.tolist()  # best with 0, 1, 2, 3 pairs
     [0.0, 0.0, 2.0, 5.0]
     >>> bool(np.isclose(res.dual_objective, res.cost))  # zero duality gap
     True
@@ -405,6 +435,11 @@ def solve_assignment(
     constraint = _v.check_constraint(constraint)
     maximize = _v.check_bool(maximize, "maximize")
     curve = _v.check_bool(curve, "curve")
+    if warm_start is not None and not isinstance(warm_start, AssignmentResult):
+        raise TypeError(
+            "`warm_start` must be an AssignmentResult from an earlier solve_assignment call, "
+            f"got {type(warm_start).__name__}"
+        )
     if isinstance(cost, SparseCost) or _v.is_scipy_sparse(cost):
         if support is not None:
             raise TypeError(
@@ -412,22 +447,58 @@ def solve_assignment(
                 "support (its stored entries), got support with a "
                 f"{type(cost).__name__} `cost`"
             )
-        return _solve_sparse(cost, k, constraint, maximize, curve)
+        return _solve_sparse(cost, k, constraint, maximize, curve, warm_start)
 
     dense = _v.as_dense_cost(cost, "cost")
     mask = None if support is None else _v.as_support_mask(support, dense.shape, "support")
     shape = (int(dense.shape[0]), int(dense.shape[1]))
     _v.check_rows_fit(constraint, shape)
     k = _v.check_k(k, constraint, shape)
+    warm = _warm_duals(warm_start, shape, constraint, maximize)
     if 0 in shape:
         return _empty_result(shape, constraint, maximize, curve)
     # Finiteness on the support is checked in Rust while the graph is built (one pass).
-    out = _core.solve_dense(dense, mask, mode=constraint, k=k, maximize=maximize, curve=curve)
+    out = _core.solve_dense(
+        dense, mask, mode=constraint, k=k, maximize=maximize, curve=curve, warm=warm
+    )
     return _result(out, constraint, maximize)
 
 
+def _warm_duals(
+    warm_start: AssignmentResult | None,
+    shape: tuple[int, int],
+    constraint: str,
+    maximize: bool,
+) -> NDArray[np.float64] | None:
+    """The column duals of ``warm_start``, after checking that it fits this problem."""
+    if warm_start is None:
+        return None
+    got = (int(warm_start.row_dual.shape[0]), int(warm_start.col_dual.shape[0]))
+    if got != shape:
+        raise ValueError(
+            f"`warm_start` must come from a problem of the same shape {shape}, got one of "
+            f"shape {got}"
+        )
+    if warm_start.constraint != constraint:
+        raise ValueError(
+            f"`warm_start` must come from a solve with the same constraint {constraint!r}, "
+            f"got one with constraint={warm_start.constraint!r}"
+        )
+    if warm_start.maximize != maximize:
+        raise ValueError(
+            f"`warm_start` must come from a solve with the same sign (maximize={maximize}), "
+            f"got one with maximize={warm_start.maximize}"
+        )
+    return np.ascontiguousarray(warm_start.col_dual, dtype=np.float64)
+
+
 def _solve_sparse(
-    cost: Any, k: object, constraint: _v.Constraint, maximize: bool, curve: bool
+    cost: Any,
+    k: object,
+    constraint: _v.Constraint,
+    maximize: bool,
+    curve: bool,
+    warm_start: AssignmentResult | None = None,
 ) -> AssignmentResult:
     """SparseCost -> solve_coo; canonical CSR -> solve_csr; any other scipy.sparse -> COO."""
     csr = None
@@ -442,6 +513,7 @@ def _solve_sparse(
             indptr, cols, values = csr
     _v.check_rows_fit(constraint, shape)
     k_checked = _v.check_k(k, constraint, shape)
+    warm = _warm_duals(warm_start, shape, constraint, maximize)
     if 0 in shape:
         if values.shape[0]:
             raise ValueError(
@@ -450,7 +522,13 @@ def _solve_sparse(
             )
         return _empty_result(shape, constraint, maximize, curve)
 
-    options = {"mode": constraint, "k": k_checked, "maximize": maximize, "curve": curve}
+    options = {
+        "mode": constraint,
+        "k": k_checked,
+        "maximize": maximize,
+        "curve": curve,
+        "warm": warm,
+    }
     if csr is None:
         out = _core.solve_coo(shape[0], shape[1], rows, cols, values, **options)
     else:

@@ -7,7 +7,9 @@
 //! comes with an LP certificate ([`Assignment::row_dual`], [`Assignment::col_dual`],
 //! [`Assignment::k_dual`]) that anyone can check.
 
+mod auction;
 mod batch;
+mod cardinality;
 mod murty;
 mod ssp;
 
@@ -115,8 +117,61 @@ impl Assignment {
 /// `n_rows > n_cols`; [`crate::Error::Infeasible`] when the support admits fewer pairs than
 /// asked.
 pub fn solve<G: CostGraph>(graph: &G, options: &Options) -> Result<Assignment> {
+    solve_with(graph, options, None)
+}
+
+/// [`solve`] warm-started from the column duals of an earlier solve
+/// ([`Assignment::col_dual`], same `maximize`) on a problem of the same shape whose costs
+/// or support changed a little: consecutive frames, re-matching on a new support. The
+/// answer and its certificate are exactly those of a cold solve (ties aside, which may
+/// break otherwise when the optimum is not unique): the duals only seed the potentials of
+/// the exact phase. They are used where the run matches every row of a square problem
+/// (`Rows`, `Exact(Some(n))`, `Exact(None)` when every row can be matched) without the
+/// curve; other paths solve cold.
+///
+/// # Errors
+/// As [`solve`], and [`crate::Error::InvalidInput`] (`warm_start`) when `col_dual` does not
+/// have one finite value per column.
+pub fn solve_warm<G: CostGraph>(
+    graph: &G,
+    options: &Options,
+    col_dual: &[f64],
+) -> Result<Assignment> {
+    if col_dual.len() != graph.n_cols() {
+        return Err(crate::Error::invalid(
+            "warm_start",
+            format!(
+                "must come from a problem with {} columns, its column duals have {} values",
+                graph.n_cols(),
+                col_dual.len()
+            ),
+        ));
+    }
+    if col_dual.iter().any(|v| !v.is_finite()) {
+        return Err(crate::Error::invalid(
+            "warm_start",
+            "column duals must be finite",
+        ));
+    }
+    solve_with(graph, options, Some(col_dual))
+}
+
+fn solve_with<G: CostGraph>(
+    graph: &G,
+    options: &Options,
+    warm: Option<&[f64]>,
+) -> Result<Assignment> {
+    let sign = if options.maximize { -1.0 } else { 1.0 };
+    // Internal potentials minimise sign * c: the duals of a maximisation are negated.
+    let warm: Option<Vec<f64>> = warm.map(|v| v.iter().map(|x| sign * x).collect());
+    let mut a = ssp::solve(
+        graph,
+        options.constraint,
+        sign,
+        options.curve,
+        warm.as_deref(),
+    )?;
     if options.maximize {
-        let mut a = ssp::solve(graph, options.constraint, -1.0, options.curve)?;
         a.cost = -a.cost;
         a.k_dual = -a.k_dual;
         for x in a
@@ -127,8 +182,6 @@ pub fn solve<G: CostGraph>(graph: &G, options: &Options) -> Result<Assignment> {
         {
             *x = -*x + 0.0; // no negative zeros
         }
-        Ok(a)
-    } else {
-        ssp::solve(graph, options.constraint, 1.0, options.curve)
     }
+    Ok(a)
 }

@@ -16,12 +16,16 @@
 //! update `p += min(d, D)` shifted by `-D`), which touches the settled nodes only, and the
 //! marginal cost of the `t`-th pair is `-p(s)`.
 
+mod start;
+
 use crate::heap::min_first_order;
 use std::collections::BinaryHeap;
 
 use super::{Assignment, Constraint};
 use crate::error::{Error, Result};
-use crate::graph::CostGraph;
+use super::auction;
+use super::cardinality::{maximum_matching, maximum_matching_size};
+use crate::graph::{transpose, CostGraph};
 
 const NONE: u32 = u32::MAX;
 /// The best target of a free-mode search is a row's own dummy column ([`Solver::dummy_row`]).
@@ -253,9 +257,13 @@ impl<'g, G: CostGraph> Solver<'g, G> {
         match &mut self.sources {
             Sources::Dense { .. } => self.scan_virtual_row(&mut best, &mut best_col),
             Sources::Sequential { next } => {
-                // Rows are taken in order; a matched row cannot become free again.
-                let i = *next;
-                *next += 1;
+                // Rows are taken in order, skipping those the start matched; a matched row
+                // cannot become free again.
+                let mut i = *next;
+                while i + 1 < self.row_match.len() && self.row_match[i] != NONE {
+                    i += 1;
+                }
+                *next = i + 1;
                 self.settled_rows.push((i as u32, 0.0));
                 self.scan_row(i, 0.0, &mut best, &mut best_col);
             }
@@ -549,10 +557,51 @@ impl<'g, G: CostGraph> Solver<'g, G> {
         matched
     }
 
+    /// The start of a run that matches every row one at a time. On square problems the
+    /// column potentials come from `warm` (column duals of an earlier solve, in the internal
+    /// minimisation sign) or else from an epsilon-scaling auction; exact bidding follows.
+    /// With near-optimal potentials the searches that finish the run are few and short.
+    /// Returns the number of rows matched.
+    fn start_row_complete(&mut self, warm: Option<&[f64]>) -> usize {
+        let (n1, n2) = (self.g.n_rows(), self.g.n_cols());
+        let prices = match warm {
+            _ if n1 != n2 => None,
+            Some(v) => Some(v.to_vec()),
+            None if n1 >= AUCTION_MIN_ROWS => auction::prices(self.g, self.sign, AUCTION_WORK),
+            None => None,
+        };
+        match prices {
+            Some(v) => {
+                self.start_from_prices(&v);
+                self.augmenting_row_reduction(ARR_BIDS_AFTER_AUCTION)
+            }
+            None => self.augmenting_row_reduction(ARR_BIDS),
+        }
+    }
+
+    /// Total cost of the matched pairs.
+    fn matched_cost(&self) -> f64 {
+        self.row_match
+            .iter()
+            .zip(&self.row_match_cost)
+            .filter(|(&j, _)| j != NONE)
+            .map(|(_, &c)| c)
+            .sum()
+    }
+
     fn n_matched(&self) -> usize {
         self.row_match.iter().filter(|&&j| j != NONE).count()
     }
 }
+
+/// Square row-complete problems from this many rows start from auction prices.
+const AUCTION_MIN_ROWS: usize = 64;
+/// The auction gives up (and the run starts from zero prices) after reading this many
+/// pairs per support pair.
+const AUCTION_WORK: f64 = 50.0;
+/// Exact bids per free row and pass, from auction prices and from zero prices.
+const ARR_BIDS_AFTER_AUCTION: usize = 20;
+const ARR_BIDS: usize = 100;
 
 /// Costs whose magnitude times this factor (times the number of pairs) could overflow the
 /// potentials, which add up to about twice the cost of a matching.
@@ -563,6 +612,7 @@ pub(super) fn solve<G: CostGraph>(
     constraint: Constraint,
     sign: f64,
     want_curve: bool,
+    warm: Option<&[f64]>,
 ) -> Result<Assignment> {
     let (n1, n2) = (g.n_rows(), g.n_cols());
     let target = match constraint {
@@ -588,12 +638,32 @@ pub(super) fn solve<G: CostGraph>(
             n1
         }
     };
+    // The size of a maximum matching, where it decides the path or a request may exceed it
+    // (Hopcroft-Karp, O(m sqrt(n)): small beside the weighted work at that end).
+    let dense = n1 > 0 && g.dense_row(0).is_some();
+    let k_max = match constraint {
+        _ if dense => Some(n1.min(n2)),
+        Constraint::Exact(None) if !want_curve => Some(maximum_matching_size(g)),
+        Constraint::Exact(Some(k)) if 2 * k >= n1.min(n2) && k > 0 => {
+            Some(maximum_matching_size(g))
+        }
+        _ => None,
+    };
+    if let (Constraint::Exact(Some(k)), Some(maximum)) = (constraint, k_max) {
+        if k > maximum {
+            return Err(infeasible_k(k, maximum));
+        }
+    }
+    let target = match (constraint, k_max) {
+        (Constraint::Exact(None), Some(maximum)) => maximum,
+        _ => target,
+    };
+    if constraint == Constraint::Exact(None) && !want_curve && n1 > n2 && target == n2 {
+        // Every column can be matched: the row-complete path on the transpose.
+        return solve_transposed(g, Constraint::Exact(Some(n2)), sign);
+    }
     // Without a curve, a problem that matches every row can take the rows one at a time.
-    // (Not for `Exact(None)`: its target is only an upper bound on the size reached.)
-    let sequential = !want_curve
-        && target == n1
-        && n1 <= n2
-        && matches!(constraint, Constraint::Exact(Some(_)) | Constraint::Rows);
+    let sequential = !want_curve && target == n1 && n1 <= n2 && constraint != Constraint::Free;
     // Free without a curve: one row at a time with private dummy columns.
     let free_dummies = !want_curve && constraint == Constraint::Free;
     let mut s = Solver::new(g, sign, sequential, free_dummies);
@@ -613,11 +683,18 @@ pub(super) fn solve<G: CostGraph>(
         debug_assert_eq!(matched, s.n_matched());
         return Ok(finish(s, constraint, None));
     }
-    if let Some(i) = (0..n1).find(|&i| constraint == Constraint::Rows && s.degree_zero(i)) {
-        return Err(Error::Infeasible {
-            message: format!("the support cannot match every row: row {i} has no support pairs"),
-            maximum: max_matching_size(g, sign),
-        });
+    if constraint == Constraint::Rows {
+        if let Some(i) = (0..n1).find(|&i| s.degree_zero(i)) {
+            return Err(Error::Infeasible {
+                message: format!(
+                    "the support cannot match every row: row {i} has no support pairs"
+                ),
+                maximum: maximum_matching_size(g),
+            });
+        }
+        if let (maximum, Some(row)) = maximum_matching(g) {
+            return Err(rows_infeasible(maximum, n1, row));
+        }
     }
     let mut curve = Vec::with_capacity(if want_curve {
         target.min(1 << 20) + 1
@@ -627,6 +704,10 @@ pub(super) fn solve<G: CostGraph>(
     curve.push(0.0);
     let mut total = 0.0;
     let mut matched = 0usize;
+    if sequential {
+        matched = s.start_row_complete(warm);
+        total = s.matched_cost();
+    }
     // Free mode runs until a search fails to pay (or finds nothing): that last search is what
     // moves the certificate to lam = 0.
     while matched < target || constraint == Constraint::Free {
@@ -649,29 +730,15 @@ pub(super) fn solve<G: CostGraph>(
             }
             Search::Exhausted => {
                 let maximum = if sequential {
-                    max_matching_size(g, sign)
+                    maximum_matching_size(g)
                 } else {
                     matched
                 };
                 match constraint {
-                    Constraint::Exact(Some(k)) => {
-                        return Err(Error::Infeasible {
-                            message: format!(
-                                "the support admits at most {maximum} disjoint pairs, \
-                                 {k} were asked for (`k`)"
-                            ),
-                            maximum,
-                        })
-                    }
+                    Constraint::Exact(Some(k)) => return Err(infeasible_k(k, maximum)),
                     Constraint::Rows => {
                         let row = s.row_match.iter().position(|&j| j == NONE).unwrap_or(0);
-                        return Err(Error::Infeasible {
-                            message: format!(
-                                "the support cannot match every row: at most {maximum} of the \
-                                 {n1} rows can be matched at once (row {row} is left over)"
-                            ),
-                            maximum,
-                        });
+                        return Err(rows_infeasible(maximum, n1, row));
                     }
                     // Settle for lam = 0: every node nearer than p(s) was settled.
                     Constraint::Free if s.p_s > 0.0 => s.update_potentials(s.p_s),
@@ -755,15 +822,41 @@ fn finish<G: CostGraph>(
     }
 }
 
-/// Size of a maximum matching of the support (used to state the maximum in errors).
-fn max_matching_size<G: CostGraph>(g: &G, sign: f64) -> usize {
-    let mut s = Solver::new(g, sign, false, false);
-    let mut matched = 0;
-    while let Search::Found { col, dist } = s.search(f64::INFINITY) {
-        s.update_potentials(dist);
-        s.augment(col);
-        s.requeue_free_rows();
-        matched += 1;
+fn infeasible_k(k: usize, maximum: usize) -> Error {
+    Error::Infeasible {
+        message: format!(
+            "the support admits at most {maximum} disjoint pairs, {k} were asked for (`k`)"
+        ),
+        maximum,
     }
-    matched
+}
+
+fn rows_infeasible(maximum: usize, n_rows: usize, row: usize) -> Error {
+    Error::Infeasible {
+        message: format!(
+            "the support cannot match every row: at most {maximum} of the {n_rows} rows can \
+             be matched at once (row {row} is left over)"
+        ),
+        maximum,
+    }
+}
+
+/// Solves the transpose (columns as rows) and reads the answer back: pairs and duals swap,
+/// the cardinality dual stays.
+fn solve_transposed<G: CostGraph>(g: &G, constraint: Constraint, sign: f64) -> Result<Assignment> {
+    let t = transpose(g)?;
+    let a = solve(&t, constraint, sign, false, None)?;
+    let mut pairs: Vec<(usize, usize)> = a.col_ind.iter().copied().zip(a.row_ind.iter().copied()).collect();
+    pairs.sort_unstable();
+    let (row_ind, col_ind) = pairs.into_iter().unzip();
+    Ok(Assignment {
+        row_ind,
+        col_ind,
+        cost: a.cost,
+        row_dual: a.col_dual,
+        col_dual: a.row_dual,
+        k_dual: a.k_dual,
+        curve: None,
+        n_searches: a.n_searches,
+    })
 }

@@ -1,0 +1,111 @@
+"""Warm starts (``solve_assignment(..., warm_start=earlier)``) and the fast default paths.
+
+The oracle for a warm solve is a cold solve of the same perturbed problem (and, on the
+smaller instances, scipy's dense solver): same optimum, same pairs where the optimum is
+unique, and a certificate of its own that the independent checker accepts.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize
+from _oracles import check_certificate, from_triples
+
+import globalmatch as gm
+from globalmatch import datasets
+
+
+def perturbed(inst, rng, fraction=0.01, amount=0.05):
+    """The stereo instance with ``fraction`` of its costs changed by up to +-``amount``."""
+    values = np.array(inst.values)
+    chosen = rng.choice(values.size, max(1, int(fraction * values.size)), replace=False)
+    values[chosen] *= 1.0 + rng.uniform(-amount, amount, chosen.size)
+    return gm.SparseCost(inst.shape, inst.rows, inst.cols, values)
+
+
+@pytest.mark.parametrize("constraint", ["k", "rows"])
+@pytest.mark.parametrize("maximize", [False, True])
+def test_warm_start_equals_a_cold_solve(constraint, maximize, rng):
+    inst = datasets.stereo_assignment(1500, seed=int(rng.integers(1000)), band_dy=15)
+    first = gm.solve_assignment(inst.to_sparse_cost(), constraint=constraint, maximize=maximize)
+    for _ in range(3):
+        cost = perturbed(inst, rng)
+        cold = gm.solve_assignment(cost, constraint=constraint, maximize=maximize)
+        warm = gm.solve_assignment(cost, constraint=constraint, maximize=maximize, warm_start=first)
+        assert warm.k == cold.k == 1500
+        assert warm.cost == pytest.approx(cold.cost, rel=1e-12, abs=1e-9)
+        np.testing.assert_array_equal(warm.pairs, cold.pairs)
+        oracle = from_triples(cost.shape, cost.rows, cost.cols, cost.values)
+        check_certificate(warm, oracle, constraint=constraint, maximize=maximize)
+        first = warm
+
+
+def test_warm_start_against_scipy_on_dense(rng):
+    cost = rng.random((300, 300))
+    first = gm.solve_assignment(cost, constraint="rows")
+    changed = cost.copy()
+    changed[rng.integers(0, 300, 900), rng.integers(0, 300, 900)] += rng.uniform(-0.05, 0.05, 900)
+    warm = gm.solve_assignment(changed, constraint="rows", warm_start=first)
+    rows, cols = scipy.optimize.linear_sum_assignment(changed)
+    assert warm.cost == pytest.approx(changed[rows, cols].sum(), rel=1e-12)
+    check_certificate(
+        warm,
+        from_triples(changed.shape, *np.indices(changed.shape).reshape(2, -1), changed.ravel()),
+        constraint="rows",
+        maximize=False,
+    )
+
+
+def test_warm_start_on_other_paths_solves_cold(rng):
+    # partial k and free: the earlier duals are checked but the run is the cold one
+    inst = datasets.stereo_assignment(800, seed=3)
+    cost = inst.to_sparse_cost()
+    for kw in ({"k": 300}, {"constraint": "free"}):
+        first = gm.solve_assignment(cost, **kw)
+        again = gm.solve_assignment(perturbed(inst, rng), **kw, warm_start=first)
+        cold = gm.solve_assignment(perturbed(inst, np.random.default_rng(0)), **kw)
+        assert again.constraint == cold.constraint
+
+
+def test_warm_start_errors():
+    cost = np.arange(12.0).reshape(3, 4)
+    res = gm.solve_assignment(cost)
+    with pytest.raises(TypeError, match="`warm_start` must be an AssignmentResult"):
+        gm.solve_assignment(cost, warm_start=res.col_dual)
+    with pytest.raises(
+        ValueError, match=r"`warm_start` must come from a problem of the same shape \(4, 3\)"
+    ):
+        gm.solve_assignment(cost.T, warm_start=res)
+    with pytest.raises(ValueError, match="same constraint 'rows'"):
+        gm.solve_assignment(cost, constraint="rows", warm_start=res)
+    with pytest.raises(ValueError, match=r"same sign \(maximize=True\)"):
+        gm.solve_assignment(cost, maximize=True, warm_start=res)
+    sparse = gm.solve_assignment(gm.SparseCost.from_dense(cost))
+    with pytest.raises(ValueError, match="same shape"):
+        gm.solve_assignment(gm.SparseCost.from_dense(cost[:2]), warm_start=sparse)
+
+
+@pytest.mark.parametrize("shape", [(400, 400), (300, 500), (500, 300)])
+@pytest.mark.parametrize("maximize", [False, True])
+def test_maximum_cardinality_default_against_scipy(shape, maximize, rng):
+    """``solve_assignment(C)`` (k=None, no curve: Hopcroft-Karp, then the row-complete path
+    or its transpose) against scipy on a random sparse support with a perfect side."""
+    n1, n2 = shape
+    rows = np.repeat(np.arange(n1), 6)
+    cols = rng.integers(0, n2, rows.size)
+    side = min(n1, n2)
+    rows = np.concatenate([rows, np.arange(side)])
+    cols = np.concatenate([cols, np.arange(side)])
+    key = np.unique(rows * n2 + cols)
+    rows, cols = key // n2, key % n2
+    values = rng.integers(-500, 500, rows.size) / 7.0
+    res = gm.solve_assignment(gm.SparseCost(shape, rows, cols, values), maximize=maximize)
+    dense = np.full(shape, -np.inf if maximize else np.inf)
+    dense[rows, cols] = values
+    r, c = scipy.optimize.linear_sum_assignment(dense, maximize=maximize)
+    assert res.k == side
+    assert res.cost == pytest.approx(dense[r, c].sum(), rel=1e-12)
+    check_certificate(
+        res, from_triples(shape, rows, cols, values), constraint="k", maximize=maximize
+    )
