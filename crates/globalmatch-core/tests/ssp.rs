@@ -407,14 +407,23 @@ fn medium_instance() -> impl Strategy<Value = (usize, usize, Triplets)> {
             let mut t = Triplets::new();
             let mut seen = std::collections::HashSet::new();
             for i in 0..n1 {
-                let mut cols: Vec<usize> = (0..degree).map(|_| (next() % n2 as u64) as usize).collect();
+                let mut cols: Vec<usize> =
+                    (0..degree).map(|_| (next() % n2 as u64) as usize).collect();
                 if planted && i < n2 {
                     cols.push(i);
                 }
                 for j in cols {
                     if seen.insert((i, j)) {
                         let c = (next() % 41) as f64 - 20.0;
-                        t.push((i, j, if integral { c } else { c / 7.0 + 1e-3 * (next() % 997) as f64 }));
+                        t.push((
+                            i,
+                            j,
+                            if integral {
+                                c
+                            } else {
+                                c / 7.0 + 1e-3 * (next() % 997) as f64
+                            },
+                        ));
                     }
                 }
             }

@@ -67,7 +67,11 @@ fn slice<'a, T: numpy::Element>(a: &'a PyReadonlyArray1<'_, T>, name: &str) -> P
         .map_err(|_| PyValueError::new_err(format!("`{name}` must be a contiguous 1-D array")))
 }
 
-fn solve_graph<G: CostGraph>(g: &G, opts: &Options, warm: Option<&[f64]>) -> Result<Assignment, Error> {
+fn solve_graph<G: CostGraph>(
+    g: &G,
+    opts: &Options,
+    warm: Option<&[f64]>,
+) -> Result<Assignment, Error> {
     match warm {
         Some(v) => assign::solve_warm(g, opts, v),
         None => assign::solve(g, opts),

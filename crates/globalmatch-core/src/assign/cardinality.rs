@@ -43,9 +43,9 @@ pub(crate) fn maximum_matching<G: CostGraph>(g: &G) -> (usize, Option<usize>) {
     let mut col_match = vec![NONE; n2];
     // Greedy start: each row takes its first free column.
     let mut size = 0;
-    for i in 0..n1 {
+    for (i, slot) in row_match.iter_mut().enumerate() {
         if let Some(&j) = adj.row(i).iter().find(|&&j| col_match[j as usize] == NONE) {
-            row_match[i] = j;
+            *slot = j;
             col_match[j as usize] = i as u32;
             size += 1;
         }
@@ -85,9 +85,7 @@ pub(crate) fn maximum_matching<G: CostGraph>(g: &G) -> (usize, Option<usize>) {
             return (size, row_match.iter().position(|&j| j == NONE));
         }
         // Vertex-disjoint shortest augmenting paths along the layers (iterative DFS).
-        for i in 0..n1 {
-            next[i] = adj.ptr[i];
-        }
+        next.copy_from_slice(&adj.ptr[..n1]);
         for root in 0..n1 {
             if row_match[root] != NONE {
                 continue;

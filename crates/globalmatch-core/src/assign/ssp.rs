@@ -21,10 +21,10 @@ mod start;
 use crate::heap::min_first_order;
 use std::collections::BinaryHeap;
 
-use super::{Assignment, Constraint};
-use crate::error::{Error, Result};
 use super::auction;
 use super::cardinality::{maximum_matching, maximum_matching_size};
+use super::{Assignment, Constraint};
+use crate::error::{Error, Result};
 use crate::graph::{transpose, CostGraph};
 
 const NONE: u32 = u32::MAX;
@@ -846,7 +846,12 @@ fn rows_infeasible(maximum: usize, n_rows: usize, row: usize) -> Error {
 fn solve_transposed<G: CostGraph>(g: &G, constraint: Constraint, sign: f64) -> Result<Assignment> {
     let t = transpose(g)?;
     let a = solve(&t, constraint, sign, false, None)?;
-    let mut pairs: Vec<(usize, usize)> = a.col_ind.iter().copied().zip(a.row_ind.iter().copied()).collect();
+    let mut pairs: Vec<(usize, usize)> = a
+        .col_ind
+        .iter()
+        .copied()
+        .zip(a.row_ind.iter().copied())
+        .collect();
     pairs.sort_unstable();
     let (row_ind, col_ind) = pairs.into_iter().unzip();
     Ok(Assignment {
