@@ -16,27 +16,27 @@ histograms ``shape_context/hotel{k+1:03d}.scf`` (one row per landmark).
 (``--quick``: ``f = 0, 5, 10, ...``), the 30 landmarks of frame ``f`` are matched to the 30 of
 frame ``f + g``. The support is every pair (30 x 30); every method sees the same scores:
 
-- ``global``: :func:`globalmatch.matching.select_matches` with ``k = 30`` (every row matched);
+- ``global``: :func:`globalmatch.images.two_view.select_matches` with ``k = 30`` (every row matched);
 - ``greedy``: best-first greedy one-to-one matching (30 pairs) on the same scores;
 - ``MNN+ratio``: mutual nearest neighbours on ``sqrt(2 - 2 NCC)``, ratio 0.8 (no ``F``);
 - ``Torr``: greedy + LMedS on ``F`` (:func:`globalmatch.baselines.correlation.torr_matching`).
 
 Scores: patch correlation (NCC of square patches normalised to zero mean and unit norm, size
 7 -- the paper's -- and 21; the images are reflect-padded so that landmarks on the border keep
-their patch); the proximity cost ``||p - q||^2`` (:func:`globalmatch.costs.squared_distance`);
+their patch); the proximity cost ``||p - q||^2`` (:func:`globalmatch.images.costs.squared_distance`);
 the Euclidean distance of the shipped shape-context histograms
-(:func:`globalmatch.costs.descriptor_distance`). **Accuracy** = the fraction of the 30
+(:func:`globalmatch.images.costs.descriptor_distance`). **Accuracy** = the fraction of the 30
 landmarks matched to the same row (an unmatched landmark counts as not correct); for the
 methods that match fewer than 30, the precision is recorded too.
 
 **Factorization.** ``W`` (2F x 30) from the labelled landmarks of 6-frame subsequences
 (frames 0..5, frames 0, 10, .., 50, every window of 6 consecutive frames, every window of 6
-frames 10 apart) and of all 101 frames; :func:`globalmatch.sequence.factorize`; residual RMS in
+frames 10 apart) and of all 101 frames; :func:`globalmatch.images.sequence.factorize`; residual RMS in
 px (the RMS of ``W`` minus its rank-3 reconstruction).
 
-**Pipeline.** :func:`globalmatch.matching.match_sequence` on frames 0..5 with detected corners
+**Pipeline.** :func:`globalmatch.images.sequence.match_sequence` on frames 0..5 with detected corners
 (500 Shi-Tomasi corners per frame, 7x7 patches, pairs within 30 px, ``k="auto"`` with marginal
-NCC > 0.8); the complete tracks give ``W``; :func:`globalmatch.sequence.reject_outlier_tracks`
+NCC > 0.8); the complete tracks give ``W``; :func:`globalmatch.images.sequence.reject_outlier_tracks`
 (robust rank-3 rule, seed 0) removes outlier tracks; the inliers are factorized.
 
 **Leordeanu cars** (``leordeanu_cars_motorbikes``, when present): see
@@ -63,10 +63,15 @@ from globalmatch.baselines.correlation import (
     mutual_nearest_neighbors,
     torr_matching,
 )
-from globalmatch.costs import descriptor_distance, patch_correlation, squared_distance
-from globalmatch.features import extract_patches, to_gray
-from globalmatch.matching import match_sequence, select_matches
-from globalmatch.sequence import factorize, reject_outlier_tracks, track_matrix
+from globalmatch.images.costs import descriptor_distance, patch_correlation, squared_distance
+from globalmatch.images.features import extract_patches, to_gray
+from globalmatch.images.sequence import (
+    factorize,
+    match_sequence,
+    reject_outlier_tracks,
+    track_matrix,
+)
+from globalmatch.images.two_view import select_matches
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE / "results" / "hotel.json"
@@ -138,23 +143,23 @@ def match_pair(
     for size in PATCHES:
         s = patch_correlation(patches[size][f], patches[size][g], rows, cols)
         opt = select_matches(s, rows, cols, (n, n), k=n)
-        out[f"NCC{size} global"] = (opt.rows, opt.cols)
+        out[f"NCC{size} global"] = (opt.row_ind, opt.col_ind)
         gr = greedy_matching(s, rows, cols)
-        out[f"NCC{size} greedy"] = (gr.rows, gr.cols)
+        out[f"NCC{size} greedy"] = (gr.row_ind, gr.col_ind)
         if size == PATCHES[-1]:
             dist = np.sqrt(np.maximum(2.0 - 2.0 * s, 0.0))
             mnn = mutual_nearest_neighbors(dist, rows, cols, ratio=RATIO)
-            out[f"NCC{size} MNN+ratio"] = (mnn.rows, mnn.cols)
+            out[f"NCC{size} MNN+ratio"] = (mnn.row_ind, mnn.col_ind)
             torr = torr_matching(points[f], points[g], s, rows, cols)
-            out[f"NCC{size} Torr"] = (torr.rows, torr.cols)
+            out[f"NCC{size} Torr"] = (torr.row_ind, torr.col_ind)
     for name, cost in (
         ("proximity", squared_distance(points[f], points[g], rows, cols)),
         ("shape ctx", descriptor_distance(descriptors[f], descriptors[g], rows, cols)),
     ):
         opt = select_matches(cost, rows, cols, (n, n), k=n, maximize=False)
-        out[f"{name} global"] = (opt.rows, opt.cols)
+        out[f"{name} global"] = (opt.row_ind, opt.col_ind)
         gr = greedy_matching(cost, rows, cols, maximize=False)
-        out[f"{name} greedy"] = (gr.rows, gr.cols)
+        out[f"{name} greedy"] = (gr.row_ind, gr.col_ind)
     return out
 
 
@@ -275,8 +280,8 @@ def leordeanu_experiment() -> dict[str, Any]:
         }
         entry: dict[str, Any] = {"n1": n1, "n2": n2, "n_inliers": nf}
         for name, r in res.items():
-            c = int(np.count_nonzero((r.rows == r.cols) & (r.rows < nf)))
-            k = int(r.rows.size)
+            c = int(np.count_nonzero((r.row_ind == r.col_ind) & (r.row_ind < nf)))
+            k = int(r.row_ind.size)
             entry[name] = {
                 "matches": k,
                 "correct": c,

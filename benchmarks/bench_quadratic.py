@@ -35,7 +35,7 @@ import scipy.sparse as sp
 from scipy.optimize import quadratic_assignment
 
 import globalmatch as gm
-from globalmatch import io_qaplib
+from globalmatch.io import qaplib as io_qaplib
 
 HERE = Path(__file__).resolve().parent
 
@@ -325,7 +325,7 @@ def hotel_pair(f: int, gap: int, args, pygm) -> dict[str, Any]:
         "gap": res.gap,
         "seconds": t,
         "nodes": res.nodes,
-        "accuracy": float(np.mean(res.blocks[0][:, 1] == truth)),
+        "accuracy": float(np.mean(res.pairs[0][:, 1] == truth)),
     }
 
     def value(perm):
@@ -336,7 +336,7 @@ def hotel_pair(f: int, gap: int, args, pygm) -> dict[str, Any]:
     rec["frank_wolfe"] = {
         "objective": res.objective,
         "seconds": med,
-        "accuracy": float(np.mean(res.blocks[0][:, 1] == truth)),
+        "accuracy": float(np.mean(res.pairs[0][:, 1] == truth)),
     }
     # FAQ on the same objective: min trace(A P B^T P^T) does not express (d1 - d2)^2
     # directly, but expanding it, the cross term -2 sum d1_ij d2_kl is the only part

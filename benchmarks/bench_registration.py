@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 import globalmatch as gm
-from globalmatch.baselines.registration import icp, scott_longuet_higgins, shapiro_brady
+from globalmatch.baselines.point_registration import icp, scott_longuet_higgins, shapiro_brady
 from globalmatch.io import read_ply
 from globalmatch.registration import (
     apply_transform,

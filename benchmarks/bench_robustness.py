@@ -38,7 +38,7 @@ Supports (both are reported):
 
 Methods:
 
-- ``optimal k=75``: :func:`globalmatch.matching.select_matches` with ``k = 75`` (the paper fixes
+- ``optimal k=75``: :func:`globalmatch.images.two_view.select_matches` with ``k = 75`` (the paper fixes
   ``k`` to the number of true features);
 - ``optimal auto``: ``k="auto"``, marginal correlation > 0.8;
 - ``optimal+LMedS``: the optimum at ``k = 75``, then LMedS on ``F`` (the paper's variant);
@@ -85,11 +85,11 @@ from globalmatch.baselines.correlation import (
     mnn_ratio_ransac,
     torr_matching,
 )
-from globalmatch.costs import patch_correlation
 from globalmatch.evaluation import label_by_identity
-from globalmatch.features import detect_corners, extract_patches, to_gray
-from globalmatch.matching import choose_k, select_matches
-from globalmatch.support import radius_support, rectified_band
+from globalmatch.images.costs import patch_correlation
+from globalmatch.images.features import detect_corners, extract_patches, to_gray
+from globalmatch.images.support import radius_support, rectified_band
+from globalmatch.images.two_view import choose_k, select_matches
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE / "results" / "robustness.json"
@@ -206,18 +206,18 @@ def run_methods(
     shape = (len(p1), len(p2))
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     opt = select_matches(s, rows, cols, shape, k=N_TRUE)
-    out["optimal k=75"] = (opt.rows, opt.cols)
+    out["optimal k=75"] = (opt.row_ind, opt.col_ind)
     auto = select_matches(s, rows, cols, shape, k="auto", threshold=AUTO_THRESHOLD)
-    out["optimal auto"] = (auto.rows, auto.cols)
-    filt = fundamental_filter(p1, p2, Matches(opt.rows, opt.cols, opt.scores), method="lmeds")
-    out["optimal+LMedS"] = (filt.rows, filt.cols)
+    out["optimal auto"] = (auto.row_ind, auto.col_ind)
+    filt = fundamental_filter(p1, p2, Matches(opt.row_ind, opt.col_ind, opt.scores), method="lmeds")
+    out["optimal+LMedS"] = (filt.row_ind, filt.col_ind)
     torr = torr_matching(p1, p2, s, rows, cols)
-    out["Torr"] = (torr.rows, torr.cols)
+    out["Torr"] = (torr.row_ind, torr.col_ind)
     greedy = greedy_matching(s, rows, cols, k=N_TRUE)
-    out["greedy k=75"] = (greedy.rows, greedy.cols)
+    out["greedy k=75"] = (greedy.row_ind, greedy.col_ind)
     dist = np.sqrt(np.maximum(2.0 - 2.0 * s, 0.0))
     mnn = mnn_ratio_ransac(p1, p2, dist, rows, cols, ratio=0.8, threshold=1.0)
-    out["MNN+ratio"] = (mnn.rows, mnn.cols)
+    out["MNN+ratio"] = (mnn.row_ind, mnn.col_ind)
     return out
 
 
@@ -301,14 +301,14 @@ def sensitivity(left, right, pools: Pools, sigma: float, seed: int) -> dict[str,
     ks, pct, wrong, mismatch = [], [], [], 0.0
     for k in range(SENS_K_MIN, k_max + 1):
         sel = select_matches(s, rows, cols, shape, k=k)
-        sc = score(sel.rows, sel.cols)
+        sc = score(sel.row_ind, sel.col_ind)
         ks.append(k)
         wrong.append(sc["wrong"])
         pct.append(100.0 * sc["wrong"] / k)
         mismatch = max(mismatch, abs(float(sel.scores.sum()) - float(curve[k])))
     k_auto = select_matches(s, rows, cols, shape, k="auto", threshold=AUTO_THRESHOLD).k
     k_knee = choose_k(curve, rule="knee")
-    torr = score(*(lambda m: (m.rows, m.cols))(torr_matching(p1, p2, s, rows, cols)))
+    torr = score(*(lambda m: (m.row_ind, m.col_ind))(torr_matching(p1, p2, s, rows, cols)))
     return {
         "sigma": sigma,
         "support": "window",

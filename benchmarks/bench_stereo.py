@@ -77,7 +77,7 @@ def load_pair(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Left, right (gray float64 in [0, 1]) and the left disparity (inf = unknown)."""
     from skimage import io
 
-    from globalmatch.features import to_gray
+    from globalmatch.images.features import to_gray
 
     root = data_root()
     if name == "motorcycle":
@@ -142,7 +142,7 @@ def env_info() -> dict[str, Any]:
 
 
 def detect(image: np.ndarray, detector: str, n: int, min_distance: int, sigma: float):
-    from globalmatch.features import detect_corners, detect_edges
+    from globalmatch.images.features import detect_corners, detect_edges
 
     if detector == "corners":
         return detect_corners(image, n, min_distance=min_distance)
@@ -176,11 +176,11 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
         mutual_nearest_neighbors,
         torr_matching,
     )
-    from globalmatch.costs import patch_correlation
     from globalmatch.evaluation import label_stereo_matches
-    from globalmatch.features import extract_patches
-    from globalmatch.matching import select_matches
-    from globalmatch.support import rectified_band
+    from globalmatch.images.costs import patch_correlation
+    from globalmatch.images.features import extract_patches
+    from globalmatch.images.support import rectified_band
+    from globalmatch.images.two_view import select_matches
 
     left, right, disp = images
     cfg = PAIRS[pair]
@@ -192,9 +192,10 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
     x1, k1 = extract_patches(left, c1, PATCH)
     x2, k2 = extract_patches(right, c2, PATCH)
     p1, p2 = c1[k1], c2[k2]
-    rows, cols = rectified_band(
+    supp = rectified_band(
         p1, p2, max_dy=MAX_DY, min_disparity=0.0, max_disparity=cfg["max_disparity"]
     )
+    rows, cols = supp.rows, supp.cols
     corr = patch_correlation(x1, x2, rows, cols)
     shape = (len(p1), len(p2))
     dist = np.sqrt(np.maximum(2.0 - 2.0 * corr, 0.0))  # Euclidean distance of the patches
@@ -207,30 +208,34 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
         if k == 0:
             return score(np.empty(0, np.int64), np.empty(0, np.int64), 0.0)
         sel = select_matches(corr, rows, cols, shape, k=k)
-        return score(sel.rows, sel.cols, sel.scores.sum())
+        return score(sel.row_ind, sel.col_ind, sel.scores.sum())
 
     m: dict[str, dict[str, Any]] = {}
     auto = select_matches(corr, rows, cols, shape, k="auto", threshold=THRESHOLD)
     K = auto.k
-    m["global_auto"] = score(auto.rows, auto.cols, auto.scores.sum())
+    m["global_auto"] = score(auto.row_ind, auto.col_ind, auto.scores.sum())
     m["global_at_K"] = global_at(K)
     best = best_per_row(corr, rows, cols)
-    top = np.sort(np.lexsort((best.rows, -best.scores))[:K])
-    m["best_per_row_at_K"] = score(best.rows[top], best.cols[top], best.scores[top].sum())
-    m["best_per_row_at_K"]["conflicts"] = int(top.size - np.unique(best.cols[top]).size)
+    top = np.sort(np.lexsort((best.row_ind, -best.scores))[:K])
+    m["best_per_row_at_K"] = score(best.row_ind[top], best.col_ind[top], best.scores[top].sum())
+    m["best_per_row_at_K"]["conflicts"] = int(top.size - np.unique(best.col_ind[top]).size)
     g11 = greedy_matching(corr, rows, cols, k=K)
-    m["greedy_1to1_at_K"] = score(g11.rows, g11.cols, g11.scores.sum())
+    m["greedy_1to1_at_K"] = score(g11.row_ind, g11.col_ind, g11.scores.sum())
     mnn = mutual_nearest_neighbors(dist, rows, cols, ratio=RATIO)
     corr_of = {(i, j): v for i, j, v in zip(rows.tolist(), cols.tolist(), corr.tolist())}
     m["mnn_ratio"] = score(
-        mnn.rows, mnn.cols, sum(corr_of[i, j] for i, j in zip(mnn.rows.tolist(), mnn.cols.tolist()))
+        mnn.row_ind,
+        mnn.col_ind,
+        sum(corr_of[i, j] for i, j in zip(mnn.row_ind.tolist(), mnn.col_ind.tolist())),
     )
     m["global_at_K_mnn"] = global_at(len(mnn))
     torr = torr_matching(p1, p2, corr, rows, cols)
-    m["torr"] = score(torr.rows, torr.cols, torr.scores.sum())
+    m["torr"] = score(torr.row_ind, torr.col_ind, torr.scores.sum())
     m["global_at_K_torr"] = global_at(len(torr))
-    glm = fundamental_filter(p1, p2, Matches(auto.rows, auto.cols, auto.scores), method="lmeds")
-    m["global_lmeds"] = score(glm.rows, glm.cols, glm.scores.sum())
+    glm = fundamental_filter(
+        p1, p2, Matches(auto.row_ind, auto.col_ind, auto.scores), method="lmeds"
+    )
+    m["global_lmeds"] = score(glm.row_ind, glm.col_ind, glm.scores.sum())
     s_ok, _ = label_stereo_matches(p1, p2, rows, cols, disp)
 
     def verdict(a: dict[str, Any], b: dict[str, Any]) -> str:
@@ -357,8 +362,8 @@ LARGE_CHILD = r"""
 import json, sys, time, tracemalloc
 import numpy as np
 from skimage import io
-from globalmatch.features import detect_corners, to_gray
-from globalmatch.matching import match_images
+from globalmatch.images.features import detect_corners, to_gray
+from globalmatch.images.two_view import match_images
 
 d, n, md, dmax, repeats = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
 L = to_gray(io.imread(f"{d}/left.png")); R = to_gray(io.imread(f"{d}/right.png"))
@@ -393,7 +398,7 @@ for r in range(repeats):
     det, res = run()
     if r == 0:
         hwm = status("VmHWM")
-    samples.append({"detect": det, "patches": res.times["features"], **{k: v for k, v in res.times.items() if k != "features"}})
+    samples.append({"detect": det, "patches": res.stage_times["features"], **{k: v for k, v in res.stage_times.items() if k != "features"}})
 tracemalloc.start()
 tracemalloc.reset_peak()
 run()
@@ -474,11 +479,11 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
         mutual_nearest_neighbors,
         opencv_matching,
     )
-    from globalmatch.costs import descriptor_distance
     from globalmatch.evaluation import label_homography_matches, summarize
-    from globalmatch.features import to_uint8_gray
-    from globalmatch.matching import select_matches
-    from globalmatch.support import intersect_supports, radius_support, union_supports
+    from globalmatch.images.costs import descriptor_distance
+    from globalmatch.images.features import to_uint8_gray
+    from globalmatch.images.support import intersect_supports, radius_support, union_supports
+    from globalmatch.images.two_view import select_matches
 
     root = data_root() / "oxford_graffiti"
     img1 = io.imread(root / "img1.png")
@@ -504,11 +509,12 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
     kr = [m.queryIdx for ms in fwd for m in ms] + [m.trainIdx for ms in bwd for m in ms]
     kc = [m.trainIdx for ms in fwd for m in ms] + [m.queryIdx for ms in bwd for m in ms]
     knn = union_supports((np.array(kr, np.int64), np.array(kc, np.int64)), shape=shape)
-    rows, cols = intersect_supports(knn, radius_support(p1, p2, GRAF_RADIUS), shape=shape)
+    supp = intersect_supports(knn, radius_support(p1, p2, GRAF_RADIUS), shape=shape)
+    rows, cols = supp.rows, supp.cols
     dist = descriptor_distance(d1, d2, rows, cols)
 
     def score(a, b, mm) -> dict[str, Any]:
-        s = summarize(label_homography_matches(a, b, mm.rows, mm.cols, H))
+        s = summarize(label_homography_matches(a, b, mm.row_ind, mm.col_ind, H))
         s["total_score"] = float(np.sum(mm.scores))
         return s
 
@@ -522,7 +528,9 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
         dist, rows, cols, shape, k="auto", threshold=GRAF_THRESHOLD, maximize=False
     )
     m["global_auto"] = score(p1, p2, auto)
-    gr = fundamental_filter(p1, p2, Matches(auto.rows, auto.cols, auto.scores), method="ransac")
+    gr = fundamental_filter(
+        p1, p2, Matches(auto.row_ind, auto.col_ind, auto.scores), method="ransac"
+    )
     m["global_ransac"] = score(p1, p2, gr)
     m["global_at_K_cv"] = score(p1, p2, global_at(len(cv_r)))
     m["greedy_1to1_at_K_cv"] = score(
@@ -540,7 +548,7 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
     ratio_cost = dist / second[rows]
     ra = select_matches(ratio_cost, rows, cols, shape, k="auto", threshold=RATIO, maximize=False)
     m["global_ratio_cost"] = score(p1, p2, ra)
-    rr = fundamental_filter(p1, p2, Matches(ra.rows, ra.cols, ra.scores), method="ransac")
+    rr = fundamental_filter(p1, p2, Matches(ra.row_ind, ra.col_ind, ra.scores), method="ransac")
     m["global_ratio_cost_ransac"] = score(p1, p2, rr)
     return {
         "pair": f"img1->img{target}",
@@ -721,9 +729,9 @@ def write_plots(out: Path, images: dict[str, Any], stereo, graffiti) -> list[str
         left, right, _ = images[pair]
         panels = []
         for title, rr, cc in (
-            (f"global optimum, k=auto: {r['K']} matches", auto.rows, auto.cols),
-            (f"greedy best-per-row, top {r['K']}", best.rows[top], best.cols[top]),
-            (f"mutual NN + ratio {RATIO:g}: {len(mnn)} matches", mnn.rows, mnn.cols),
+            (f"global optimum, k=auto: {r['K']} matches", auto.row_ind, auto.col_ind),
+            (f"greedy best-per-row, top {r['K']}", best.row_ind[top], best.col_ind[top]),
+            (f"mutual NN + ratio {RATIO:g}: {len(mnn)} matches", mnn.row_ind, mnn.col_ind),
         ):
             ok, unk = label_stereo_matches(p1, p2, rr, cc, disp)
             prec = ok.sum() / max((~unk).sum(), 1)
@@ -733,8 +741,8 @@ def write_plots(out: Path, images: dict[str, Any], stereo, graffiti) -> list[str
         written.append(str(path))
     for g in graffiti:
         img1, img2, H, p1, p2, auto, gr, q1, q2, cv_r = g["_plot"]
-        ok_g = label_homography_matches(p1, p2, gr.rows, gr.cols, H)
-        ok_c = label_homography_matches(q1, q2, cv_r.rows, cv_r.cols, H)
+        ok_g = label_homography_matches(p1, p2, gr.row_ind, gr.col_ind, H)
+        ok_c = label_homography_matches(q1, q2, cv_r.row_ind, cv_r.col_ind, H)
         # plot_matches takes one pair of point sets: use the union of both keypoint sets.
         pts1, pts2 = np.vstack([p1, q1]), np.vstack([p2, q2])
         path = out / f"graffiti_{g['pair'].replace('->', '_')}_{g['n_features_requested']}.png"
@@ -746,15 +754,15 @@ def write_plots(out: Path, images: dict[str, Any], stereo, graffiti) -> list[str
             [
                 (
                     f"global + RANSAC: {len(gr)} matches, {ok_g.sum()} correct",
-                    gr.rows,
-                    gr.cols,
+                    gr.row_ind,
+                    gr.col_ind,
                     ok_g,
                     None,
                 ),
                 (
                     f"OpenCV SIFT + ratio + mutual + RANSAC: {len(cv_r)} matches, {ok_c.sum()} correct",
-                    cv_r.rows + len(p1),
-                    cv_r.cols + len(p2),
+                    cv_r.row_ind + len(p1),
+                    cv_r.col_ind + len(p2),
                     ok_c,
                     None,
                 ),

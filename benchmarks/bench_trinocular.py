@@ -3,7 +3,7 @@
 Three real views with cameras and ground-truth tracks (643, 669 and 515 Harris corners; 241
 tracks seen in all three views). For each setting (band half-width ``delta`` px, correlation
 weight ``lambda``), every method sees the same costs
-(:func:`globalmatch.trinocular.trinocular_problem`: epipolar distance / delta +
+(:func:`globalmatch.images.three_view.trinocular_problem`: epipolar distance / delta +
 lambda (1 - NCC of 11 x 11 patches) - 1 per pair, the pairs of P12, P23 and the implied P13):
 
 - ``trinocular``: :func:`globalmatch.solve_trinocular` (Lagrangian bound + branch-and-bound),
@@ -36,9 +36,9 @@ from typing import Any
 import numpy as np
 
 import globalmatch as gm
-from globalmatch.baselines.trinocular import highs_trinocular
+from globalmatch.baselines.highs import highs_trinocular
+from globalmatch.images.three_view import pairwise_matches, trinocular_problem
 from globalmatch.io import read_vgg_views
-from globalmatch.trinocular import pairwise_matches, trinocular_problem
 
 HERE = Path(__file__).resolve().parent
 

@@ -38,20 +38,20 @@ def test_best_per_row_matches_a_dense_argmax(rng):
         dense[r, c] = s
         m = best_per_row(s, r, c)
         rows_with = np.flatnonzero(mask.any(axis=1))
-        np.testing.assert_array_equal(m.rows, rows_with)
-        np.testing.assert_array_equal(m.cols, np.argmax(dense[rows_with], axis=1))
+        np.testing.assert_array_equal(m.row_ind, rows_with)
+        np.testing.assert_array_equal(m.col_ind, np.argmax(dense[rows_with], axis=1))
         low = best_per_row(s, r, c, maximize=False)
         dense[~mask] = np.inf
-        np.testing.assert_array_equal(low.cols, np.argmin(dense[rows_with], axis=1))
+        np.testing.assert_array_equal(low.col_ind, np.argmin(dense[rows_with], axis=1))
 
 
 def test_greedy_is_maximal_and_blocked_pairs_are_worse(rng):
     for _ in range(30):
         r, c, s, mask = _random_support(rng, 10, 10, 0.4)
         m = greedy_matching(s, r, c)
-        assert np.unique(m.rows).size == len(m) and np.unique(m.cols).size == len(m)
-        taken_rows = dict(zip(m.rows.tolist(), m.scores.tolist()))
-        taken_cols = dict(zip(m.cols.tolist(), m.scores.tolist()))
+        assert np.unique(m.row_ind).size == len(m) and np.unique(m.col_ind).size == len(m)
+        taken_rows = dict(zip(m.row_ind.tolist(), m.scores.tolist()))
+        taken_cols = dict(zip(m.col_ind.tolist(), m.scores.tolist()))
         for i, j, v in zip(r.tolist(), c.tolist(), s.tolist()):
             # maximal: no support pair has both ends free
             assert i in taken_rows or j in taken_cols
@@ -72,8 +72,8 @@ def test_greedy_k_and_threshold(rng):
     full = greedy_matching(s, r, c)
     top3 = greedy_matching(s, r, c, k=3)
     assert len(top3) == 3
-    assert set(zip(top3.rows.tolist(), top3.cols.tolist())) <= set(
-        zip(full.rows.tolist(), full.cols.tolist())
+    assert set(zip(top3.row_ind.tolist(), top3.col_ind.tolist())) <= set(
+        zip(full.row_ind.tolist(), full.col_ind.tolist())
     )
     high = greedy_matching(s, r, c, threshold=0.5)
     assert np.all(high.scores > 0.5)
@@ -97,7 +97,7 @@ def test_mutual_nearest_neighbors_matches_a_dense_table(rng):
                 if d[(r == i) & (c == j)][0] < 0.7 * second:
                     expected.add((i, j))
         m = mutual_nearest_neighbors(d, r, c, ratio=0.7)
-        assert set(zip(m.rows.tolist(), m.cols.tolist())) == expected
+        assert set(zip(m.row_ind.tolist(), m.col_ind.tolist())) == expected
 
 
 def test_scored_support_errors():
@@ -147,8 +147,8 @@ def _two_views(rng, n_in=60, n_out=30):
 def test_fundamental_filter_keeps_the_inliers(rng, method):
     p1, p2, putative, f_true, n_in = _two_views(rng)
     kept = fundamental_filter(p1, p2, putative, method=method, threshold=1.0)
-    assert kept.fundamental is not None and kept.info["n_putative"] == putative.rows.size
-    inliers = kept.rows < n_in
+    assert kept.fundamental is not None and kept.info["n_putative"] == putative.row_ind.size
+    inliers = kept.row_ind < n_in
     assert inliers.sum() >= 0.95 * n_in
     assert (~inliers).sum() <= 2
     # the estimate explains the true correspondences (Sampson-free check: algebraic residual
@@ -160,12 +160,12 @@ def test_fundamental_filter_keeps_the_inliers(rng, method):
         dist = np.abs(np.sum(h2 * line, axis=1)) / np.hypot(line[:, 0], line[:, 1])
         assert np.median(dist) < bar
     again = fundamental_filter(p1, p2, putative, method=method, threshold=1.0)
-    np.testing.assert_array_equal(kept.rows, again.rows)  # deterministic
+    np.testing.assert_array_equal(kept.row_ind, again.row_ind)  # deterministic
 
 
 def test_fundamental_filter_too_few_matches_and_errors(rng):
     p1, p2, putative, _, _ = _two_views(rng, 10, 0)
-    few = Matches(putative.rows[:7], putative.cols[:7], putative.scores[:7])
+    few = Matches(putative.row_ind[:7], putative.col_ind[:7], putative.scores[:7])
     out = fundamental_filter(p1, p2, few)
     assert len(out) == 0 and out.fundamental is None and "at least 8" in out.info["reason"]
     with pytest.raises(ValueError, match="`method` must be"):
@@ -187,11 +187,14 @@ def test_torr_and_mnn_pipelines_on_the_planted_scene(rng):
     scores = np.where(cols == rows, 1.0, rng.uniform(0, 0.5, rows.size))
     scores[(rows >= n_in) & (cols == rows)] = 0.2  # outliers' "true" pair is not special
     t = torr_matching(p1, p2, scores, rows, cols)
-    assert np.mean(t.rows == t.cols) > 0.9 and np.sum((t.rows == t.cols) & (t.rows < n_in)) >= 55
+    assert (
+        np.mean(t.row_ind == t.col_ind) > 0.9
+        and np.sum((t.row_ind == t.col_ind) & (t.row_ind < n_in)) >= 55
+    )
     g = global_lmeds(p1, p2, scores, rows, cols, threshold=0.6)
-    assert np.sum((g.rows == g.cols) & (g.rows < n_in)) >= 55 and g.fundamental is not None
+    assert np.sum((g.row_ind == g.col_ind) & (g.row_ind < n_in)) >= 55 and g.fundamental is not None
     m = mnn_ratio_ransac(p1, p2, 1.0 - scores, rows, cols, ratio=0.9)
-    assert np.sum((m.rows == m.cols) & (m.rows < n_in)) >= 50
+    assert np.sum((m.row_ind == m.col_ind) & (m.row_ind < n_in)) >= 50
 
 
 def test_opencv_matching_on_a_shifted_image(rng):
@@ -202,8 +205,8 @@ def test_opencv_matching_on_a_shifted_image(rng):
     shifted = np.roll(img, (3, -7), axis=(0, 1))
     p1, p2, m = opencv_matching(img, shifted, detector="sift", ransac=False)
     assert len(m) > 20
-    d = p2[m.cols] - p1[m.rows]
-    inside = (p1[m.rows, 0] > 12) & (p1[m.rows, 1] < 190)
+    d = p2[m.col_ind] - p1[m.row_ind]
+    inside = (p1[m.row_ind, 0] > 12) & (p1[m.row_ind, 1] < 190)
     assert np.mean(np.all(np.abs(d[inside] - [-7, 3]) < 1.0, axis=1)) > 0.9
     with pytest.raises(ValueError, match="`detector` must be"):
         opencv_matching(img, shifted, detector="surf")

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from globalmatch.costs import descriptor_distance, squared_distance
 from globalmatch.evaluation import label_by_identity, label_homography_matches, summarize
-from globalmatch.features import compute_descriptors, detect_edges, to_gray, to_uint8_gray
+from globalmatch.images.costs import descriptor_distance, squared_distance
+from globalmatch.images.features import compute_descriptors, detect_edges, to_gray, to_uint8_gray
 
 
 def _support(rng, n1, n2, m):

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from globalmatch.costs import patch_correlation
 from globalmatch.demo import label_stereo_matches, load_motorcycle, run_demo
-from globalmatch.features import detect_corners, extract_patches
-from globalmatch.support import rectified_band
+from globalmatch.images.costs import patch_correlation
+from globalmatch.images.features import detect_corners, extract_patches
+from globalmatch.images.support import rectified_band
 
 # --------------------------------------------------------------------------------------------
 # extract_patches
@@ -185,9 +185,10 @@ def test_rectified_band_matches_brute_force(rng, integer_coords, max_dy, dmin, d
         else:
             p1 = rng.uniform(0, 30, (n1, 2))
             p2 = rng.uniform(0, 30, (n2, 2))
-        rows, cols = rectified_band(
+        supp = rectified_band(
             p1, p2, max_dy=max_dy, min_disparity=dmin, max_disparity=dmax, chunk_size=chunk_size
         )
+        rows, cols = supp.rows, supp.cols
         want_r, want_c = _band_brute_force(p1, p2, max_dy, dmin, dmax)
         assert rows.dtype == np.int64 and cols.dtype == np.int64
         np.testing.assert_array_equal(rows, want_r)
@@ -198,9 +199,11 @@ def test_rectified_band_disparity_sign_convention():
     # d = x1 - x2: a right point 5 px to the LEFT of the left point has disparity +5.
     left = np.array([[50.0, 10.0]])
     right = np.array([[45.0, 10.0], [55.0, 10.0]])
-    rows, cols = rectified_band(left, right, min_disparity=0.0)
+    supp = rectified_band(left, right, min_disparity=0.0)
+    rows, cols = supp.rows, supp.cols
     assert rows.tolist() == [0] and cols.tolist() == [0]
-    rows, cols = rectified_band(left, right, max_disparity=0.0)
+    supp = rectified_band(left, right, max_disparity=0.0)
+    rows, cols = supp.rows, supp.cols
     assert cols.tolist() == [1]
 
 
@@ -330,7 +333,8 @@ def test_correctness_rule_conventions():
     x1, k1 = extract_patches(left, c1, 7)
     x2, k2 = extract_patches(right, c2, 7)
     p1, p2 = c1[k1], c2[k2]
-    rows, cols = rectified_band(p1, p2, max_dy=1.0, min_disparity=0.0, max_disparity=64.0)
+    supp = rectified_band(p1, p2, max_dy=1.0, min_disparity=0.0, max_disparity=64.0)
+    rows, cols = supp.rows, supp.cols
     corr = patch_correlation(x1, x2, rows, cols)
     res = gm.solve_assignment(
         gm.SparseCost((len(p1), len(p2)), rows, cols, corr - 0.8),
@@ -369,7 +373,7 @@ def test_demo_writes_picture_and_report(tmp_path, capsys):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     out = capsys.readouterr().out
     assert "global optimum" in out and "greedy (local)" in out and "precision" in out
-    assert set(m["times"]) >= {"load", "features", "support", "costs", "solve", "plot"}
+    assert set(m["stage_times"]) >= {"load", "features", "support", "costs", "solve", "plot"}
 
 
 def test_demo_argument_errors():

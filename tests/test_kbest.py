@@ -65,7 +65,7 @@ def test_against_enumeration(rng, constraint, maximize):
         seen = set()
         dense = inst.dense()
         for t in range(len(res)):
-            pairs = frozenset(map(tuple, res.pairs(t).tolist()))
+            pairs = frozenset(map(tuple, res.pairs[t].tolist()))
             assert pairs not in seen
             seen.add(pairs)
             assert pairs in {m for _, m in want}
@@ -93,7 +93,7 @@ def test_inputs_agree(rng):
     np.testing.assert_array_equal(a.costs, b.costs)
     np.testing.assert_array_equal(a.costs, c.costs)
     for t in range(10):
-        np.testing.assert_array_equal(a.pairs(t), c.pairs(t))
+        np.testing.assert_array_equal(a.pairs[t], c.pairs[t])
 
 
 def test_deterministic(rng):
@@ -101,7 +101,7 @@ def test_deterministic(rng):
     a = gm.k_best_assignments(cost, 30, constraint="rows")
     b = gm.k_best_assignments(cost.copy(), 30, constraint="rows")
     for t in range(30):
-        np.testing.assert_array_equal(a.pairs(t), b.pairs(t))
+        np.testing.assert_array_equal(a.pairs[t], b.pairs[t])
 
 
 def test_zero_solutions_and_repr():

@@ -12,7 +12,8 @@ import pytest
 
 from _oracles import brute_force, close, random_instance
 from globalmatch import InfeasibleError
-from globalmatch.matching import choose_k, match_images, match_sequence, select_matches
+from globalmatch.images.sequence import match_sequence
+from globalmatch.images.two_view import choose_k, match_images, select_matches
 
 # --------------------------------------------------------------------------------------------
 # select_matches on tiny instances: brute force
@@ -40,11 +41,11 @@ def test_exact_k_and_curve_match_brute_force(rng, maximize):
                 inst.values, inst.rows, inst.cols, inst.shape, k=k, maximize=maximize
             )
             assert sel.k == k and sel.rule == "given"
-            assert close(_total(inst, sel.rows, sel.cols), bf.best[k], inst.scale)
+            assert close(_total(inst, sel.row_ind, sel.col_ind), bf.best[k], inst.scale)
             # scores are the support values of the matched pairs
             assert close(float(sel.scores.sum()), bf.best[k], inst.scale)
-            assert np.all(np.diff(sel.rows) > 0)
-            assert np.unique(sel.cols).size == sel.k
+            assert np.all(np.diff(sel.row_ind) > 0)
+            assert np.unique(sel.col_ind).size == sel.k
 
 
 @pytest.mark.parametrize("maximize", [True, False])
@@ -74,7 +75,7 @@ def test_auto_rule_is_the_marginal_rule_on_the_brute_force_curve(rng, maximize):
         else:
             assert np.all(gains[: sel.k] <= threshold + tol)
             assert sel.k == bf.max_size or gains[sel.k] >= threshold - tol
-        assert close(_total(inst, sel.rows, sel.cols), bf.best[sel.k], inst.scale)
+        assert close(_total(inst, sel.row_ind, sel.col_ind), bf.best[sel.k], inst.scale)
         # the curve of the auto solve is in the original units
         np.testing.assert_allclose(sel.curve, bf.best[: sel.curve.size], atol=tol)
         # without the curve (the free problem one row at a time): the same size and total
@@ -90,7 +91,7 @@ def test_auto_rule_is_the_marginal_rule_on_the_brute_force_curve(rng, maximize):
         )
         assert fast.curve is None and fast.assignment.curve is None and fast.rule == "auto"
         assert fast.k == sel.k
-        assert close(_total(inst, fast.rows, fast.cols), bf.best[sel.k], inst.scale)
+        assert close(_total(inst, fast.row_ind, fast.col_ind), bf.best[sel.k], inst.scale)
         assert close(float(fast.scores.sum()), bf.best[sel.k], inst.scale)
 
 
@@ -102,7 +103,9 @@ def test_select_matches_without_curve_same_matches(rng, k):
         kw = {"k": k, "threshold": 2.0}
         sel = select_matches(inst.values, inst.rows, inst.cols, inst.shape, **kw)
         fast = select_matches(inst.values, inst.rows, inst.cols, inst.shape, curve=False, **kw)
-        assert np.array_equal(fast.rows, sel.rows) and np.array_equal(fast.cols, sel.cols)
+        assert np.array_equal(fast.row_ind, sel.row_ind) and np.array_equal(
+            fast.col_ind, sel.col_ind
+        )
         assert (fast.curve is None) == (k != "knee")
     with pytest.raises(TypeError, match="`curve`"):
         select_matches([1.0], [0], [0], (1, 1), curve=1)
@@ -182,7 +185,7 @@ def test_match_images_rectified_recovers_a_planted_disparity(rng):
     np.testing.assert_array_equal(m[inside, 0] - m[inside, 2], 6)
     np.testing.assert_array_equal(m[:, 1], m[:, 3])
     assert np.all(res.scores > 0.8)
-    assert set(res.times) == {"features", "support", "costs", "solve"}
+    assert set(res.stage_times) == {"features", "support", "costs", "solve"}
 
 
 def test_match_images_with_a_fundamental_matrix_equals_the_rectified_band(rng):
@@ -192,8 +195,8 @@ def test_match_images_with_a_fundamental_matrix_equals_the_rectified_band(rng):
     a = match_images(left, right, rectified=True, band=1.0, n_points=120, k=40)
     b = match_images(left, right, fundamental=f_rect, band=1.0, n_points=120, k=40)
     assert a.n_support == b.n_support
-    np.testing.assert_array_equal(a.rows, b.rows)
-    np.testing.assert_array_equal(a.cols, b.cols)
+    np.testing.assert_array_equal(a.row_ind, b.row_ind)
+    np.testing.assert_array_equal(a.col_ind, b.col_ind)
 
 
 def test_match_images_exact_k_and_errors(rng):
@@ -240,7 +243,7 @@ def test_match_images_accepts_colour_and_given_points(rng):
         colour, right, points1=pts, points2=pts - [5, 0], max_disparity=8, min_correlation=0.5
     )
     assert res.k == 3
-    np.testing.assert_array_equal(res.rows, res.cols)
+    np.testing.assert_array_equal(res.row_ind, res.col_ind)
 
 
 # --------------------------------------------------------------------------------------------
@@ -294,7 +297,7 @@ def test_match_images_with_given_descriptors(rng):
     res = match_images(left, right, points1=pts, points2=pts[::-1] - [5, 0],
                        descriptors1=desc, descriptors2=desc[::-1], max_disparity=60,
                        max_distance=1.0)  # fmt: skip
-    assert res.k == 3 and res.rows.tolist() == [0, 1, 2] and res.cols.tolist() == [2, 1, 0]
+    assert res.k == 3 and res.row_ind.tolist() == [0, 1, 2] and res.col_ind.tolist() == [2, 1, 0]
     np.testing.assert_allclose(res.scores, 0.0)
     with pytest.raises(ValueError, match="`max_distance` is needed"):
         match_images(left, right, points1=pts, points2=pts, descriptors1=desc,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import globalmatch as gm
-from globalmatch import io_qaplib
+from globalmatch.io import qaplib as io_qaplib
 
 
 def data_root() -> Path:
@@ -56,7 +56,7 @@ def test_small_instances_reach_the_optimum(name):
     assert res.status == "optimal"
     assert res.objective == inst.optimum
     assert res.lower_bound <= inst.optimum
-    perm = res.blocks[0][:, 1]
+    perm = res.pairs[0][:, 1]
     assert io_qaplib.qap_cost(inst.A, inst.B, perm) == inst.optimum
 
 

@@ -84,7 +84,7 @@ def test_methods_against_enumeration(rng, n_blocks, coupled):
         for res in (bnb, rank, fw):
             assert res.lower_bound <= best + 1e-9 <= res.objective + 2e-9
             assert p.value(res.x) == pytest.approx(res.objective, abs=1e-9)
-            assert np.array_equal(p.indicator(res.blocks), res.x)
+            assert np.array_equal(p.indicator(res.pairs), res.x)
             assert res.root_bound <= best + 1e-9
         assert fw.status in ("optimal", "heuristic")
         if fw.status == "optimal":
@@ -95,7 +95,7 @@ def test_each_block_keeps_its_family(rng):
     for _ in range(10):
         p = random_problem(rng, 3)
         res = gm.solve_quadratic(p)
-        for blk, pairs in zip(p.blocks, res.blocks):
+        for blk, pairs in zip(p.blocks, res.pairs):
             assert len(set(pairs[:, 0])) == len(pairs) == len(set(pairs[:, 1]))
             if blk.constraint == "rows":
                 assert len(pairs) == blk.shape[0]
@@ -226,7 +226,7 @@ def test_minimize_c2_non_quadratic(rng):
         for perm in itertools.permutations(range(4))
     ]
     assert res.objective >= min(values) - 1e-12
-    assert len(res.blocks[0]) == 4
+    assert len(res.pairs[0]) == 4
 
 
 def test_minimize_c2_errors():

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from globalmatch.baselines.correlation import greedy_matching
-from globalmatch.costs import descriptor_distance, patch_correlation
-from globalmatch.features import extract_patches, to_gray
-from globalmatch.matching import select_matches
-from globalmatch.sequence import factorize
+from globalmatch.images.costs import descriptor_distance, patch_correlation
+from globalmatch.images.features import extract_patches, to_gray
+from globalmatch.images.sequence import factorize
+from globalmatch.images.two_view import select_matches
 
 
 def data_root() -> Path:
@@ -79,8 +79,8 @@ def test_shape_context_global_beats_greedy():
         assert opt.k == N and len(gr) == N
         # oracle: the optimum's total distance is never above greedy's
         assert opt.scores.sum() <= gr.scores.sum() + 1e-9
-        glob_correct.append(n_correct(opt.rows, opt.cols))
-        greedy_correct.append(n_correct(gr.rows, gr.cols))
+        glob_correct.append(n_correct(opt.row_ind, opt.col_ind))
+        greedy_correct.append(n_correct(gr.row_ind, gr.col_ind))
     # measured: global [26, 24, 20, 20, 30] = 120, greedy [23, 10, 18, 18, 28] = 97 of 150
     assert all(a >= b for a, b in zip(glob_correct, greedy_correct)), (
         glob_correct,
@@ -97,8 +97,8 @@ def test_patch_correlation_global_at_least_greedy():
         opt = select_matches(s, ROWS, COLS, (N, N), k=N)
         gr = greedy_matching(s, ROWS, COLS)
         assert opt.scores.sum() >= gr.scores.sum() - 1e-9
-        glob_correct += n_correct(opt.rows, opt.cols)
-        greedy_correct += n_correct(gr.rows, gr.cols)
+        glob_correct += n_correct(opt.row_ind, opt.col_ind)
+        greedy_correct += n_correct(gr.row_ind, gr.col_ind)
     # measured: global 82, greedy 78 of 150 (21 x 21 patches)
     assert glob_correct >= greedy_correct
     assert glob_correct >= 70

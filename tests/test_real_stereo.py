@@ -22,11 +22,11 @@ from globalmatch.baselines.correlation import (
     greedy_matching,
     mutual_nearest_neighbors,
 )
-from globalmatch.costs import patch_correlation
 from globalmatch.evaluation import label_stereo_matches, summarize
-from globalmatch.features import detect_corners, extract_patches, to_gray
-from globalmatch.matching import select_matches
-from globalmatch.support import rectified_band
+from globalmatch.images.costs import patch_correlation
+from globalmatch.images.features import detect_corners, extract_patches, to_gray
+from globalmatch.images.support import rectified_band
+from globalmatch.images.two_view import select_matches
 
 
 def data_root() -> Path:
@@ -78,7 +78,8 @@ def matched(request):
     x1, k1 = extract_patches(left, c1, 7)
     x2, k2 = extract_patches(right, c2, 7)
     p1, p2 = c1[k1], c2[k2]
-    rows, cols = rectified_band(p1, p2, max_dy=1.0, min_disparity=0.0, max_disparity=dmax)
+    supp = rectified_band(p1, p2, max_dy=1.0, min_disparity=0.0, max_disparity=dmax)
+    rows, cols = supp.rows, supp.cols
     corr = patch_correlation(x1, x2, rows, cols)
     shape = (len(p1), len(p2))
 
@@ -89,7 +90,7 @@ def matched(request):
     K = auto.k
     at_k = select_matches(corr, rows, cols, shape, k=K)
     best = best_per_row(corr, rows, cols)
-    top = np.lexsort((best.rows, -best.scores))[:K]
+    top = np.lexsort((best.row_ind, -best.scores))[:K]
     g11 = greedy_matching(corr, rows, cols, k=K)
     mnn = mutual_nearest_neighbors(np.sqrt(np.maximum(2 - 2 * corr, 0)), rows, cols, ratio=0.8)
     at_mnn = select_matches(corr, rows, cols, shape, k=len(mnn))
@@ -98,12 +99,12 @@ def matched(request):
         "measured": measured,
         "K": K,
         "sizes": (at_k.k, top.size, len(g11), len(mnn), at_mnn.k),
-        "global": precision(at_k.rows, at_k.cols),
-        "auto": precision(auto.rows, auto.cols),
-        "best_per_row": precision(best.rows[top], best.cols[top]),
-        "greedy_1to1": precision(g11.rows, g11.cols),
-        "mnn": precision(mnn.rows, mnn.cols),
-        "global_at_mnn": precision(at_mnn.rows, at_mnn.cols),
+        "global": precision(at_k.row_ind, at_k.col_ind),
+        "auto": precision(auto.row_ind, auto.col_ind),
+        "best_per_row": precision(best.row_ind[top], best.col_ind[top]),
+        "greedy_1to1": precision(g11.row_ind, g11.col_ind),
+        "mnn": precision(mnn.row_ind, mnn.col_ind),
+        "global_at_mnn": precision(at_mnn.row_ind, at_mnn.col_ind),
     }
 
 

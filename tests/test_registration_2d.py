@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from globalmatch.baselines.registration import icp, scott_longuet_higgins, shapiro_brady
+from globalmatch.baselines.point_registration import icp, scott_longuet_higgins, shapiro_brady
 from globalmatch.registration import apply_transform, fit_affine, register_affine2d
 from globalmatch.registration.affine2d import SIGNS_2D
 
@@ -66,7 +66,7 @@ def test_target_clutter_needs_the_pose_search(rng, angle):
     res = register_affine2d(model, target)  # pose search: on by default (p2 > p1)
     assert np.array_equal(order[res.correspondences[:, 1]], np.arange(15))
     np.testing.assert_allclose(res.transform, t, atol=1e-8)
-    assert "pose_search" in res.timings
+    assert "pose_search" in res.stage_times
     # Eq. 25 alone favours far-away clutter points: the sign LPs without the search miss it.
     paper = register_affine2d(model, target, pose_search=False)
     assert not np.array_equal(order[paper.correspondences[:, 1]], np.arange(15))

@@ -66,7 +66,7 @@ def test_planted_pose_with_outliers_on_both_sides_is_recovered(rng):
     np.testing.assert_allclose(res.transform, t, atol=1e-6)
     assert res.n_lps >= 4 * 512
     assert res.inliers.mean() > 0.9 and res.rmse < 1e-6
-    assert set(res.timings) >= {"voting", "final", "refine", "total"}
+    assert set(res.stage_times) >= {"voting", "final", "refine", "total"}
 
 
 def test_callback_reports_every_problem(rng):

@@ -17,7 +17,7 @@ from scipy.linalg import orthogonal_procrustes
 from scipy.spatial.transform import Rotation
 
 import globalmatch as gm
-from globalmatch.sequence import (
+from globalmatch.images.sequence import (
     Factorization,
     Tracks,
     chain_tracks,
@@ -499,5 +499,5 @@ def test_reject_outlier_tracks_bad_matrix():
 
 
 def test_lazy_submodule():
-    assert gm.sequence.factorize is factorize
-    assert "sequence" in dir(gm) and "io" in dir(gm)
+    assert gm.images.sequence.factorize is factorize
+    assert "images" in dir(gm) and "io" in dir(gm)

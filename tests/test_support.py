@@ -18,7 +18,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from globalmatch.support import (
+from globalmatch import Support
+from globalmatch.images.support import (
     box_support,
     epipolar_band,
     epipolar_distance,
@@ -55,15 +56,18 @@ def brute_epipolar(p1, p2, F, symmetric=False):
 
 
 def as_mask(support, shape):
-    rows, cols = support
+    rows, cols = (support.rows, support.cols) if isinstance(support, Support) else support
     mask = np.zeros(shape, dtype=bool)
     mask[rows, cols] = True
     return mask
 
 
 def assert_support(support, shape):
-    """int64, equal lengths, in range, sorted by row then column, unique."""
-    rows, cols = support
+    """A Support of this shape: int64, read-only, equal lengths, in range, sorted by row then
+    column, unique."""
+    assert isinstance(support, Support) and support.shape == tuple(shape)
+    rows, cols = support.rows, support.cols
+    assert not rows.flags.writeable and not cols.flags.writeable
     assert rows.dtype == np.int64 and cols.dtype == np.int64
     assert rows.shape == cols.shape and rows.ndim == 1
     if len(rows):
@@ -144,9 +148,10 @@ def test_epipolar_band_is_exactly_the_distance_test(kind, rng):
         d = epipolar_distance(p1, p2, F, rows, cols, symmetric=symmetric)
         keep = d <= 2.0
         for chunk_size in (1, 5, 97, 1 << 20):
-            r, c = epipolar_band(
+            supp = epipolar_band(
                 p1, p2, F, max_distance=2.0, symmetric=symmetric, chunk_size=chunk_size
             )
+            r, c = supp.rows, supp.cols
             np.testing.assert_array_equal(r, rows[keep])
             np.testing.assert_array_equal(c, cols[keep])
 
@@ -193,13 +198,15 @@ def test_band_edge_is_inclusive_in_exact_arithmetic():
     p1 = [[3.0, 4.0]]
     # Distance |3 y - 4 x| / 5: 3, 3, 3 + 2**-40 (outside), 0.
     p2 = [[0.0, 5.0], [-3.0, 0.0], [0.0, 5.0 + 2.0**-38], [6.0, 8.0]]
-    rows, cols = epipolar_band(p1, p2, F, max_distance=3.0)
+    supp = epipolar_band(p1, p2, F, max_distance=3.0)
+    rows, cols = supp.rows, supp.cols
     assert cols.tolist() == [0, 1, 3]
     # Vertical lines x2 = x1 (epipole at infinity): |x2 - x1| <= 2 exactly.
     G = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     q1 = [[10.0, 0.0], [50.0, 7.0]]
     q2 = [[12.0, 99.0], [8.0, -5.0], [12.0 + 2.0**-40, 1.0], [48.0, 3.0], [52.5, 0.0]]
-    rows, cols = epipolar_band(q1, q2, G, max_distance=2.0)
+    supp = epipolar_band(q1, q2, G, max_distance=2.0)
+    rows, cols = supp.rows, supp.cols
     assert list(zip(rows.tolist(), cols.tolist())) == [(0, 0), (0, 1), (1, 3)]
 
 
@@ -222,11 +229,11 @@ def test_rectified_f_equals_rectified_band(rng):
     for delta in (0.0, 1.0, 2.5):
         band = epipolar_band(p1, p2, RECTIFIED_F, max_distance=delta, chunk_size=333)
         ref = rectified_band(p1, p2, max_dy=delta)
-        np.testing.assert_array_equal(band[0], ref[0])
-        np.testing.assert_array_equal(band[1], ref[1])
+        np.testing.assert_array_equal(band.rows, ref.rows)
+        np.testing.assert_array_equal(band.cols, ref.cols)
         sym = epipolar_band(p1, p2, RECTIFIED_F, max_distance=delta, symmetric=True)
-        np.testing.assert_array_equal(sym[0], ref[0])
-        np.testing.assert_array_equal(sym[1], ref[1])
+        np.testing.assert_array_equal(sym.rows, ref.rows)
+        np.testing.assert_array_equal(sym.cols, ref.cols)
 
 
 def test_rectified_band_with_disparity_is_an_intersection(rng):
@@ -251,7 +258,8 @@ def test_degenerate_line_at_the_epipole():
     assert not np.any(F @ [100.0, 50.0, 1.0])
     p1 = np.array([[100.0, 50.0], [10.0, 20.0], [130.0, 70.0]])
     p2 = np.array([[300.5, 200.0], [299.0, 201.5], [310.0, 200.0], [0.0, 0.0], [20.0, 30.0]])
-    rows, cols = epipolar_band(p1, p2, F, max_distance=2.0)
+    supp = epipolar_band(p1, p2, F, max_distance=2.0)
+    rows, cols = supp.rows, supp.cols
     assert cols[rows == 0].tolist() == [0, 1]  # |x2 - e2| = 0.5 and 2.5**0.5
     d = epipolar_distance(p1, p2, F, [0] * 5, range(5))
     np.testing.assert_allclose(d, np.hypot(p2[:, 0] - 300, p2[:, 1] - 200), rtol=1e-9)
@@ -276,7 +284,8 @@ def test_degenerate_line_with_epipole_at_infinity_has_no_pairs():
     F = np.outer(u, v) + np.outer(w, z)
     p1 = np.array([[100.0, 50.0], [10.0, 20.0]])
     p2 = np.array([[100.0, 50.0], [0.0, 0.0], [5.0, 22.0], [1e6, 20.0]])
-    rows, cols = epipolar_band(p1, p2, F, max_distance=3.0)
+    supp = epipolar_band(p1, p2, F, max_distance=3.0)
+    rows, cols = supp.rows, supp.cols
     assert 0 not in rows.tolist()
     assert np.isinf(epipolar_distance(p1, p2, F, [0, 0], [0, 1])).all()
     assert_matches_oracle((rows[rows > 0] - 1, cols[rows > 0]), brute_epipolar(p1[1:], p2, F), 3.0)
@@ -285,7 +294,7 @@ def test_degenerate_line_with_epipole_at_infinity_has_no_pairs():
 def test_line_at_infinity_has_no_pairs():
     # Rank 3: F x1 = (0, 0, 1) for x1 = (0, 0): the line at infinity.
     F = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    rows, _ = epipolar_band([[0.0, 0.0], [3.0, 4.0]], [[0.0, 0.0], [1.0, 1.0]], F)
+    rows = epipolar_band([[0.0, 0.0], [3.0, 4.0]], [[0.0, 0.0], [1.0, 1.0]], F).rows
     assert 0 not in rows.tolist()
     assert np.isinf(epipolar_distance([[0.0, 0.0]], [[1.0, 1.0]], F, [0], [0])[0])
 
@@ -321,7 +330,7 @@ def test_property_band_matches_brute_force(p1, p2, F, delta, symmetric):
     support = epipolar_band(p1, p2, F, max_distance=delta, symmetric=symmetric, chunk_size=7)
     assert_support(support, (len(p1), len(p2)))
     if not (len(p1) and len(p2)):
-        assert len(support[0]) == 0
+        assert support.nnz == 0
         return
     rows, cols = np.indices((len(p1), len(p2))).reshape(2, -1)
     d = epipolar_distance(p1, p2, F, rows, cols, symmetric=symmetric).reshape(len(p1), len(p2))
@@ -346,8 +355,7 @@ def test_inputs_are_not_modified_and_output_is_deterministic(rng):
     copies = p1.copy(), p2.copy(), F.copy()
     a = epipolar_band(p1, p2, F, symmetric=True)
     b = epipolar_band(p1, p2, F, symmetric=True)
-    np.testing.assert_array_equal(a[0], b[0])
-    np.testing.assert_array_equal(a[1], b[1])
+    assert a == b
     for x, y in zip((p1, p2, F), copies):
         np.testing.assert_array_equal(x, y)
 
@@ -362,7 +370,7 @@ def test_empty_inputs():
             box_support(p1, p2, 1.0),
         ):
             assert_support(support, (len(p1), len(p2)))
-            assert len(support[0]) == 0
+            assert support.nnz == 0
 
 
 def test_large_narrow_band_never_allocates_n1_n2():
@@ -373,12 +381,13 @@ def test_large_narrow_band_never_allocates_n1_n2():
     p1, p2 = rng.uniform(0, 1000, (n, 2)), rng.uniform(0, 1000, (n, 2))
     tracemalloc.start()
     try:
-        rows, cols = epipolar_band(p1, p2, F, max_distance=0.5)
+        supp = epipolar_band(p1, p2, F, max_distance=0.5)
+        rows, cols = supp.rows, supp.cols
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     assert peak < 0.02 * n * n * 8  # 64 MB, against 3.2 GB for one dense float64 array
-    assert_support((rows, cols), (n, n))
+    assert_support(supp, (n, n))
     assert 0 < len(rows) < 0.005 * n * n
     # Oracle on sampled rows: brute force against all 20,000 points of image 2.
     sample = rng.choice(n, 25, replace=False)
@@ -454,7 +463,7 @@ def test_merton_ground_truth_lies_in_the_band(views):
     band = epipolar_band(corners[a], corners[b], F, max_distance=1.0, symmetric=True)
     assert_support(band, (n1, n2))
     assert as_mask(band, (n1, n2))[gt_rows, gt_cols].all()
-    assert len(band[0]) < 0.01 * n1 * n2  # the band prunes > 99 % of the pairs
+    assert len(band.rows) < 0.01 * n1 * n2  # the band prunes > 99 % of the pairs
     assert_matches_oracle(band, brute_epipolar(corners[a], corners[b], F, True), 1.0)
 
 
@@ -477,11 +486,13 @@ def test_radius_support_matches_brute_force(rng, dim):
 def test_radius_support_edge_is_inclusive():
     p1 = [[0, 0, 0], [1, 1, 1]]
     p2 = [[3, 4, 0], [0, 0, 5], [3, 4, 1e-6], [1, 1, 1]]
-    rows, cols = radius_support(p1, p2, 5)
+    supp = radius_support(p1, p2, 5)
+    rows, cols = supp.rows, supp.cols
     assert list(zip(rows.tolist(), cols.tolist())) == [(0, 0), (0, 1), (0, 3)] + [
         (1, j) for j in range(4)
     ]
-    rows, cols = radius_support(p1, p2, 0)
+    supp = radius_support(p1, p2, 0)
+    rows, cols = supp.rows, supp.cols
     assert list(zip(rows.tolist(), cols.tolist())) == [(1, 3)]
 
 
@@ -515,8 +526,8 @@ def test_intersect_and_union_match_python_sets(rng):
             union = union_supports(*supports[:k], shape=shape)
             assert_support(inter, shape)
             assert_support(union, shape)
-            assert list(zip(*(x.tolist() for x in inter))) == sorted(set.intersection(*sets[:k]))
-            assert list(zip(*(x.tolist() for x in union))) == sorted(set.union(*sets[:k]))
+            assert list(map(tuple, inter.pairs.tolist())) == sorted(set.intersection(*sets[:k]))
+            assert list(map(tuple, union.pairs.tolist())) == sorted(set.union(*sets[:k]))
 
 
 def test_intersect_and_union_of_built_supports(rng):
@@ -531,7 +542,7 @@ def test_intersect_and_union_of_built_supports(rng):
     np.testing.assert_array_equal(union, a | b)
     empty = intersect_supports(band, ([], []), shape=(40, 45))
     assert_support(empty, (40, 45))
-    assert len(empty[0]) == 0
+    assert len(empty.rows) == 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -689,7 +700,9 @@ def test_combine_bad_shape():
 
 
 def test_combine_support_not_a_pair():
-    with pytest.raises(TypeError, match=r"`supports\[1\]` must be a pair \(rows, cols\)"):
+    with pytest.raises(
+        TypeError, match=r"`supports\[1\]` must be a Support or a pair \(rows, cols\)"
+    ):
         intersect_supports(([0], [0]), np.array([[0], [0]]), shape=(2, 2))
     with pytest.raises(ValueError, match=r"`supports\[0\]` must be a pair \(rows, cols\), got 3"):
         intersect_supports(([0], [0], [0]), shape=(2, 2))
@@ -705,3 +718,54 @@ def test_combine_support_lengths_differ():
         ValueError, match=r"`supports\[0\] rows` and `supports\[0\] cols` must have the same"
     ):
         union_supports(([0, 1], [0]), shape=(2, 2))
+
+
+# --------------------------------------------------------------------------------------------
+# the Support type
+
+
+def test_support_is_canonical_read_only_and_frozen():
+    s = Support((3, 4), rows=[2, 0, 0, 2], cols=[1, 3, 3, 0])
+    assert s.pairs.tolist() == [[0, 3], [2, 0], [2, 1]]  # sorted, duplicate merged
+    assert s.nnz == 3 and s.shape == (3, 4)
+    assert s.rows.dtype == np.int64 and not s.rows.flags.writeable
+    with pytest.raises(ValueError):
+        s.rows[0] = 1
+    with pytest.raises(AttributeError):
+        s.shape = (5, 5)  # type: ignore[misc]
+
+
+def test_support_set_operations_match_python_sets(rng):
+    shape = (6, 7)
+    for _ in range(20):
+        a, b = (Support(shape, *random_support(rng, shape, int(rng.integers(0, 30)))) for _ in "ab")
+        sa, sb = set(map(tuple, a.pairs.tolist())), set(map(tuple, b.pairs.tolist()))
+        assert list(map(tuple, (a | b).pairs.tolist())) == sorted(sa | sb)
+        assert list(map(tuple, (a & b).pairs.tolist())) == sorted(sa & sb)
+        assert list(map(tuple, (a - b).pairs.tolist())) == sorted(sa - sb)
+        assert a.union(b) == a | b and a.intersection(b) == a & b and a.difference(b) == a - b
+
+
+def test_support_mask_round_trip(rng):
+    mask = rng.random((5, 8)) < 0.4
+    s = Support.from_mask(mask)
+    np.testing.assert_array_equal(s.to_mask(), mask)
+    assert Support.full((2, 3)).nnz == 6
+
+
+def test_support_unpacking_is_deprecated():
+    s = Support((2, 2), [0, 1], [1, 0])
+    with pytest.warns(DeprecationWarning, match=r"use `support.rows, support.cols`"):
+        rows, cols = s
+    assert rows.tolist() == [0, 1] and cols.tolist() == [1, 0]
+
+
+def test_support_errors_name_the_argument():
+    with pytest.raises(ValueError, match=r"`rows` must lie in \[0, 2\)"):
+        Support((2, 2), [2], [0])
+    with pytest.raises(ValueError, match="`rows` and `cols` must have the same length"):
+        Support((2, 2), [0, 1], [0])
+    with pytest.raises(TypeError, match="`union` takes Support arguments"):
+        Support((2, 2), [0], [0]).union(([0], [0]))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="`intersection` needs supports of one shape"):
+        Support((2, 2), [0], [0]) & Support((2, 3), [0], [0])

@@ -13,8 +13,8 @@ import pytest
 import scipy.sparse as sp
 
 import globalmatch as gm
+from globalmatch.images.three_view import match_trinocular, pairwise_matches, trinocular_problem
 from globalmatch.solvers.trinocular import chain_pairs
-from globalmatch.trinocular import match_trinocular, pairwise_matches, trinocular_problem
 
 # --------------------------------------------------------------------------------------------
 # instances and oracles
@@ -58,7 +58,7 @@ def brute_force(p: gm.TrinocularProblem) -> float:
 def highs_optimum(p: gm.TrinocularProblem) -> float:
     """HiGHS MIP on the option model (an independent exact solver)."""
     pytest.importorskip("highspy")
-    from globalmatch.baselines.trinocular import highs_trinocular
+    from globalmatch.baselines.highs import highs_trinocular
 
     out = highs_trinocular(p)
     assert out["status"] == "Optimal"
@@ -69,7 +69,7 @@ def check_solution(p: gm.TrinocularProblem, res, optimum: float) -> None:
     tol = 1e-6 * max(1.0, abs(optimum))
     assert res.status == "optimal" and res.success and res.gap == 0.0
     assert res.objective == pytest.approx(optimum, abs=tol)
-    assert res.objective == pytest.approx(p.value(res.x, res.y), abs=1e-9)
+    assert res.objective == pytest.approx(p.value(res.index12, res.index23), abs=1e-9)
     assert res.lower_bound <= optimum + tol and res.root_bound <= optimum + tol
     # Partial matchings, and the triplets are exactly the chained pairs.
     for pairs in (res.pairs12, res.pairs23):
@@ -164,7 +164,7 @@ def test_solve_quadratic_recognises_the_chained_structure(rng):
     ref = gm.solve_trinocular(p)
     assert res.objective == pytest.approx(ref.objective, abs=1e-9)
     assert res.objective == pytest.approx(q.value(res.x), abs=1e-9)
-    assert np.array_equal(res.blocks[0], ref.pairs12) and np.array_equal(res.blocks[1], ref.pairs23)
+    assert np.array_equal(res.pairs[0], ref.pairs12) and np.array_equal(res.pairs[1], ref.pairs23)
     # Diagonal entries of Q join the linear costs (q_v^2 = q_v at a vertex).
 
     d = rng.uniform(-1, 1, q.n_vars)
@@ -218,7 +218,7 @@ def test_same_input_same_output(rng):
     p = random_problem(rng, n=(15, 15, 15))
     a, b = gm.solve_trinocular(p), gm.solve_trinocular(p)
     assert a.objective == b.objective
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.y, b.y)
+    assert np.array_equal(a.index12, b.index12) and np.array_equal(a.index23, b.index23)
 
 
 def test_empty_and_uncoupled():
@@ -329,7 +329,7 @@ def test_synthetic_views_geometry_only(rng):
 
 
 def test_fundamentals_give_the_same_problem(rng):
-    from globalmatch.support import fundamental_from_projections as ffp
+    from globalmatch.images.support import fundamental_from_projections as ffp
 
     cams, views, _ = synthetic_views(rng, n=30)
     a = trinocular_problem(views, cameras=cams)

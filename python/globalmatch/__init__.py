@@ -20,17 +20,30 @@ at once), :class:`SparseCost`, :class:`AssignmentResult`; :func:`k_best_assignme
 matchings); :class:`QuadraticProblem` over :class:`Block` s, :func:`concavify` and
 :func:`solve_quadratic` (quadratic criteria, globally, with a lower bound and gap);
 :class:`TrinocularProblem` and :func:`solve_trinocular` (three views in a chain); errors:
-:class:`GlobalmatchError`, :class:`InfeasibleError`. The submodules ``support``, ``costs``,
-``features``, ``datasets`` and ``demo`` are imported on first use, so optional dependencies
-(scikit-image, matplotlib) load only when needed; so are ``sequence`` (tracks through a
-sequence, Tomasi-Kanade factorization to 3-D points), ``registration`` (point-set registration
-without an initial guess), ``baselines``, ``io`` (PLY point clouds and text point lists) and
-``io_qaplib`` (QAPLIB files).
+:class:`GlobalmatchError`, :class:`InfeasibleError`; the supports they take:
+:class:`Support`.
+
+The package is layered (each layer uses only the ones listed before it):
+
+- ``solvers``: the array-level solvers above, over the Rust core ``_core``.
+- ``images``: image pipelines: ``images.features``, ``images.support`` (support builders),
+  ``images.costs``, ``images.two_view`` (two-view matching), ``images.sequence`` (tracks,
+  Tomasi-Kanade factorization) and ``images.three_view`` (trinocular matching).
+- ``registration``: point-set registration without an initial guess.
+- ``io``: PLY point clouds, text point lists, VGG multi-view data, QAPLIB files.
+- ``baselines`` (the methods compared against), ``datasets``, ``evaluation``, ``demo``,
+  ``plotting``; ``cli``: the ``globalmatch`` command, one module per subcommand.
+
+Every submodule is imported on first use, so optional dependencies (scikit-image, matplotlib)
+load only when needed. The old flat modules (``globalmatch.images.support``, ``matching``,
+``sequence``, ``trinocular``, ``costs``, ``features``, ``io_qaplib``) still import for one
+release, with a DeprecationWarning naming the new place.
 """
 
 import importlib as _importlib
 from types import ModuleType as _ModuleType
 
+from globalmatch import _deprecation
 from globalmatch.errors import GlobalmatchError, InfeasibleError
 from globalmatch.solvers import (
     AssignmentResult,
@@ -40,6 +53,7 @@ from globalmatch.solvers import (
     QuadraticProblem,
     QuadraticResult,
     SparseCost,
+    Support,
     TrinocularProblem,
     TrinocularResult,
     concavify,
@@ -73,6 +87,7 @@ __all__ = [
     "QuadraticProblem",
     "QuadraticResult",
     "SparseCost",
+    "Support",
     "TrinocularProblem",
     "TrinocularResult",
     "__version__",
@@ -91,27 +106,26 @@ _LAZY_SUBMODULES = frozenset(
     {
         "baselines",
         "cli",
-        "costs",
         "datasets",
         "demo",
         "errors",
         "evaluation",
-        "features",
+        "images",
         "io",
-        "io_qaplib",
-        "matching",
         "plotting",
         "registration",
-        "sequence",
         "solvers",
-        "support",
-        "trinocular",
     }
 )
+# Modules that moved (imported with a DeprecationWarning that names the new place).
+_MOVED = frozenset(
+    name.rpartition(".")[2] for name in _deprecation.MOVED_MODULES if name.count(".") == 1
+)
+_deprecation.install()
 
 
 def __getattr__(name: str) -> _ModuleType:
-    if name in _LAZY_SUBMODULES:
+    if name in _LAZY_SUBMODULES or name in _MOVED:
         return _importlib.import_module(f"globalmatch.{name}")
     raise AttributeError(f"module 'globalmatch' has no attribute {name!r}")
 

@@ -274,7 +274,7 @@ def as_points(points: object, name: str, dim: int | None = 2) -> NDArray[np.floa
 
 
 # --------------------------------------------------------------------------------------------
-# sequences, factorization and point-cloud files (globalmatch.sequence, globalmatch.io)
+# sequences, factorization and point-cloud files (globalmatch.images.sequence, globalmatch.io)
 
 __all__ += [
     "as_colors",
@@ -434,7 +434,7 @@ def as_colors(colors: object, n: int, name: str = "colors") -> NDArray[np.uint8]
 
 
 # --------------------------------------------------------------------------------------------
-# supports and epipolar geometry (globalmatch.support)
+# supports and epipolar geometry (globalmatch.images.support)
 
 __all__ += [
     "as_camera",
@@ -534,14 +534,34 @@ def check_unique_pairs(
 def as_support(
     support: object, shape: tuple[int, int], name: str = "support"
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """A support ``(rows, cols)``: a pair of index arrays checked by :func:`check_pairs`."""
+    """A support ``(rows, cols)``: a :class:`~globalmatch.Support` of this shape, or a pair of
+    index arrays checked by :func:`check_pairs` (order and duplicates not checked)."""
+    from globalmatch.solvers.sparsity import Support
+
+    if isinstance(support, Support):
+        if support.shape != tuple(shape):
+            raise ValueError(f"`{name}` must have shape {tuple(shape)}, got {support.shape}")
+        return support.rows, support.cols
     if isinstance(support, np.ndarray) or not isinstance(support, (tuple, list)):
         raise TypeError(
-            f"`{name}` must be a pair (rows, cols) of index arrays, got {_type_name(support)}"
+            f"`{name}` must be a Support or a pair (rows, cols) of index arrays, got "
+            f"{_type_name(support)}"
         )
     if len(support) != 2:
         raise ValueError(f"`{name}` must be a pair (rows, cols), got {len(support)} entries")
     return check_pairs(support[0], support[1], shape, f"{name} rows", f"{name} cols")
+
+
+def as_support_type(support: object, shape: tuple[int, int], name: str = "support") -> Any:
+    """``support`` as a :class:`~globalmatch.Support` of ``shape`` (from a Support or a pair
+    ``(rows, cols)`` in any order; duplicates merged)."""
+    from globalmatch.solvers.sparsity import Support
+
+    if isinstance(support, Support):
+        as_support(support, shape, name)
+        return support
+    rows, cols = as_support(support, shape, name)
+    return Support(shape, rows, cols)
 
 
 # --------------------------------------------------------------------------------------------
@@ -550,6 +570,7 @@ def as_support(
 __all__ += [
     "as_batch_values",
     "as_point_set",
+    "as_support_type",
     "check_count",
     "check_fraction",
     "check_n_threads",

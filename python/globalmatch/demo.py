@@ -7,12 +7,12 @@ is unknown. The left pixel ``(x, y)`` corresponds to the right pixel ``(x - d[y,
 
 Pipeline (Maciel & Costeira 2003, Sec. 4.1):
 
-1. corners in both images (:func:`globalmatch.features.detect_corners`), 7x7 patches normalised
-   to zero mean and unit norm (:func:`globalmatch.features.extract_patches`);
+1. corners in both images (:func:`globalmatch.images.features.detect_corners`), 7x7 patches normalised
+   to zero mean and unit norm (:func:`globalmatch.images.features.extract_patches`);
 2. support = the rectified band ``|y2 - y1| <= max_dy``, ``0 <= x1 - x2 <= max_disparity``
-   (:func:`globalmatch.support.rectified_band`);
+   (:func:`globalmatch.images.support.rectified_band`);
 3. cost = patch correlation ``c_ij = <x_i, y_j>`` on the support
-   (:func:`globalmatch.costs.patch_correlation`);
+   (:func:`globalmatch.images.costs.patch_correlation`);
 4. the **global** match: the partial matching ``P`` that maximises
    ``sum_{(i,j) in P} (c_ij - t)``, i.e. ``constraint="free"`` with ``maximize=True`` on the
    correlations shifted by the threshold ``t = min_correlation``.
@@ -40,18 +40,18 @@ excluded from the precision ``correct / (matches - unknown)`` and counted separa
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .baselines.correlation import best_per_row, mutual_nearest_neighbors
-from .costs import patch_correlation
-from .evaluation import label_stereo_matches, summarize
-from .features import detect_corners, extract_patches
-from .matching import select_matches
-from .support import rectified_band
+from globalmatch._stages import StageTimer
+from globalmatch.baselines.correlation import best_per_row, mutual_nearest_neighbors
+from globalmatch.evaluation import label_stereo_matches, summarize
+from globalmatch.images.costs import patch_correlation
+from globalmatch.images.features import detect_corners, extract_patches
+from globalmatch.images.support import rectified_band
+from globalmatch.images.two_view import select_matches
 
 __all__ = ["label_stereo_matches", "load_motorcycle", "run_demo"]
 
@@ -130,7 +130,7 @@ def run_demo(
         ``total_correlation``; greedy also ``conflicts``: right points taken more than once),
         ``mutual`` (mutual nearest neighbours + ratio test 0.8 on the same support) and
         ``optimal_same_k`` (the global optimum with exactly ``mutual["matches"]`` pairs),
-        ``status`` of the solve, ``times`` (seconds per stage), ``plot`` (path or None).
+        ``status`` of the solve, ``stage_times`` (seconds per stage), ``plot`` (path or None).
 
     Examples
     --------
@@ -144,15 +144,8 @@ def run_demo(
         raise ValueError(f"`min_correlation` must be finite, got {min_correlation!r}")
     t = float(min_correlation)
 
-    times: dict[str, float] = {}
-    tic = time.perf_counter()
-
-    def lap(stage: str) -> None:
-        nonlocal tic
-        now = time.perf_counter()
-        times[stage] = now - tic
-        tic = now
-
+    timer = StageTimer()
+    lap = timer.lap
     left, right, disparity = load_motorcycle()
     lap("load")
 
@@ -167,17 +160,15 @@ def run_demo(
     p1, p2 = c1[k1], c2[k2]
     lap("patches")
 
-    rows, cols = rectified_band(
-        p1, p2, max_dy=max_dy, min_disparity=0.0, max_disparity=max_disparity
-    )
+    support = rectified_band(p1, p2, max_dy=max_dy, min_disparity=0.0, max_disparity=max_disparity)
+    rows, cols = support.rows, support.cols
     lap("support")
 
-    corr = patch_correlation(x1, x2, rows, cols)
+    corr = patch_correlation(x1, x2, support)
     lap("costs")
 
-    shape = (len(p1), len(p2))
-    sel = select_matches(corr, rows, cols, shape, k="auto", threshold=t)
-    oi, oj, ov = sel.rows, sel.cols, sel.scores
+    sel = select_matches(corr, support, k="auto", threshold=t)
+    oi, oj, ov = sel.row_ind, sel.col_ind, sel.scores
     lap("solve")
 
     # Local baselines on the same support and scores. Greedy: the best candidate of every left
@@ -185,19 +176,19 @@ def run_demo(
     # neighbours + ratio test (patch distance sqrt(2 - 2 NCC)), and the global optimum with
     # exactly as many matches, one more solve.
     best = best_per_row(corr, rows, cols)
-    top = np.lexsort((best.rows, -best.scores))[: oi.size]
+    top = np.lexsort((best.row_ind, -best.scores))[: oi.size]
     top.sort()
-    gi, gj, gv = best.rows[top], best.cols[top], best.scores[top]
+    gi, gj, gv = best.row_ind[top], best.col_ind[top], best.scores[top]
     mnn = mutual_nearest_neighbors(
         np.sqrt(np.maximum(2.0 - 2.0 * corr, 0.0)), rows, cols, ratio=0.8
     )
-    same = select_matches(corr, rows, cols, shape, k=len(mnn)) if len(mnn) else None
+    same = select_matches(corr, support, k=len(mnn)) if len(mnn) else None
     lap("baselines")
 
     o_correct, o_unknown = label_stereo_matches(p1, p2, oi, oj, disparity)
     g_correct, g_unknown = label_stereo_matches(p1, p2, gi, gj, disparity)
     s_correct, _ = label_stereo_matches(p1, p2, rows, cols, disparity)
-    m_correct, m_unknown = label_stereo_matches(p1, p2, mnn.rows, mnn.cols, disparity)
+    m_correct, m_unknown = label_stereo_matches(p1, p2, mnn.row_ind, mnn.col_ind, disparity)
     lap("evaluate")
 
     optimal = summarize(o_correct, o_unknown)
@@ -208,7 +199,9 @@ def run_demo(
     mutual = summarize(m_correct, m_unknown)
     mutual["total_correlation"] = float(np.sum(1.0 - mnn.scores**2 / 2.0))
     if same is not None:
-        optimal_same = summarize(*label_stereo_matches(p1, p2, same.rows, same.cols, disparity))
+        optimal_same = summarize(
+            *label_stereo_matches(p1, p2, same.row_ind, same.col_ind, disparity)
+        )
         optimal_same["total_correlation"] = float(same.scores.sum())
     else:
         optimal_same = summarize(np.zeros(0, dtype=bool))
@@ -217,7 +210,7 @@ def run_demo(
     gy = np.rint(p1[:, 1]).astype(np.int64)
     gx = np.rint(p1[:, 0]).astype(np.int64)
     metrics: dict[str, Any] = {
-        "n_features": (shape[0], shape[1]),
+        "n_features": (len(p1), len(p2)),
         "n_support": int(rows.size),
         "n_known": int(np.isfinite(disparity[gy, gx]).sum()),
         "n_matchable": int(np.unique(rows[s_correct]).size),
@@ -227,12 +220,12 @@ def run_demo(
         "mutual": mutual,
         "optimal_same_k": optimal_same,
         "status": str(sel.status),
-        "times": times,
+        "stage_times": timer.times,
         "plot": None,
     }
 
     if plot is not None:
-        from .plotting import plot_matches
+        from globalmatch.plotting import plot_matches
 
         plot_matches(
             left,
@@ -268,7 +261,7 @@ def run_demo(
 
 
 def _report(m: dict[str, Any], *, max_dy: float, max_disparity: float, size: int) -> str:
-    tm = m["times"]
+    tm = m["stage_times"]
     n1, n2 = m["n_features"]
     per_row = m["n_support"] / n1 if n1 else 0.0
     lines = [

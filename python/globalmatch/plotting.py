@@ -29,7 +29,7 @@ def _figure(width: float, height: float):
 
 
 def _gray01(image) -> np.ndarray:
-    from globalmatch.features import to_gray
+    from globalmatch.images.features import to_gray
 
     g = to_gray(image)
     lo, hi = float(g.min()), float(g.max())

@@ -2,8 +2,9 @@
 //!
 //! Every variant carries a message written for the end user: it names the argument (as the
 //! Python API calls it) and says what was expected and what came. The glue crate maps
-//! [`Error::InvalidInput`] to `ValueError` and [`Error::Infeasible`] to
-//! `globalmatch.InfeasibleError`.
+//! [`Error::InvalidInput`] to `ValueError`, [`Error::Infeasible`] to
+//! `globalmatch.InfeasibleError` and [`Error::Internal`] (a broken invariant of the solver,
+//! never the caller's fault) to `RuntimeError`.
 
 /// Errors returned by the core solvers.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -24,6 +25,14 @@ pub enum Error {
         /// Size of a maximum matching of the support.
         maximum: usize,
     },
+    /// A broken invariant of a solver: a bug, not bad input.
+    #[error("internal error ({context}): {message}; please report it")]
+    Internal {
+        /// The solver or step where it happened.
+        context: &'static str,
+        /// What went wrong.
+        message: String,
+    },
 }
 
 impl Error {
@@ -31,6 +40,24 @@ impl Error {
         Error::InvalidInput {
             arg,
             message: message.into(),
+        }
+    }
+
+    pub(crate) fn internal(context: &'static str, message: impl Into<String>) -> Self {
+        Error::Internal {
+            context,
+            message: message.into(),
+        }
+    }
+
+    /// An error of a linear solve on data the caller has already validated: any input error
+    /// there is a broken invariant of the calling solver, so it becomes [`Error::Internal`].
+    pub(crate) fn from_validated(context: &'static str, err: Error) -> Self {
+        match err {
+            Error::InvalidInput { arg, message } => {
+                Error::internal(context, format!("`{arg}` {message}"))
+            }
+            other => other,
         }
     }
 }

@@ -13,6 +13,9 @@
 //!   Frank-Wolfe vertex descent, exact branch-and-bound with Gilmore-Lawler bounds; exact
 //!   trinocular (chained) matching with a Lagrangian bound.
 //!
+//! * [`status`]: how a solve ends ([`status::Status`]) and what stops it
+//!   ([`status::Stopper`]), and the seeded generator [`status::Rng`].
+//!
 //! No Python here: the `globalmatch-py` crate is a thin binding over this one.
 //!
 //! ```
@@ -37,5 +40,6 @@ mod error;
 pub mod graph;
 mod heap;
 pub mod quadratic;
+pub mod status;
 
 pub use error::{Error, Result};

@@ -24,6 +24,7 @@ use pyo3::types::{PyDict, PyList};
 fn to_py_err(py: Python<'_>, err: Error) -> PyErr {
     match err {
         Error::InvalidInput { .. } => PyValueError::new_err(err.to_string()),
+        Error::Internal { .. } => PyRuntimeError::new_err(err.to_string()),
         Error::Infeasible { message, maximum } => {
             match py
                 .import("globalmatch.errors")
@@ -313,6 +314,27 @@ fn solution_dict(py: Python<'_>, s: QuadraticSolution) -> PyResult<Bound<'_, PyD
     Ok(d)
 }
 
+/// The solvers of `solve_quadratic`; any other `method` string is refused.
+#[derive(Clone, Copy)]
+enum QuadraticMethod {
+    Bnb,
+    Ranking,
+    Heuristic,
+}
+
+impl QuadraticMethod {
+    fn parse(method: &str) -> PyResult<Self> {
+        match method {
+            "bnb" => Ok(QuadraticMethod::Bnb),
+            "ranking" => Ok(QuadraticMethod::Ranking),
+            "heuristic" => Ok(QuadraticMethod::Heuristic),
+            other => Err(PyValueError::new_err(format!(
+                "`method` must be 'bnb', 'ranking' or 'heuristic', got {other:?}"
+            ))),
+        }
+    }
+}
+
 /// Minimises `q^T Q q + c^T q` over the blocks' vertices; see `globalmatch.solve_quadratic`.
 #[pyfunction]
 #[pyo3(signature = (blocks, c, q_rows, q_cols, q_values, *, method, time_limit, node_limit,
@@ -360,16 +382,16 @@ fn solve_quadratic<'py>(
         fw,
         reformulate,
     };
-    let method = method.to_owned();
+    let method = QuadraticMethod::parse(method)?;
     // Ctrl-C: the solver polls this (at most every 20 ms), which takes the GIL briefly.
     let interrupt = || Python::attach(|py| py.check_signals().is_err());
     let s = run(py, move || {
         let p = problem?;
         let stop = Stopper::new(time_limit, &interrupt);
-        match method.as_str() {
-            "bnb" => quad::branch_and_bound(&p, &opts, &stop),
-            "ranking" => quad::ranking(&p, &opts, &stop),
-            _ => quad::heuristic(&p, &opts.fw, &stop),
+        match method {
+            QuadraticMethod::Bnb => quad::branch_and_bound(&p, &opts, &stop),
+            QuadraticMethod::Ranking => quad::ranking(&p, &opts, &stop),
+            QuadraticMethod::Heuristic => quad::heuristic(&p, &opts.fw, &stop),
         }
     })?;
     solution_dict(py, s)

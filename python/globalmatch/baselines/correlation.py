@@ -5,7 +5,7 @@ local, greedy correlation matcher whose outliers are then removed by a robust es
 fundamental matrix with the least median of squared epipolar distances (LMedS, random
 sampling). Today's common practice is **mutual nearest neighbours + Lowe's ratio test + RANSAC**.
 Both are here, on the same scored support as the global matcher
-(:func:`globalmatch.matching.select_matches`), so that every method sees the same candidates and
+(:func:`globalmatch.images.two_view.select_matches`), so that every method sees the same candidates and
 the same scores:
 
 - :func:`best_per_row`: every left point takes its best candidate (right points may be taken
@@ -39,6 +39,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
+from globalmatch._deprecation import renamed
+from globalmatch.solvers.outcome import Matching
 
 __all__ = [
     "Matches",
@@ -57,20 +59,28 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, repr=False)
-class Matches:
-    """Matches of a baseline: ``rows[t] -> cols[t]`` with score ``scores[t]``, sorted by row.
+class Matches(Matching):
+    """Matches of a baseline: ``row_ind[t] -> col_ind[t]`` with score ``scores[t]``, sorted by
+    row (``pairs`` gives them as ``(k, 2)``; ``rows`` and ``cols``, the old names, are
+    deprecated).
 
     ``fundamental`` is the ``F`` a robust filter estimated (``x2^T F x1 = 0``), or None.
+    A baseline proves nothing: ``status`` is ``"heuristic"`` and ``success`` False.
     """
 
-    rows: IntArray
-    cols: IntArray
+    row_ind: IntArray
+    col_ind: IntArray
     scores: FloatArray
     fundamental: FloatArray | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    status: Literal["heuristic"] = "heuristic"
+    success: bool = False
+
+    rows = renamed("Matches", "rows", "row_ind")
+    cols = renamed("Matches", "cols", "col_ind")
 
     def __len__(self) -> int:
-        return int(self.rows.size)
+        return int(self.row_ind.size)
 
     def __repr__(self) -> str:
         f = "yes" if self.fundamental is not None else "no"
@@ -115,7 +125,7 @@ def best_per_row(scores, rows, cols, *, maximize: bool = True) -> Matches:
     Examples
     --------
     >>> m = best_per_row([0.9, 0.5, 0.8], [0, 0, 1], [0, 1, 0])
-    >>> m.rows.tolist(), m.cols.tolist()
+    >>> m.row_ind.tolist(), m.col_ind.tolist()
     ([0, 1], [0, 0])
     """
     maximize = _v.check_bool(maximize, "maximize")
@@ -149,7 +159,7 @@ def greedy_matching(
     --------
     >>> # greedy takes (0, 0) = 0.9 first and is left with (1, 1) = 0.1; the optimum is 0.8 + 0.8
     >>> m = greedy_matching([0.9, 0.8, 0.8, 0.1], [0, 0, 1, 1], [0, 1, 0, 1])
-    >>> m.rows.tolist(), m.cols.tolist(), m.scores.tolist()
+    >>> m.row_ind.tolist(), m.col_ind.tolist(), m.scores.tolist()
     ([0, 1], [0, 1], [0.9, 0.1])
     """
     maximize = _v.check_bool(maximize, "maximize")
@@ -190,7 +200,7 @@ def mutual_nearest_neighbors(distances, rows, cols, *, ratio: float | None = Non
     --------
     >>> # row 1 prefers column 0, which prefers row 0: only (0, 0) is mutual
     >>> m = mutual_nearest_neighbors([0.1, 0.2, 0.3], [0, 1, 1], [0, 0, 1])
-    >>> m.rows.tolist(), m.cols.tolist()
+    >>> m.row_ind.tolist(), m.col_ind.tolist()
     ([0], [0])
     """
     d, r, c = _scored_support(distances, rows, cols)
@@ -273,7 +283,7 @@ def fundamental_filter(
         raise ValueError(f"`threshold` must be a positive number, got {threshold!r}")
     if not (0 < confidence < 1):
         raise ValueError(f"`confidence` must be in (0, 1), got {confidence!r}")
-    r, c = matches.rows, matches.cols
+    r, c = matches.row_ind, matches.col_ind
     if r.size and (r.max() >= len(p1) or c.max() >= len(p2)):
         raise ValueError("`matches` index points outside `points1` / `points2`")
     info = {"n_putative": int(r.size), "method": method}
@@ -321,17 +331,17 @@ def global_lmeds(
 ) -> Matches:
     """The paper's variant of Torr's method: the global matcher, then LMedS on ``F``.
 
-    :func:`globalmatch.matching.select_matches` (``k``, ``threshold``) in place of the greedy
+    :func:`globalmatch.images.two_view.select_matches` (``k``, ``threshold``) in place of the greedy
     stage, followed by the same :func:`fundamental_filter` with ``method="lmeds"``.
     """
-    from globalmatch.matching import select_matches
+    from globalmatch.images.two_view import select_matches
 
     p1 = _v.as_points(points1, "points1")
     p2 = _v.as_points(points2, "points2")
     sel = select_matches(
         scores, rows, cols, (len(p1), len(p2)), k=k, threshold=threshold, maximize=maximize
     )
-    putative = Matches(sel.rows, sel.cols, sel.scores)
+    putative = Matches(sel.row_ind, sel.col_ind, sel.scores)
     return fundamental_filter(p1, p2, putative, method="lmeds")
 
 
@@ -375,7 +385,7 @@ def opencv_matching(
     """
     import cv2
 
-    from globalmatch.features import to_uint8_gray
+    from globalmatch.images.features import to_uint8_gray
 
     if detector not in ("sift", "orb"):
         raise ValueError(f"`detector` must be 'sift' or 'orb', got {detector!r}")

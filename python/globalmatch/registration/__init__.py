@@ -5,7 +5,7 @@
 - :func:`register_affine2d`: 2D affine registration (Problem 6): 16 sign-combination LPs,
   every model point matched, least-squares affine map.
 - :class:`RegistrationResult`: ``transform`` (source to target), ``correspondences``,
-  ``inliers``, ``rmse``, status and timings; :func:`correspondence_metrics` defines the
+  ``inliers``, ``rmse``, status and stage_times; :func:`correspondence_metrics` defines the
   metrics once.
 - Helpers: :func:`fit_rigid`, :func:`fit_affine`, :func:`apply_transform`,
   :func:`voxel_downsample`, :func:`rotation_angle`.

@@ -299,7 +299,7 @@ def register_affine2d(
             f"converged: {n_lps} LPs, direction {best} of {16 + 2 * n_angles}, J = {score:.6g}, "
             f"{len(pairs)} pairs"
         ),
-        timings=timings,
+        stage_times=timings,
         n_lps=n_lps,
         method="globalmatch-affine2d",
     )

@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from globalmatch._deprecation import renamed
+
 __all__ = ["RegistrationResult", "apply_transform", "correspondence_metrics"]
 
 
@@ -59,13 +61,16 @@ class RegistrationResult:
     inlier_threshold : float
         The distance used for ``inliers`` and ``rmse``.
     status : str
-        ``"converged"``, or ``"max_iter"`` when the refinement ran out of iterations.
+        ``"converged"``, or ``"iteration_limit"`` when the refinement ran out of iterations
+        (the baselines also say ``"too_few_pairs"`` or ``"degenerate"``).
     success : bool
-        True when ``status == "converged"``.
+        True when ``status == "converged"`` (registration converges rather than proves
+        optimality, so this is its ``success``).
     message : str
         One line describing the outcome.
-    timings : dict of str to float
-        Wall-clock seconds of the stages (``"total"`` always present).
+    stage_times : dict of str to float
+        Wall-clock seconds of the stages (``"total"`` always present; ``timings``, the old
+        name, is deprecated).
     n_lps : int
         Number of linear assignment problems solved.
     method : str
@@ -80,16 +85,33 @@ class RegistrationResult:
     status: str
     success: bool
     message: str
-    timings: dict[str, float]
+    stage_times: dict[str, float]
     n_lps: int
     method: str
+
+    timings = renamed("RegistrationResult", "timings", "stage_times")
+
+    @property
+    def pairs(self) -> NDArray[np.int64]:
+        """The correspondences, ``(n, 2)`` int64 ``(source index, target index)``."""
+        return np.asarray(self.correspondences, dtype=np.int64).reshape(-1, 2)
+
+    @property
+    def row_ind(self) -> NDArray[np.int64]:
+        """Source index of each correspondence."""
+        return self.pairs[:, 0]
+
+    @property
+    def col_ind(self) -> NDArray[np.int64]:
+        """Target index of each correspondence."""
+        return self.pairs[:, 1]
 
     def __repr__(self) -> str:
         return (
             f"RegistrationResult(method={self.method!r}, d={self.transform.shape[0] - 1}, "
             f"correspondences={len(self.correspondences)}, inliers={int(self.inliers.sum())}, "
             f"rmse={self.rmse:.4g}, status={self.status!r}, "
-            f"time={self.timings.get('total', float('nan')):.3g}s)"
+            f"time={self.stage_times.get('total', float('nan')):.3g}s)"
         )
 
     @property

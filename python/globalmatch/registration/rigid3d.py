@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from globalmatch import _validation as _v
+from globalmatch._stages import StageTimer
 from globalmatch.errors import InfeasibleError
 from globalmatch.registration._geometry import (
     estimate_normals,
@@ -280,78 +281,34 @@ def register_rigid3d(
     p1, p2 = min(n_points, len(src)), min(n_target, len(dst))
     k = max(3, int(np.ceil(k_fraction * p1)))
     k = min(k, p1, p2)
-    n_lps = 0
-    timings: dict[str, float] = {}
-
-    def problem(ix: NDArray[np.int64], jy: NDArray[np.int64]):
-        nonlocal n_lps
-        x, y = src[ix], dst[jy]
-        delta = max_disparity
-        while True:
-            rows, cols, used = radial_support(
-                x, y, max_disparity=delta, support_fraction=support_fraction
-            )
-            try:
-                t, pairs, _, n = solve_rigid_lp(
-                    x, y, rows, cols, k, n_refine=n_refine, n_threads=n_threads
-                )
-                break
-            except InfeasibleError:
-                delta = 2.0 * used if used > 0 else spacing
-        n_lps += n
-        return t, np.column_stack([ix[pairs[:, 0]], jy[pairs[:, 1]]])
-
+    timer = StageTimer()
+    problem = _SampledProblem(
+        src, dst, k, spacing, max_disparity, support_fraction, n_refine, n_threads
+    )
     # 1. voting
-    votes = np.zeros(len(src), dtype=np.int64)
-    trial_poses = []
-    t1 = time.perf_counter()
-    for _ in range(n_trials):
-        ix = np.sort(gen.choice(len(src), p1, replace=False))
-        jy = np.sort(gen.choice(len(dst), p2, replace=False))
-        t, pairs = problem(ix, jy)
-        trial_poses.append(t)
-        if callback is not None:
-            callback(len(trial_poses), n_trials + 1)
-        ytree = cKDTree(dst[jy])
-        vd = vote_distance
-        if vd is None:
-            vd = 2.0 * float(np.median(ytree.query(dst[jy], k=2)[0][:, 1]))
-        res = np.linalg.norm(apply_transform(t, src[pairs[:, 0]]) - dst[pairs[:, 1]], axis=1)
-        np.add.at(votes, pairs[res <= vd, 0], 1)
-    timings["voting"] = time.perf_counter() - t1
+    timer.restart()
+    votes, trial_poses = _vote(problem, gen, p1, p2, n_trials, vote_distance, callback)
+    timer.lap("voting")
 
     # 2. final problem on the most-voted points
-    t1 = time.perf_counter()
     ix = np.sort(np.argsort(-votes, kind="stable")[:p1])
     jy = np.sort(gen.choice(len(dst), p2, replace=False))
     transform, pairs = problem(ix, jy)
     if callback is not None:
         callback(n_trials + 1, n_trials + 1)
-    timings["final"] = time.perf_counter() - t1
+    timer.lap("final")
 
     # 3. refinement, and the choice among the final pose and the voting trials' poses
     status, nit = "converged", 0
     if refine:
-        t1 = time.perf_counter()
-        normals = estimate_normals(dst, n_neighbors)
-        n_keep = max(6, int(np.ceil(trim * len(src))))
-        best = None
-        for start in [transform, *trial_poses]:
-            t, prs, it, ok = refine_point_to_plane(
-                src, dst, start, trim=trim, max_iter=max_iter, tol=tol, tree=tree,
-                normals=normals,
-            )  # fmt: skip
-            d = np.sort(tree.query(apply_transform(t, src))[0])[:n_keep]
-            score = float(np.mean(d**2))
-            if best is None or score < best[0] - 1e-15:
-                best = (score, t, prs, it, ok)
-            if score <= (0.5 * spacing) ** 2:
-                break  # the final pose is good: no need to look at the trials
-        _, transform, pairs, nit, ok = best  # type: ignore[misc]
-        status = "converged" if ok else "max_iter"
-        timings["refine"] = time.perf_counter() - t1
+        transform, pairs, nit, ok = _refine(
+            src, dst, tree, [transform, *trial_poses], spacing, trim, n_neighbors, max_iter, tol
+        )
+        status = "converged" if ok else "iteration_limit"
+        timer.lap("refine")
     inliers, rmse = correspondence_metrics(src, dst, transform, pairs, inlier_threshold)
-    timings["total"] = time.perf_counter() - t0
+    stage_times = timer.times
+    stage_times["total"] = time.perf_counter() - t0
     return RegistrationResult(
         transform=transform,
         correspondences=pairs,
@@ -361,10 +318,111 @@ def register_rigid3d(
         status=status,
         success=status == "converged",
         message=(
-            f"{status}: {n_lps} LPs ({n_trials} voting trials + final problem), "
+            f"{status}: {problem.n_lps} LPs ({n_trials} voting trials + final problem), "
             f"{nit} refinement iterations, {int(inliers.sum())} inliers"
         ),
-        timings=timings,
-        n_lps=n_lps,
+        stage_times=stage_times,
+        n_lps=problem.n_lps,
         method="globalmatch-rigid3d",
     )
+
+
+class _SampledProblem:
+    """The linear problem of a draw ``(ix, jy)`` of source and target points: its support is
+    widened until it holds ``k`` pairs; counts the LPs solved."""
+
+    def __init__(
+        self,
+        src: NDArray[np.float64],
+        dst: NDArray[np.float64],
+        k: int,
+        spacing: float,
+        max_disparity: float | None,
+        support_fraction: float,
+        n_refine: int,
+        n_threads: int | None,
+    ) -> None:
+        self.src, self.dst, self.k, self.spacing = src, dst, k, spacing
+        self.max_disparity, self.support_fraction = max_disparity, support_fraction
+        self.n_refine, self.n_threads = n_refine, n_threads
+        self.n_lps = 0
+
+    def __call__(
+        self, ix: NDArray[np.int64], jy: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        x, y = self.src[ix], self.dst[jy]
+        delta = self.max_disparity
+        while True:
+            rows, cols, used = radial_support(
+                x, y, max_disparity=delta, support_fraction=self.support_fraction
+            )
+            try:
+                t, pairs, _, n = solve_rigid_lp(
+                    x, y, rows, cols, self.k, n_refine=self.n_refine, n_threads=self.n_threads
+                )
+                break
+            except InfeasibleError:
+                delta = 2.0 * used if used > 0 else self.spacing
+        self.n_lps += n
+        return t, np.column_stack([ix[pairs[:, 0]], jy[pairs[:, 1]]])
+
+
+def _vote(
+    problem: _SampledProblem,
+    gen: np.random.Generator,
+    p1: int,
+    p2: int,
+    n_trials: int,
+    vote_distance: float | None,
+    callback: Callable[[int, int], None] | None,
+) -> tuple[NDArray[np.int64], list[NDArray[np.float64]]]:
+    """Solve ``n_trials`` random draws; a source point gets a vote when its match lies within
+    ``vote_distance`` under the draw's pose. Returns the votes and the poses."""
+    src, dst = problem.src, problem.dst
+    votes = np.zeros(len(src), dtype=np.int64)
+    poses = []
+    for _ in range(n_trials):
+        ix = np.sort(gen.choice(len(src), p1, replace=False))
+        jy = np.sort(gen.choice(len(dst), p2, replace=False))
+        t, pairs = problem(ix, jy)
+        poses.append(t)
+        if callback is not None:
+            callback(len(poses), n_trials + 1)
+        vd = vote_distance
+        if vd is None:
+            vd = 2.0 * float(np.median(cKDTree(dst[jy]).query(dst[jy], k=2)[0][:, 1]))
+        res = np.linalg.norm(apply_transform(t, src[pairs[:, 0]]) - dst[pairs[:, 1]], axis=1)
+        np.add.at(votes, pairs[res <= vd, 0], 1)
+    return votes, poses
+
+
+def _refine(
+    src: NDArray[np.float64],
+    dst: NDArray[np.float64],
+    tree: cKDTree,
+    starts: list[NDArray[np.float64]],
+    spacing: float,
+    trim: float,
+    n_neighbors: int,
+    max_iter: int,
+    tol: float,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], int, bool]:
+    """Trimmed point-to-plane ICP from the first start, then from the others until one leaves
+    a trimmed mean squared distance of at most ``(spacing / 2)^2``; the best one is kept.
+    Returns its pose, pairs, iterations and whether it converged."""
+    normals = estimate_normals(dst, n_neighbors)
+    n_keep = max(6, int(np.ceil(trim * len(src))))
+    best = None
+    for start in starts:
+        t, prs, it, ok = refine_point_to_plane(
+            src, dst, start, trim=trim, max_iter=max_iter, tol=tol, tree=tree, normals=normals
+        )
+        d = np.sort(tree.query(apply_transform(t, src))[0])[:n_keep]
+        score = float(np.mean(d**2))
+        if best is None or score < best[0] - 1e-15:
+            best = (score, t, prs, it, ok)
+        if score <= (0.5 * spacing) ** 2:
+            break  # the final pose is good: no need to look at the trials
+    if best is None:  # pragma: no cover - the final pose is always a start
+        raise ValueError("`starts` must hold at least one pose")
+    return best[1], best[2], best[3], best[4]

@@ -3,6 +3,7 @@
 - :func:`solve_assignment`: k-cardinality, row-complete or free linear assignment on a sparse
   support, with its LP certificate and the optimal cost for every number of pairs.
 - :func:`solve_assignment_batch`: many problems on one shared support, in parallel threads.
+- :class:`Support`: which pairs are allowed at all, taken by every solver.
 - :class:`SparseCost`: a cost given only on its support (COO triplets).
 - :class:`AssignmentResult`: what :func:`solve_assignment` returns.
 - :func:`k_best_assignments`: the n best distinct matchings in order (Murty), a
@@ -16,16 +17,12 @@
 
 from globalmatch.solvers.assignment import AssignmentResult, SparseCost, solve_assignment
 from globalmatch.solvers.batch import solve_assignment_batch
+from globalmatch.solvers.c2 import minimize_c2
+from globalmatch.solvers.concave import ConcaveProblem, concavify
 from globalmatch.solvers.kbest import KBestResult, k_best_assignments
-from globalmatch.solvers.quadratic import (
-    Block,
-    ConcaveProblem,
-    QuadraticProblem,
-    QuadraticResult,
-    concavify,
-    minimize_c2,
-    solve_quadratic,
-)
+from globalmatch.solvers.quadratic import QuadraticResult, solve_quadratic
+from globalmatch.solvers.quadratic_problem import Block, QuadraticProblem
+from globalmatch.solvers.sparsity import Support
 from globalmatch.solvers.trinocular import TrinocularProblem, TrinocularResult, solve_trinocular
 
 __all__ = [
@@ -36,6 +33,7 @@ __all__ = [
     "QuadraticProblem",
     "QuadraticResult",
     "SparseCost",
+    "Support",
     "TrinocularProblem",
     "TrinocularResult",
     "concavify",

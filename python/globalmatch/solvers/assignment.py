@@ -8,12 +8,15 @@ solving itself happens in Rust (``globalmatch._core``).
 from __future__ import annotations
 
 import dataclasses
+import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
+from globalmatch.solvers.outcome import Status
+from globalmatch.solvers.sparsity import Support
 
 try:
     from globalmatch import _core
@@ -158,8 +161,8 @@ class AssignmentResult:
         The matched pairs ``(row_ind[t], col_ind[t])``, sorted by row.
     cost : float
         Sum of the cost values of the matched pairs.
-    status : str
-        ``"optimal"``.
+    status : Status
+        ``"optimal"`` (the solver has no limits).
     success : bool
         True when ``status == "optimal"``.
     message : str
@@ -180,12 +183,15 @@ class AssignmentResult:
         The constraint that was solved: ``"k"``, ``"rows"`` or ``"free"``.
     maximize : bool
         Whether the cost was maximised.
+    time : float
+        Seconds in the solver (for :func:`~globalmatch.solve_assignment_batch`: of the whole
+        batch).
     """
 
     row_ind: NDArray[np.int64]
     col_ind: NDArray[np.int64]
     cost: float
-    status: str
+    status: Status
     success: bool
     message: str
     nit: int
@@ -196,6 +202,7 @@ class AssignmentResult:
     curve: NDArray[np.float64] | None
     constraint: str
     maximize: bool
+    time: float = 0.0
 
     def __repr__(self) -> str:
         shape = (int(self.row_dual.shape[0]), int(self.col_dual.shape[0]))
@@ -216,10 +223,12 @@ class AssignmentResult:
         return float(np.sum(self.row_dual) + np.sum(self.col_dual) + self.k * self.k_dual)
 
 
-def _result(out: SolveOutput, constraint: str, maximize: bool) -> AssignmentResult:
+def _result(
+    out: SolveOutput, constraint: str, maximize: bool, seconds: float = 0.0
+) -> AssignmentResult:
     row_ind = np.asarray(out["row_ind"], dtype=np.int64)
     k = int(row_ind.shape[0])
-    status = "optimal"  # the assignment solver has no limits: it always finishes
+    status: Status = "optimal"  # the assignment solver has no limits: it always finishes
     goal = "maximum" if maximize else "minimum"
     return AssignmentResult(
         row_ind=row_ind,
@@ -236,6 +245,7 @@ def _result(out: SolveOutput, constraint: str, maximize: bool) -> AssignmentResu
         curve=None if out["curve"] is None else np.asarray(out["curve"], dtype=np.float64),
         constraint=constraint,
         maximize=maximize,
+        time=seconds,
     )
 
 
@@ -263,7 +273,7 @@ def _empty_result(
 def solve_assignment(
     cost: ArrayLike | SparseCost | Any,
     *,
-    support: ArrayLike | None = None,
+    support: Support | ArrayLike | None = None,
     k: int | None = None,
     constraint: _v.Constraint = "k",
     maximize: bool = False,
@@ -292,9 +302,11 @@ def solve_assignment(
         unless ``support`` says otherwise. A scipy.sparse matrix or array of any format: its
         stored entries, explicit zeros included, are the support (it is never densified). A
         :class:`SparseCost`: its triplets are the support. Support values must be finite.
-    support : array_like of bool, shape (n_rows, n_cols), optional
-        Only with a dense ``cost``: True where a pair is allowed. Default: every pair. Entries
-        of ``cost`` outside the support are not read (they may be NaN or inf).
+    support : Support, or array_like of bool of shape (n_rows, n_cols), optional
+        Only with a dense ``cost``: the pairs allowed, as a :class:`~globalmatch.Support` of
+        the shape of ``cost`` (only its entries are read) or a boolean mask (True where a pair
+        is allowed). Default: every pair. Entries of ``cost`` outside the support are not read
+        (they may be NaN or inf).
     k : int, optional
         Only with ``constraint="k"``: the number of pairs, ``0 <= k <= min(n_rows, n_cols)``.
         Default: the largest number of disjoint pairs the support admits (a maximum-cardinality
@@ -401,6 +413,12 @@ def solve_assignment(
     >>> res = gm.solve_assignment(cost, support=~np.eye(3, dtype=bool))
     >>> res.pairs.tolist(), res.cost
     ([[0, 2], [1, 0], [2, 1]], 7.0)
+
+    The same with the allowed pairs given as a :class:`~globalmatch.Support`:
+
+    >>> band = gm.Support((3, 3), rows=[0, 1, 1, 2], cols=[1, 0, 2, 2])
+    >>> gm.solve_assignment(cost, support=band).pairs.tolist()
+    [[0, 1], [1, 0], [2, 2]]
     """
     constraint = _v.check_constraint(constraint)
     maximize = _v.check_bool(maximize, "maximize")
@@ -415,6 +433,11 @@ def solve_assignment(
         return _solve_sparse(cost, k, constraint, maximize, curve)
 
     dense = _v.as_dense_cost(cost, "cost")
+    if isinstance(support, Support):
+        _v.as_support(support, dense.shape, "support")
+        values = dense[support.rows, support.cols]
+        on_support = SparseCost(support.shape, support.rows, support.cols, values)
+        return _solve_sparse(on_support, k, constraint, maximize, curve)
     mask = None if support is None else _v.as_support_mask(support, dense.shape, "support")
     shape = (int(dense.shape[0]), int(dense.shape[1]))
     _v.check_rows_fit(constraint, shape)
@@ -422,8 +445,9 @@ def solve_assignment(
     if 0 in shape:
         return _empty_result(shape, constraint, maximize, curve)
     # Finiteness on the support is checked in Rust while the graph is built (one pass).
+    tic = time.perf_counter()
     out = _core.solve_dense(dense, mask, mode=constraint, k=k, maximize=maximize, curve=curve)
-    return _result(out, constraint, maximize)
+    return _result(out, constraint, maximize, time.perf_counter() - tic)
 
 
 def _solve_sparse(
@@ -451,11 +475,12 @@ def _solve_sparse(
         return _empty_result(shape, constraint, maximize, curve)
 
     options = {"mode": constraint, "k": k_checked, "maximize": maximize, "curve": curve}
+    tic = time.perf_counter()
     if csr is None:
         out = _core.solve_coo(shape[0], shape[1], rows, cols, values, **options)
     else:
         out = _core.solve_csr(shape[0], shape[1], indptr, cols, values, **options)
-    return _result(out, constraint, maximize)
+    return _result(out, constraint, maximize, time.perf_counter() - tic)
 
 
 def _sparse_shape(matrix: Any) -> tuple[int, int]:

@@ -6,6 +6,7 @@ The public entry point is :func:`solve_assignment_batch`. The problems are solve
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -13,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
 from globalmatch.solvers.assignment import AssignmentResult, _empty_result, _result
+from globalmatch.solvers.sparsity import Support
 
 try:
     from globalmatch import _core
@@ -43,11 +45,22 @@ def _pattern(
             rows = np.repeat(np.arange(n_shape[0], dtype=np.int64), n_shape[1])
             cols = np.tile(np.arange(n_shape[1], dtype=np.int64), n_shape[0])
             return n_shape, rows, cols, dense
+        if isinstance(support, Support):
+            _v.as_support(support, n_shape, "support")
+            flat = support.rows * n_shape[1] + support.cols
+            return n_shape, support.rows, support.cols, np.ascontiguousarray(dense[:, flat])
         mask = _v.as_support_mask(support, n_shape, "support")
         r, c = np.nonzero(mask)
         values = np.ascontiguousarray(dense[:, mask.ravel()])
         return n_shape, r.astype(np.int64), c.astype(np.int64), values
     if arr.ndim == 2:
+        if isinstance(support, Support):
+            if shape is not None and _v.as_shape(shape, "shape") != support.shape:
+                raise ValueError(
+                    f"`shape` must be the shape of `support` {support.shape}, got {shape}"
+                )
+            values = _v.as_batch_values(arr, support.nnz, "costs")
+            return support.shape, support.rows, support.cols, values
         if shape is None or support is None:
             raise TypeError(
                 "a 2-D `costs` holds values on a support: pass `support=(rows, cols)` and "
@@ -103,9 +116,11 @@ def solve_assignment_batch(
     costs : array_like of float, shape (B, n_rows, n_cols) or (B, m)
         Dense costs (every pair in the support unless ``support`` is a boolean mask), or one
         value per support pair for each problem, with ``support=(rows, cols)`` and ``shape``.
-    support : bool array of shape (n_rows, n_cols), or (rows, cols) pair of int arrays
-        The shared support: a mask with 3-D ``costs``, index pairs (any order, unique) with
-        2-D ``costs``. Cells of a dense ``costs`` outside a mask are not read.
+    support : Support, bool array of shape (n_rows, n_cols), or (rows, cols) pair of int arrays
+        The shared support. A :class:`~globalmatch.Support` with either ``costs`` (2-D: one
+        value per support pair, in the support's order; ``shape`` is the support's). A mask
+        with 3-D ``costs``, index pairs (any order, unique) with 2-D ``costs``. Cells of a
+        dense ``costs`` outside the support are not read.
     shape : (int, int), optional
         ``(n_rows, n_cols)``, only (and always) with 2-D ``costs``.
     k, constraint, maximize, curve
@@ -171,6 +186,7 @@ def solve_assignment_batch(
     indptr = np.zeros(n_shape[0] + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n_shape[0]), out=indptr[1:])
     cols = np.ascontiguousarray(cols, dtype=np.int64)
+    tic = time.perf_counter()
     outs = _core.solve_csr_batch(
         n_shape[0],
         n_shape[1],
@@ -183,4 +199,5 @@ def solve_assignment_batch(
         curve=curve,
         n_threads=n_threads,
     )
-    return [_result(out, constraint, maximize) for out in outs]
+    seconds = time.perf_counter() - tic
+    return [_result(out, constraint, maximize, seconds) for out in outs]

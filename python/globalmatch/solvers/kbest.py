@@ -7,6 +7,7 @@ ranking itself runs in Rust (``globalmatch._core.k_best_coo``).
 from __future__ import annotations
 
 import dataclasses
+import time
 from typing import Any
 
 import numpy as np
@@ -14,7 +15,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
+from globalmatch._deprecation import warn_renamed
 from globalmatch.solvers.assignment import SparseCost
+from globalmatch.solvers.outcome import Status, pairs_array
+from globalmatch.solvers.sparsity import Support
 
 __all__ = ["KBestResult", "k_best_assignments"]
 
@@ -35,6 +39,12 @@ class KBestResult:
         Whether the costs were maximised.
     complete : bool
         True when fewer matchings than asked exist and all of them were returned.
+    status : Status
+        ``"optimal"``: the ranking is exact.
+    success : bool
+        ``status == "optimal"``.
+    time : float
+        Seconds in the solver.
     """
 
     costs: NDArray[np.float64]
@@ -43,6 +53,9 @@ class KBestResult:
     constraint: str
     maximize: bool
     complete: bool
+    status: Status = "optimal"
+    success: bool = True
+    time: float = 0.0
 
     def __len__(self) -> int:
         return int(self.costs.shape[0])
@@ -54,12 +67,29 @@ class KBestResult:
             f"maximize={self.maximize}, complete={self.complete})"
         )
 
-    def pairs(self, t: int) -> NDArray[np.int64]:
-        """The pairs of matching ``t`` as a ``(k, 2)`` int64 array of ``(row, col)``."""
-        return np.column_stack((self.row_ind[t], self.col_ind[t])).astype(np.int64, copy=False)
+    @property
+    def pairs(self) -> _PairsPerSolution:
+        """The pairs of every matching: ``pairs[t]`` is a ``(k_t, 2)`` int64 array of
+        ``(row, col)``. (Calling it, ``pairs(t)``, is deprecated: index it.)"""
+        return _PairsPerSolution(pairs_array(r, c) for r, c in zip(self.row_ind, self.col_ind))
+
+
+class _PairsPerSolution(tuple):  # type: ignore[type-arg]
+    """A tuple of ``(k_t, 2)`` pair arrays; calling it (the old method) is deprecated."""
+
+    def __call__(self, t: int) -> NDArray[np.int64]:
+        warn_renamed("KBestResult.pairs(t)", "KBestResult.pairs[t]")
+        return self[t]  # type: ignore[no-any-return]
 
 
 def _as_coo(cost: Any, support: Any) -> SparseCost:
+    if isinstance(support, Support) and not (
+        isinstance(cost, SparseCost) or _v.is_scipy_sparse(cost)
+    ):
+        dense = _v.as_dense_cost(cost, "cost")
+        _v.as_support(support, dense.shape, "support")
+        values = dense[support.rows, support.cols]
+        return SparseCost(support.shape, support.rows, support.cols, values)
     if isinstance(cost, SparseCost):
         if support is not None:
             raise TypeError("`support` is only accepted with a dense `cost`, got a SparseCost")
@@ -147,7 +177,7 @@ def k_best_assignments(
     >>> res = gm.k_best_assignments(cost, 3, constraint="rows")
     >>> res.costs.tolist(), res.complete
     ([5.0, 6.0], True)
-    >>> res.pairs(0).tolist()
+    >>> res.pairs[0].tolist()
     [[0, 1], [1, 0]]
     >>> gm.k_best_assignments(cost, 4, constraint="free").costs.tolist()
     [0.0, 1.0, 2.0, 3.0]
@@ -158,6 +188,7 @@ def k_best_assignments(
     sc = _as_coo(cost, support)
     _v.check_rows_fit(constraint, sc.shape)
     k_checked = _v.check_k(k, constraint, sc.shape)
+    tic = time.perf_counter()
     out = _core.k_best_coo(
         sc.shape[0],
         sc.shape[1],
@@ -169,6 +200,7 @@ def k_best_assignments(
         k=k_checked,
         maximize=maximize,
     )
+    seconds = time.perf_counter() - tic
     ptr = np.asarray(out["indptr"], dtype=np.int64)
     rows = np.asarray(out["row_ind"], dtype=np.int64)
     cols = np.asarray(out["col_ind"], dtype=np.int64)
@@ -182,4 +214,7 @@ def k_best_assignments(
         constraint=constraint,
         maximize=maximize,
         complete=len(costs) < n,
+        status="optimal",
+        success=True,
+        time=seconds,
     )

@@ -23,7 +23,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
-from globalmatch.solvers.quadratic import _outcome, _readonly
+from globalmatch._deprecation import renamed
+from globalmatch.solvers.outcome import Status, gap_and_message, pairs_array
+from globalmatch.solvers.outcome import readonly as _readonly
 
 __all__ = [
     "TrinocularProblem",
@@ -103,11 +105,11 @@ class TrinocularProblem:
     ----------
     shape : (n1, n2, n3)
         Point counts of the views.
-    pairs12 : (rows, cols)
-        Support of views 1-2: unique pairs ``(a, b)``.
+    pairs12 : Support or (rows, cols)
+        Support of views 1-2: unique pairs ``(a, b)`` (a Support is in its sorted order).
     cost12 : array_like of float, shape (m12,)
         Cost of each pair of ``pairs12`` (negative: the pair is worth selecting on its own).
-    pairs23 : (rows, cols)
+    pairs23 : Support or (rows, cols)
         Support of views 2-3: unique pairs ``(b, c)``.
     cost23 : array_like of float, shape (m23,)
     triplets : (e, f)
@@ -220,7 +222,7 @@ class TrinocularProblem:
         >>> TrinocularProblem.load(path)
         TrinocularProblem(shape=(1, 1, 1), n_pairs12=1, n_pairs23=1, n_triplets=1)
         """
-        from globalmatch.solvers.quadratic import _write_problem_file
+        from globalmatch.solvers.problem_file import write_problem_file
 
         names = ("rows12", "cols12", "rows23", "cols23", "triplets12", "triplets23")
         pairs = (*self.pairs12, *self.pairs23, *self.triplets)
@@ -232,7 +234,7 @@ class TrinocularProblem:
             cost23=np.asarray(self.cost23),
             triplet_cost=np.asarray(self.triplet_cost),
         )
-        _write_problem_file(path, arrays)
+        write_problem_file(path, arrays)
 
     @classmethod
     def load(cls, path: Any) -> TrinocularProblem:
@@ -243,10 +245,10 @@ class TrinocularProblem:
         ValueError
             Not a trinocular problem file, or one of another format version.
         """
-        from globalmatch.solvers.quadratic import _read_problem_file
+        from globalmatch.solvers.problem_file import read_problem_file
 
         keys = ("kind", "shape", "rows12", "cols12", "cost12", "rows23", "cols23", "cost23")
-        d = _read_problem_file(path, (*keys, "triplets12", "triplets23", "triplet_cost"))
+        d = read_problem_file(path, (*keys, "triplets12", "triplets23", "triplet_cost"))
         if str(d["kind"][0]) != "trinocular":
             raise ValueError(f"`path` {path} holds a {d['kind'][0]} problem, not a trinocular one")
         return cls(
@@ -267,7 +269,7 @@ class TrinocularProblem:
         """
         import scipy.sparse as sp
 
-        from globalmatch.solvers.quadratic import Block, QuadraticProblem
+        from globalmatch.solvers.quadratic_problem import Block, QuadraticProblem
 
         n1, n2, n3 = self.shape
         m1, m2 = len(self.cost12), len(self.cost23)
@@ -289,8 +291,12 @@ class TrinocularResult:
 
     Attributes
     ----------
-    x, y : ndarray of int64
-        Selected positions in ``pairs12`` and ``pairs23``, increasing.
+    index12, index23 : ndarray of int64
+        Selected positions in the problem's ``pairs12`` and ``pairs23``, increasing (``x``
+        and ``y``, their old names, are deprecated).
+    pairs : tuple of 2 ndarray of int64
+        ``(pairs12, pairs23)``: the matching of each block, as for
+        :class:`~globalmatch.QuadraticResult` (property; ``row_ind``, ``col_ind`` likewise).
     pairs12 : ndarray of int64, shape (k12, 2)
         Matched ``(a, b)`` of views 1-2, sorted by ``a``.
     pairs23 : ndarray of int64, shape (k23, 2)
@@ -302,7 +308,7 @@ class TrinocularResult:
         A proven lower bound on the global minimum.
     gap : float
         ``(objective - lower_bound) / max(1, |objective|)``.
-    status : str
+    status : Status
         ``"optimal"``, ``"time_limit"``, ``"node_limit"`` or ``"interrupted"``.
     success : bool
         ``status == "optimal"``.
@@ -317,21 +323,39 @@ class TrinocularResult:
     message : str
     """
 
-    x: NDArray[np.int64]
-    y: NDArray[np.int64]
+    index12: NDArray[np.int64]
+    index23: NDArray[np.int64]
     pairs12: NDArray[np.int64]
     pairs23: NDArray[np.int64]
     triplets: NDArray[np.int64]
     objective: float
     lower_bound: float
     gap: float
-    status: str
+    status: Status
     success: bool
     nodes: int
     root_bound: float
     iterations: int
     time: float
     message: str
+
+    x = renamed("TrinocularResult", "x", "index12")
+    y = renamed("TrinocularResult", "y", "index23")
+
+    @property
+    def pairs(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """``(pairs12, pairs23)``."""
+        return (self.pairs12, self.pairs23)
+
+    @property
+    def row_ind(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The matched rows of each block: ``(pairs12[:, 0], pairs23[:, 0])``."""
+        return (self.pairs12[:, 0], self.pairs23[:, 0])
+
+    @property
+    def col_ind(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The matched columns of each block: ``(pairs12[:, 1], pairs23[:, 1])``."""
+        return (self.pairs12[:, 1], self.pairs23[:, 1])
 
     def __repr__(self) -> str:
         return (
@@ -420,8 +444,8 @@ def solve_trinocular(
     )
     x = np.asarray(out["x"], dtype=np.int64)
     y = np.asarray(out["y"], dtype=np.int64)
-    p12 = np.column_stack((r12[x], c12[x])).astype(np.int64).reshape(-1, 2)
-    p23 = np.column_stack((r23[y], c23[y])).astype(np.int64).reshape(-1, 2)
+    p12 = pairs_array(r12[x], c12[x])
+    p23 = pairs_array(r23[y], c23[y])
     p12 = p12[np.argsort(p12[:, 0], kind="stable")]
     p23 = p23[np.argsort(p23[:, 0], kind="stable")]
     c_of_b = np.full(problem.shape[1], -1, dtype=np.int64)
@@ -430,11 +454,11 @@ def solve_trinocular(
     triplets = np.column_stack((p12[chained], c_of_b[p12[chained, 1]])).astype(np.int64)
     objective = float(out["objective"])
     lower = float(out["lower_bound"])
-    status = str(out["status"])
-    gap, message = _outcome(status, objective, lower, "matching")
+    status: Status = out["status"]
+    gap, message = gap_and_message(status, objective, lower, "matching")
     return TrinocularResult(
-        x=_readonly(x),
-        y=_readonly(y),
+        index12=_readonly(x),
+        index23=_readonly(y),
         pairs12=_readonly(p12),
         pairs23=_readonly(p23),
         triplets=_readonly(triplets.reshape(-1, 3)),

@@ -32,35 +32,8 @@ use super::lap::Hungarian;
 use super::problem::{LinearVertex, QuadraticProblem, FORBIDDEN, FORCED, FREE};
 use super::reform::reformulate;
 use super::warm::{child_bounds, InnerStates};
-use crate::error::Result;
-
-/// How a solve ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Status {
-    /// The gap is closed: the objective is the global minimum (within the tolerance).
-    Optimal,
-    /// The time limit was reached first.
-    TimeLimit,
-    /// The node limit was reached first.
-    NodeLimit,
-    /// The caller's interrupt check asked to stop.
-    Interrupted,
-    /// A heuristic finished without a certificate (Frank-Wolfe).
-    Heuristic,
-}
-
-impl Status {
-    /// The lowercase name used by the Python API.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Status::Optimal => "optimal",
-            Status::TimeLimit => "time_limit",
-            Status::NodeLimit => "node_limit",
-            Status::Interrupted => "interrupted",
-            Status::Heuristic => "heuristic",
-        }
-    }
-}
+use crate::error::{Error, Result};
+pub use crate::status::Status;
 
 /// Options of [`branch_and_bound`].
 #[derive(Debug, Clone)]
@@ -437,13 +410,14 @@ fn branching(p: &QuadraticProblem, state: &[u8], bound: &Bound, cutoff: f64) -> 
 /// Solves the problem to proven optimality (or to a limit) by best-first branch-and-bound.
 ///
 /// # Errors
-/// Only internal errors of the linear solver.
+/// Only [`Error::Internal`] (a failed linear solve on the validated problem).
 pub fn branch_and_bound(
     p: &QuadraticProblem,
     opts: &BnbOptions,
     stop: &Stopper<'_>,
 ) -> Result<QuadraticSolution> {
     with_reformulation(p, opts, stop, search)
+        .map_err(|e| Error::from_validated("branch_and_bound", e))
 }
 
 /// An exact search: problem, options, stop flag, optional starting incumbent.

@@ -140,6 +140,7 @@ impl QuadraticProblem {
                         message: format!("(block {b}) {message}"),
                     })
                 }
+                Err(other) => return Err(other),
             };
             let mut row_pairs: Vec<usize> = (0..blk.rows.len()).collect();
             row_pairs.sort_unstable_by_key(|&e| (blk.rows[e], blk.cols[e]));
@@ -494,9 +495,9 @@ impl QuadraticProblem {
             match blk.index.get(&(i, j)) {
                 Some(&e) => chosen.push(off + e),
                 None => {
-                    return Err(Error::invalid(
-                        "blocks",
-                        "internal: pair outside the support",
+                    return Err(Error::internal(
+                        "linear vertex",
+                        "the linear solver returned a pair outside the support",
                     ))
                 }
             }

@@ -18,7 +18,7 @@ use super::bnb::{gl_bound, incumbent, with_reformulation, BnbOptions, QuadraticS
 use super::frank_wolfe::{frank_wolfe, FwOptions, Stopper};
 use super::problem::{QuadraticProblem, FREE};
 use crate::assign::{Constraint, KBest, Options, RankedMatching};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::graph::CsrCost;
 
 /// A lazily extended, cached ranking of one block's matchings by `l`.
@@ -54,13 +54,13 @@ min_first_order!(Tuple, key, seq);
 /// `opts.node_limit` bounds the number of vertices ranked.
 ///
 /// # Errors
-/// Only internal errors of the linear solver.
+/// Only [`Error::Internal`] (a failed linear solve on the validated problem).
 pub fn ranking(
     p: &QuadraticProblem,
     opts: &BnbOptions,
     stop: &Stopper<'_>,
 ) -> Result<QuadraticSolution> {
-    with_reformulation(p, opts, stop, rank)
+    with_reformulation(p, opts, stop, rank).map_err(|e| Error::from_validated("ranking", e))
 }
 
 fn rank(

@@ -813,7 +813,7 @@ impl Search<'_> {
             mu = next;
         }
         // `best` is set after the first iteration.
-        best.ok_or_else(|| Error::invalid("trinocular", "no subgradient step was taken"))
+        best.ok_or_else(|| Error::internal("trinocular", "no subgradient step was taken"))
     }
 }
 
@@ -910,12 +910,8 @@ pub fn solve_trinocular(
         }
         // A relaxed solution that is not exact uses some point twice, or leaves one with a
         // positive multiplier unused: there is always a point to branch on.
-        let a = branch_point(p, &nb, &state).ok_or_else(|| {
-            Error::invalid(
-                "trinocular",
-                "internal error: no branching point at an open node",
-            )
-        })?;
+        let a = branch_point(p, &nb, &state)
+            .ok_or_else(|| Error::internal("trinocular", "no branching point at an open node"))?;
         let pairs = &p.xa[p.xa_start[a]..p.xa_start[a + 1]];
         let mut children: Vec<Decision> = pairs
             .iter()

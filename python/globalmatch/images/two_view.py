@@ -31,7 +31,6 @@ Fig. 13 in one run.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -39,15 +38,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
+from globalmatch._deprecation import renamed
+from globalmatch._stages import StageTimer
+from globalmatch.solvers.outcome import Matching, Status
+from globalmatch.solvers.sparsity import Support
 
 __all__ = [
     "MatchResult",
     "Selection",
-    "SequenceMatches",
     "build_support",
     "choose_k",
     "match_images",
-    "match_sequence",
     "select_matches",
 ]
 
@@ -57,13 +58,14 @@ KRule = Literal["auto", "knee", "max"]
 
 
 @dataclass(frozen=True, repr=False)
-class Selection:
+class Selection(Matching):
     """The optimal matching over a scored support, and how its size was chosen.
 
     Attributes
     ----------
-    rows, cols : (K,) int64
-        Matched pairs, sorted by row.
+    row_ind, col_ind : (K,) int64
+        Matched pairs, sorted by row (``pairs`` gives them as ``(K, 2)``; ``rows`` and
+        ``cols``, the old names, are deprecated).
     scores : (K,) float64
         Score of each matched pair.
     k : int
@@ -74,21 +76,35 @@ class Selection:
         ``curve[t]`` is the optimal total score with exactly ``t`` pairs, for ``t = 0..T``
         (``T >= K``; ``T`` is the largest ``k`` the solve reached).
     status, message : str
-        From the solver (``"optimal"``).
+        From the solver (``"optimal"``); ``success`` is ``status == "optimal"``.
     assignment : AssignmentResult
-        The solver's result, with its LP certificate (``row_dual``, ``col_dual``, ``k_dual``).
-        With ``k="auto"`` it is the result of the free problem on the shifted scores.
+        The solver's result, with its LP certificate (``row_dual``, ``col_dual``, ``k_dual``)
+        and its ``time``. With ``k="auto"`` it is the result of the free problem on the
+        shifted scores.
     """
 
-    rows: IntArray
-    cols: IntArray
+    row_ind: IntArray
+    col_ind: IntArray
     scores: FloatArray
     k: int
     rule: str
     curve: FloatArray | None
-    status: str
+    status: Status
     message: str
     assignment: Any
+
+    rows = renamed("Selection", "rows", "row_ind")
+    cols = renamed("Selection", "cols", "col_ind")
+
+    @property
+    def success(self) -> bool:
+        """``status == "optimal"``."""
+        return self.status == "optimal"
+
+    @property
+    def time(self) -> float:
+        """Seconds in the solver (its last solve)."""
+        return float(self.assignment.time)
 
     def __repr__(self) -> str:
         return f"Selection(k={self.k}, rule={self.rule!r}, status={self.status!r})"
@@ -154,9 +170,9 @@ def _lookup(rows: IntArray, cols: IntArray, n2: int, qi: IntArray, qj: IntArray)
 
 def select_matches(
     scores,
-    rows,
-    cols,
-    shape: tuple[int, int],
+    support,
+    cols=None,
+    shape: tuple[int, int] | None = None,
     *,
     k: int | KRule = "auto",
     threshold: float = 0.8,
@@ -168,11 +184,15 @@ def select_matches(
     Parameters
     ----------
     scores : (m,) array_like of float
-        Score of each support pair (e.g. :func:`globalmatch.costs.patch_correlation`).
-    rows, cols : (m,) array_like of int
-        The support (e.g. from :mod:`globalmatch.support`), no duplicates.
-    shape : (int, int)
-        ``(n1, n2)``, the number of points in each view.
+        Score of each support pair (e.g. :func:`globalmatch.images.costs.patch_correlation`),
+        in the order of the support.
+    support : Support, or (m,) array_like of int
+        The support (e.g. from :mod:`globalmatch.images.support`). Or, with ``cols`` and
+        ``shape``, its rows: the support as index arrays (any order, no duplicates).
+    cols : (m,) array_like of int, optional
+        The support's columns, only when ``support`` holds its rows.
+    shape : (int, int), optional
+        ``(n1, n2)``, the number of points in each view, only when ``support`` holds rows.
     k : int or {"auto", "knee", "max"}, default "auto"
         Number of matches, or the rule that picks it (module docstring).
     threshold : float, default 0.8
@@ -198,20 +218,20 @@ def select_matches(
 
     Examples
     --------
-    >>> sel = select_matches([0.9, 0.85, 0.3, 0.95], [0, 0, 1, 1], [0, 1, 0, 1], (2, 2))
-    >>> sel.k, sel.rows.tolist(), sel.cols.tolist()
-    (2, [0, 1], [0, 1])
-    >>> select_matches([0.9, 0.85, 0.3, 0.95], [0, 0, 1, 1], [0, 1, 0, 1], (2, 2), k=1).cols.tolist()
-    [1]
+    >>> from globalmatch import Support
+    >>> support = Support((2, 2), rows=[0, 0, 1, 1], cols=[0, 1, 0, 1])
+    >>> sel = select_matches([0.9, 0.85, 0.3, 0.95], support)
+    >>> sel.k, sel.pairs.tolist()
+    (2, [[0, 0], [1, 1]])
+    >>> select_matches([0.9, 0.85, 0.3, 0.95], [0, 0, 1, 1], [0, 1, 0, 1], (2, 2), k=1).col_ind
+    array([1])
     """
     from globalmatch import SparseCost, solve_assignment
 
     maximize = _v.check_bool(maximize, "maximize")
     want_curve = _v.check_bool(curve, "curve")
-    shape = _v.as_shape(shape)
+    shape, r, c = _support_arrays(support, cols, shape)
     s = _v.as_value_array(scores, "scores")
-    r = _v.as_index_array(rows, "rows")
-    c = _v.as_index_array(cols, "cols")
     if isinstance(k, str):
         if k not in ("auto", "knee", "max"):
             raise ValueError(f"`k` must be an int or one of 'auto', 'knee', 'max', got {k!r}")
@@ -257,11 +277,38 @@ def select_matches(
     mi = np.asarray(res.row_ind, dtype=np.int64)
     mj = np.asarray(res.col_ind, dtype=np.int64)
     ms = s[_lookup(r, c, shape[1], mi, mj)] if mi.size else np.empty(0)
-    return Selection(mi, mj, ms, int(mi.size), rule, curve, res.status, res.message, res)
+    return Selection(
+        row_ind=mi,
+        col_ind=mj,
+        scores=ms,
+        k=int(mi.size),
+        rule=rule,
+        curve=curve,
+        status=res.status,
+        message=res.message,
+        assignment=res,
+    )
+
+
+def _support_arrays(
+    support: object, cols: object, shape: object
+) -> tuple[tuple[int, int], IntArray, IntArray]:
+    """``shape, rows, cols`` of a Support, or of rows, cols and shape given apart."""
+    if isinstance(support, Support):
+        if cols is not None or shape is not None:
+            raise TypeError("`cols` and `shape` must be left out when `support` is a Support")
+        return support.shape, support.rows, support.cols
+    if cols is None or shape is None:
+        raise TypeError(
+            "`support` must be a Support, or the support's rows with `cols` and `shape`, got "
+            f"{type(support).__name__} without `cols` and `shape`"
+        )
+    n_shape = _v.as_shape(shape)
+    return n_shape, _v.as_index_array(support, "rows"), _v.as_index_array(cols, "cols")
 
 
 @dataclass(frozen=True, repr=False)
-class MatchResult:
+class MatchResult(Matching):
     """Matches between two images.
 
     Attributes
@@ -269,21 +316,24 @@ class MatchResult:
     points1, points2 : (n1, 2), (n2, 2) float64
         The features ``(x, y)`` of each image that took part (after dropping border and flat
         patches).
-    rows, cols : (K,) int64
-        Match ``t`` joins ``points1[rows[t]]`` to ``points2[cols[t]]``; sorted by row.
+    row_ind, col_ind : (K,) int64
+        Match ``t`` joins ``points1[row_ind[t]]`` to ``points2[col_ind[t]]``; sorted by row
+        (``pairs`` gives them as ``(K, 2)``; ``rows`` and ``cols``, the old names, are
+        deprecated).
     scores : (K,) float64
         Score of each match: the patch correlation (NCC in ``[-1, 1]``, larger is better) by
         default, the descriptor distance (smaller is better) with SIFT, ORB or given
         descriptors.
     k, rule, curve, status
-        As in :class:`Selection`.
+        As in :class:`Selection`; ``success`` is ``status == "optimal"``.
     n_support : int
         Number of candidate pairs.
-    times : dict
-        Seconds per stage: ``features``, ``support``, ``costs``, ``solve``.
+    stage_times : dict
+        Seconds per stage: ``features``, ``support``, ``costs``, ``solve`` (``times``, the old
+        name, is deprecated).
     selection : Selection
         The full selection, with the solver's certificate.
-    support : (rows, cols) of (m,) int64
+    support : Support
         The candidate pairs, sorted by row then column.
     support_scores : (m,) float64
         The score of every candidate pair (baselines can run on exactly the same input).
@@ -293,19 +343,28 @@ class MatchResult:
 
     points1: FloatArray
     points2: FloatArray
-    rows: IntArray
-    cols: IntArray
+    row_ind: IntArray
+    col_ind: IntArray
     scores: FloatArray
     k: int
     rule: str
     curve: FloatArray | None
-    status: str
+    status: Status
     n_support: int
-    times: dict[str, float] = field(default_factory=dict)
+    stage_times: dict[str, float] = field(default_factory=dict)
     selection: Selection | None = None
-    support: tuple[IntArray, IntArray] | None = None
+    support: Support | None = None
     support_scores: FloatArray | None = None
     maximize: bool = True
+
+    rows = renamed("MatchResult", "rows", "row_ind")
+    cols = renamed("MatchResult", "cols", "col_ind")
+    times = renamed("MatchResult", "times", "stage_times")
+
+    @property
+    def success(self) -> bool:
+        """``status == "optimal"``."""
+        return self.status == "optimal"
 
     def full_curve(self) -> FloatArray:
         """The optimal total score ``v(t)`` for every ``t = 0..k_max`` (one more solve).
@@ -316,16 +375,13 @@ class MatchResult:
         """
         if self.support is None or self.support_scores is None:
             raise ValueError("this result does not hold its support")
-        shape = (len(self.points1), len(self.points2))
-        sel = select_matches(
-            self.support_scores, *self.support, shape, k="max", maximize=self.maximize
-        )
+        sel = select_matches(self.support_scores, self.support, k="max", maximize=self.maximize)
         return np.asarray(sel.curve, dtype=np.float64)
 
     @property
     def matches(self) -> FloatArray:
         """``(K, 4)`` array of ``x1, y1, x2, y2`` rows."""
-        return np.hstack([self.points1[self.rows], self.points2[self.cols]])
+        return np.hstack([self.points1[self.row_ind], self.points2[self.col_ind]])
 
     def __repr__(self) -> str:
         return (
@@ -343,7 +399,7 @@ def _features(
     name: str,
     min_distance: int = 5,
 ) -> FloatArray:
-    from globalmatch.features import detect_corners, detect_edges
+    from globalmatch.images.features import detect_corners, detect_edges
 
     if points is not None:
         return _v.as_points(points, name)
@@ -368,9 +424,9 @@ def build_support(
     min_disparity: float | None = None,
     max_disparity: float | None = None,
     max_pairs: int = 50_000_000,
-) -> tuple[IntArray, IntArray]:
+) -> Support:
     """The support of :func:`match_images` (see there); never dense unless nothing bounds it."""
-    from globalmatch import support as sp
+    from globalmatch.images import support as sp
 
     p1 = _v.as_points(points1, "points1")
     p2 = _v.as_points(points2, "points2")
@@ -390,11 +446,10 @@ def build_support(
             "pairs); bound the displacement with `max_disparity` instead"
         )
     if fundamental is not None:
-        rows, cols = sp.epipolar_band(p1, p2, fundamental, max_distance=band)
-        if max_disparity is not None:
-            near = sp.radius_support(p1, p2, max_disparity)
-            rows, cols = sp.intersect_supports((rows, cols), near, shape=shape)
-        return rows, cols
+        band_support = sp.epipolar_band(p1, p2, fundamental, max_distance=band)
+        if max_disparity is None:
+            return band_support
+        return band_support & sp.radius_support(p1, p2, max_disparity)
     if max_disparity is not None:
         return sp.radius_support(p1, p2, max_disparity)
     if shape[0] * shape[1] > max_pairs:
@@ -402,9 +457,7 @@ def build_support(
             f"no support given for {shape[0]} x {shape[1]} points: pass `fundamental`, "
             "`rectified=True` or `max_disparity` to restrict the candidate pairs"
         )
-    rows = np.repeat(np.arange(shape[0], dtype=np.int64), shape[1])
-    cols = np.tile(np.arange(shape[1], dtype=np.int64), shape[0])
-    return rows, cols
+    return Support.full(shape)
 
 
 def match_images(
@@ -434,10 +487,10 @@ def match_images(
     r"""Globally optimal correlation matches between two images.
 
     1. **Features**: ``n_points`` Shi-Tomasi or Harris corners, or Canny edge points, in each
-       image, spread by bucketing (:mod:`globalmatch.features`), or the given ``points1`` /
+       image, spread by bucketing (:mod:`globalmatch.images.features`), or the given ``points1`` /
        ``points2``; ``patch_size`` square patches normalised to zero mean and unit norm (points
        whose patch leaves the image or is flat are dropped).
-    2. **Support** (:mod:`globalmatch.support`), one of:
+    2. **Support** (:mod:`globalmatch.images.support`), one of:
 
        - ``fundamental=F``: the epipolar band ``dist(x2, F x1) <= band`` (``x2^T F x1 = 0``),
          intersected with ``|x2 - x1| <= max_disparity`` when given;
@@ -481,7 +534,7 @@ def match_images(
         Side of the correlation patches (odd).
     descriptor : {"patch", "sift", "orb"}, default "patch"
         What is compared: normalised patches (the paper's correlation) or upright OpenCV
-        descriptors at the features (:func:`globalmatch.features.compute_descriptors`).
+        descriptors at the features (:func:`globalmatch.images.features.compute_descriptors`).
     descriptors1, descriptors2 : (n, D) array_like, optional
         Descriptors of ``points1`` / ``points2`` (both needed, with the points).
     metric : {"euclidean", "sqeuclidean", "cosine", "hamming"}, optional
@@ -522,26 +575,8 @@ def match_images(
     >>> bool(np.all(res.matches[:, 0] - res.matches[:, 2] == 5))
     True
     """
-    from globalmatch.costs import patch_correlation
-    from globalmatch.features import extract_patches, to_gray
-
-    times: dict[str, float] = {}
-    tic = time.perf_counter()
-
-    def lap(stage: str) -> None:
-        nonlocal tic
-        now = time.perf_counter()
-        times[stage] = times.get(stage, 0.0) + now - tic
-        tic = now
-
-    g1 = to_gray(image1, "image1")
-    g2 = to_gray(image2, "image2")
-    rectified = _v.check_bool(rectified, "rectified")
-    if rectified and g1.shape != g2.shape:
-        raise ValueError(
-            f"rectified images must have the same size, got `image1` {g1.shape[1]} x "
-            f"{g1.shape[0]} and `image2` {g2.shape[1]} x {g2.shape[0]} (width x height)"
-        )
+    timer = StageTimer()
+    g1, g2, rectified = _gray_pair(image1, image2, rectified)
     if detector not in ("shi_tomasi", "harris", "canny"):
         raise ValueError(f"`detector` must be 'shi_tomasi', 'harris' or 'canny', got {detector!r}")
     n_points = _v.check_int(n_points, "n_points", 1)
@@ -550,6 +585,81 @@ def match_images(
     min_distance = _v.check_int(min_distance, "min_distance", 1)
     c1 = _features(g1, points1, n_points, detector, border, "points1", min_distance)
     c2 = _features(g2, points2, n_points, detector, border, "points2", min_distance)
+    given = _check_descriptor_options(descriptor, descriptors1, descriptors2, points1, points2)
+    maximize = descriptor == "patch" and not given
+    (x1, kept1), (x2, kept2) = _describe(
+        (g1, g2), (c1, c2), descriptor, (descriptors1, descriptors2), patch_size
+    )
+    if maximize:
+        threshold = float(min_correlation)
+    else:
+        metric, threshold = _distance_options(metric, max_distance, descriptor, x1, given, k)
+    p1, p2 = c1[kept1], c2[kept2]
+    timer.lap("features")
+    if len(p1) == 0 or len(p2) == 0:
+        which = "image1" if len(p1) == 0 else "image2"
+        raise ValueError(
+            f"no usable feature in `{which}` (none detected, or all too close to the border "
+            f"or in flat regions for {patch_size} x {patch_size} patches)"
+        )
+
+    support = build_support(
+        p1,
+        p2,
+        fundamental=fundamental,
+        rectified=rectified,
+        band=band,
+        min_disparity=min_disparity,
+        max_disparity=max_disparity,
+    )
+    timer.lap("support")
+    if support.nnz == 0:
+        raise ValueError(
+            f"the support has no candidate pair for {len(p1)} x {len(p2)} features: widen "
+            "`band` (or `max_disparity`), or check `fundamental` and the image order"
+        )
+    scores = _scores(x1, x2, support, maximize, metric)
+    timer.lap("costs")
+    sel = select_matches(scores, support, k=k, threshold=threshold, maximize=maximize, curve=curve)
+    timer.lap("solve")
+    return MatchResult(
+        points1=p1,
+        points2=p2,
+        row_ind=sel.row_ind,
+        col_ind=sel.col_ind,
+        scores=sel.scores,
+        k=sel.k,
+        rule=sel.rule,
+        curve=sel.curve,
+        status=sel.status,
+        n_support=support.nnz,
+        stage_times=timer.times,
+        selection=sel,
+        support=support,
+        support_scores=scores,
+        maximize=maximize,
+    )
+
+
+def _gray_pair(image1: Any, image2: Any, rectified: object) -> tuple[Any, Any, bool]:
+    """Both images as gray float arrays; a rectified pair must have one size."""
+    from globalmatch.images.features import to_gray
+
+    g1 = to_gray(image1, "image1")
+    g2 = to_gray(image2, "image2")
+    rect = _v.check_bool(rectified, "rectified")
+    if rect and g1.shape != g2.shape:
+        raise ValueError(
+            f"rectified images must have the same size, got `image1` {g1.shape[1]} x "
+            f"{g1.shape[0]} and `image2` {g2.shape[1]} x {g2.shape[0]} (width x height)"
+        )
+    return g1, g2, rect
+
+
+def _check_descriptor_options(
+    descriptor: object, descriptors1: Any, descriptors2: Any, points1: Any, points2: Any
+) -> bool:
+    """Check the descriptor options; True when the caller gave the descriptors."""
     if descriptor not in ("patch", "sift", "orb"):
         raise ValueError(f"`descriptor` must be 'patch', 'sift' or 'orb', got {descriptor!r}")
     if (descriptors1 is None) != (descriptors2 is None):
@@ -559,239 +669,57 @@ def match_images(
         raise ValueError(
             "`descriptors1` / `descriptors2` need the `points1` / `points2` they describe"
         )
-    maximize = descriptor == "patch" and not given
-    if maximize:
-        x1, kept1 = extract_patches(g1, c1, patch_size)
-        x2, kept2 = extract_patches(g2, c2, patch_size)
-    elif given:
-        x1, x2 = np.asarray(descriptors1), np.asarray(descriptors2)
-        for d, c, name in ((x1, c1, "descriptors1"), (x2, c2, "descriptors2")):
-            if d.ndim != 2 or len(d) != len(c):
+    return given
+
+
+def _describe(
+    grays: tuple[Any, Any],
+    corners: tuple[FloatArray, FloatArray],
+    descriptor: str,
+    given: tuple[Any, Any],
+    patch_size: int,
+) -> list[tuple[Any, Any]]:
+    """``(descriptors, kept)`` of each image: normalised patches, the caller's descriptors,
+    or OpenCV's; ``kept`` indexes the corners that have one."""
+    from globalmatch.images.features import compute_descriptors, extract_patches
+
+    if given[0] is not None:
+        out = []
+        for d, c, name in zip(given, corners, ("descriptors1", "descriptors2")):
+            arr = np.asarray(d)
+            if arr.ndim != 2 or len(arr) != len(c):
                 raise ValueError(
-                    f"`{name}` must have one row per point ({len(c)}), got shape {d.shape}"
+                    f"`{name}` must have one row per point ({len(c)}), got shape {arr.shape}"
                 )
-        kept1, kept2 = np.arange(len(c1)), np.arange(len(c2))
-    else:
-        from globalmatch.features import compute_descriptors
-
-        x1, kept1 = compute_descriptors(g1, c1, kind=descriptor)  # type: ignore[arg-type]
-        x2, kept2 = compute_descriptors(g2, c2, kind=descriptor)  # type: ignore[arg-type]
-    if not maximize:
-        if metric is None:
-            metric = "hamming" if descriptor == "orb" or x1.dtype == np.uint8 else "euclidean"
-        if max_distance is None:
-            if given and k == "auto":
-                raise ValueError(
-                    "`max_distance` is needed with given descriptors and k='auto' (the largest "
-                    "distance a marginal match may add)"
-                )
-            max_distance = {"sift": 250.0, "orb": 64.0}.get(descriptor, 0.0)
-        if not np.isfinite(max_distance):
-            raise ValueError(f"`max_distance` must be finite, got {max_distance!r}")
-    p1, p2 = c1[kept1], c2[kept2]
-    lap("features")
-    if len(p1) == 0 or len(p2) == 0:
-        which = "image1" if len(p1) == 0 else "image2"
-        raise ValueError(
-            f"no usable feature in `{which}` (none detected, or all too close to the border "
-            f"or in flat regions for {patch_size} x {patch_size} patches)"
-        )
-
-    rows, cols = build_support(
-        p1,
-        p2,
-        fundamental=fundamental,
-        rectified=rectified,
-        band=band,
-        min_disparity=min_disparity,
-        max_disparity=max_disparity,
-    )
-    lap("support")
-    if rows.size == 0:
-        raise ValueError(
-            f"the support has no candidate pair for {len(p1)} x {len(p2)} features: widen "
-            "`band` (or `max_disparity`), or check `fundamental` and the image order"
-        )
-
-    if maximize:
-        scores = patch_correlation(x1, x2, rows, cols)
-        threshold = min_correlation
-    else:
-        from globalmatch.costs import descriptor_distance
-
-        scores = descriptor_distance(x1, x2, rows, cols, metric=metric)  # type: ignore[arg-type]
-        threshold = float(max_distance)  # type: ignore[arg-type]
-    lap("costs")
-    sel = select_matches(
-        scores,
-        rows,
-        cols,
-        (len(p1), len(p2)),
-        k=k,
-        threshold=threshold,
-        maximize=maximize,
-        curve=curve,
-    )
-    lap("solve")
-    return MatchResult(
-        p1,
-        p2,
-        sel.rows,
-        sel.cols,
-        sel.scores,
-        sel.k,
-        sel.rule,
-        sel.curve,
-        sel.status,
-        int(rows.size),
-        times,
-        sel,
-        (rows, cols),
-        scores,
-        maximize,
-    )
+            out.append((arr, np.arange(len(c))))
+        return out
+    if descriptor == "patch":
+        return [extract_patches(g, c, patch_size) for g, c in zip(grays, corners)]
+    return [compute_descriptors(g, c, kind=descriptor) for g, c in zip(grays, corners)]  # type: ignore[arg-type]
 
 
-@dataclass(frozen=True, repr=False)
-class SequenceMatches:
-    """Matches between consecutive frames of a sequence, chained into tracks.
-
-    Attributes
-    ----------
-    points : list of (n_f, 2) float64
-        The features of every frame (after dropping border and flat patches).
-    matches : list of Selection
-        ``matches[f]`` joins frame ``f`` to frame ``f + 1``.
-    tracks : globalmatch.sequence.Tracks
-        The chained tracks (:func:`globalmatch.sequence.chain_tracks`).
-    times : dict
-        Seconds per stage: ``features``, ``support``, ``costs``, ``solve`` (summed over frames).
-    """
-
-    points: list[FloatArray]
-    matches: list[Selection]
-    tracks: Any
-    times: dict[str, float] = field(default_factory=dict)
-
-    def __repr__(self) -> str:
-        return (
-            f"SequenceMatches(n_frames={len(self.points)}, n_tracks={self.tracks.n_tracks}, "
-            f"complete={int(self.tracks.is_complete.sum())})"
-        )
-
-
-def match_sequence(
-    frames,
-    *,
-    max_disparity: float = 30.0,
-    k: int | KRule = "auto",
-    min_correlation: float = 0.8,
-    n_points: int = 500,
-    detector: Literal["shi_tomasi", "harris", "canny"] = "shi_tomasi",
-    patch_size: int = 7,
-    points=None,
-    progress: bool = False,
-) -> SequenceMatches:
-    """Match every frame to the next one globally and chain the matches into tracks.
-
-    Features are detected once per frame (or given as ``points``, a list of ``(n_f, 2)``
-    arrays); frame ``f`` is matched to frame ``f + 1`` by :func:`select_matches` on the patch
-    correlations of the pairs within ``max_disparity`` px of each other (the motion between
-    consecutive frames is small); the matches are chained with
-    :func:`globalmatch.sequence.chain_tracks` (Maciel & Costeira 2003, Secs. 2.10 and 4.1.1).
-    Each pair of frames is an independent block of the block-diagonal problem, so solving them
-    one after the other is the joint optimum.
-
-    Parameters
-    ----------
-    frames : sequence of (H, W) or (H, W, 3|4) array_like
-        At least two images of the same size.
-    progress : bool, default False
-        Show a progress bar over the frames (tqdm, on stderr).
-
-    Returns
-    -------
-    SequenceMatches
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> rng = np.random.default_rng(1)
-    >>> scene = rng.random((80, 140))
-    >>> frames = [scene[:, 3 * f : 3 * f + 100] for f in range(4)]  # the camera pans 3 px
-    >>> seq = match_sequence(frames, max_disparity=6, n_points=80)
-    >>> int(seq.tracks.is_complete.sum()) > 20
-    True
-    """
-    from globalmatch.costs import patch_correlation
-    from globalmatch.features import extract_patches, to_gray
-    from globalmatch.sequence import chain_tracks
-    from globalmatch.support import radius_support
-
-    frames = list(frames)
-    if len(frames) < 2:
-        raise ValueError(f"`frames` must hold at least 2 images, got {len(frames)}")
-    if points is not None and len(points) != len(frames):
-        raise ValueError(
-            f"`points` must hold one array per frame ({len(frames)}), got {len(points)}"
-        )
-    n_points = _v.check_int(n_points, "n_points", 1)
-    patch_size = _v.check_int(patch_size, "patch_size", 3)
-    if detector not in ("shi_tomasi", "harris", "canny"):
-        raise ValueError(f"`detector` must be 'shi_tomasi', 'harris' or 'canny', got {detector!r}")
-    if not (np.isfinite(max_disparity) and max_disparity >= 0):
-        raise ValueError(f"`max_disparity` must be a finite number >= 0, got {max_disparity!r}")
-    border = max(8, patch_size // 2)
-    times = {"features": 0.0, "support": 0.0, "costs": 0.0, "solve": 0.0}
-    shape0 = None
-    feats: list[FloatArray] = []
-    patches: list[FloatArray] = []
-    iterator = range(len(frames))
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=2 * len(frames) - 1, desc="frames", unit="step", leave=False)
-    for f in iterator:
-        tic = time.perf_counter()
-        g = to_gray(frames[f], f"frames[{f}]")
-        if shape0 is None:
-            shape0 = g.shape
-        elif g.shape != shape0:
+def _distance_options(
+    metric: str | None, max_distance: float | None, descriptor: str, x1: Any, given: bool, k: Any
+) -> tuple[str, float]:
+    """The metric and the ``k="auto"`` threshold of a descriptor distance."""
+    if metric is None:
+        metric = "hamming" if descriptor == "orb" or x1.dtype == np.uint8 else "euclidean"
+    if max_distance is None:
+        if given and k == "auto":
             raise ValueError(
-                f"all frames must have the same size: `frames[0]` is {shape0[1]} x {shape0[0]}, "
-                f"`frames[{f}]` is {g.shape[1]} x {g.shape[0]} (width x height)"
+                "`max_distance` is needed with given descriptors and k='auto' (the largest "
+                "distance a marginal match may add)"
             )
-        given = None if points is None else points[f]
-        c = _features(g, given, n_points, detector, border, f"points[{f}]")
-        x, kept = extract_patches(g, c, patch_size)
-        feats.append(c[kept])
-        patches.append(x)
-        times["features"] += time.perf_counter() - tic
-        if bar is not None:
-            bar.update(1)
-    selections: list[Selection] = []
-    for f in range(len(frames) - 1):
-        tic = time.perf_counter()
-        rows, cols = radius_support(feats[f], feats[f + 1], max_disparity)
-        times["support"] += time.perf_counter() - tic
-        tic = time.perf_counter()
-        scores = patch_correlation(patches[f], patches[f + 1], rows, cols)
-        times["costs"] += time.perf_counter() - tic
-        tic = time.perf_counter()
-        sel = select_matches(
-            scores,
-            rows,
-            cols,
-            (len(feats[f]), len(feats[f + 1])),
-            k=k,
-            threshold=min_correlation,
-        )
-        times["solve"] += time.perf_counter() - tic
-        selections.append(sel)
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-    tracks = chain_tracks([len(p) for p in feats], [(s.rows, s.cols) for s in selections])
-    return SequenceMatches(feats, selections, tracks, times)
+        max_distance = {"sift": 250.0, "orb": 64.0}.get(descriptor, 0.0)
+    if not np.isfinite(max_distance):
+        raise ValueError(f"`max_distance` must be finite, got {max_distance!r}")
+    return metric, float(max_distance)
+
+
+def _scores(x1: Any, x2: Any, support: Support, maximize: bool, metric: Any) -> FloatArray:
+    """Patch correlations (maximised) or descriptor distances (minimised) on the support."""
+    from globalmatch.images.costs import descriptor_distance, patch_correlation
+
+    if maximize:
+        return patch_correlation(x1, x2, support)
+    return descriptor_distance(x1, x2, support, metric=metric)

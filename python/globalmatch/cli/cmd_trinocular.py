@@ -3,7 +3,7 @@
 ``globalmatch trinocular a.png b.png c.png --cameras P1.txt P2.txt P3.txt [--points p1.txt
 p2.txt p3.txt] [--features N] [--band PX] [--weight L] [--patch N] [--time-limit S]
 [--out triplets.csv] [--plot picture.png] [--json]``
-    Calibrated trinocular matching (:func:`globalmatch.trinocular.match_trinocular`): the
+    Calibrated trinocular matching (:func:`globalmatch.images.three_view.match_trinocular`): the
     matchings of views 1-2 and 2-3 and the implied one of views 1-3, solved globally with a
     proven lower bound. Cameras are 3 x 4 projection matrices in text files; points are text
     lists of ``x y`` (default: Shi-Tomasi corners).
@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["add_parsers"]
+__all__ = ["add_parser"]
 
 
-def add_parsers(commands: Any) -> None:
+def add_parser(commands: Any) -> None:
     """Add ``trinocular`` to an argparse subparsers object."""
     tri = commands.add_parser(
         "trinocular",
@@ -61,13 +61,13 @@ def add_parsers(commands: Any) -> None:
 
 
 def _cmd_trinocular(args: argparse.Namespace) -> int:
-    from globalmatch.cli import _read_image, _read_matrix
+    from globalmatch.cli._common import read_image, read_matrix
+    from globalmatch.images.three_view import match_trinocular
     from globalmatch.io import read_points
-    from globalmatch.trinocular import match_trinocular
 
     tic = time.perf_counter()
-    images = [_read_image(p, f"images[{v}]") for v, p in enumerate(args.images)]
-    cameras = [_read_matrix(p, (3, 4), f"--cameras[{v}]") for v, p in enumerate(args.cameras)]
+    images = [read_image(p, f"images[{v}]") for v, p in enumerate(args.images)]
+    cameras = [read_matrix(p, (3, 4), f"--cameras[{v}]") for v, p in enumerate(args.cameras)]
     points = None
     if args.points:
         points = [read_points(p, dim=2) for p in args.points]

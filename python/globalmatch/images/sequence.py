@@ -2,9 +2,11 @@
 
 Maciel & Costeira (TPAMI 2003, Secs. 2.10 and 4.1.1) match a sequence frame to frame, stack the
 tracked image points into the measurement matrix ``W`` and recover shape and motion by the
-Tomasi-Kanade factorization. This module does the steps after matching, on points and indices
-only (no images):
+Tomasi-Kanade factorization. :func:`match_sequence` runs the whole pipeline on
+images; the other functions do the steps after matching, on points and indices only:
 
+- :func:`match_sequence`: match every frame to the next globally and chain the matches
+  (a :class:`SequenceMatches`);
 - :func:`chain_tracks`: one-to-one matches between consecutive frames -> :class:`Tracks`;
 - :func:`track_matrix`: tracks + feature points -> ``W = [U; V]`` of shape ``(2F, P)``;
 - :func:`reject_outlier_tracks`: drop the columns of ``W`` far from its rank-3 affine subspace;
@@ -20,7 +22,7 @@ Examples
 Three frames of four features; feature 3 of frame 0 is lost after frame 1:
 
 >>> import numpy as np
->>> from globalmatch.sequence import chain_tracks
+>>> from globalmatch.images.sequence import chain_tracks
 >>> tr = chain_tracks([4, 4, 3], [([0, 1, 2, 3], [1, 0, 2, 3]), ([0, 1, 2], [0, 1, 2])])
 >>> tr
 Tracks(n_frames=3, n_tracks=4, n_complete=3)
@@ -36,18 +38,24 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
+from globalmatch._deprecation import renamed
+from globalmatch._stages import StageTimer
+from globalmatch.images.two_view import KRule, Selection, _features, select_matches
+from globalmatch.solvers.outcome import Status
 
 __all__ = [
     "Factorization",
+    "SequenceMatches",
     "Tracks",
     "chain_tracks",
     "factorize",
+    "match_sequence",
     "reject_outlier_tracks",
     "track_matrix",
 ]
@@ -235,7 +243,7 @@ def chain_tracks(n_points: Sequence[int], matches: Sequence[Any], *, min_length:
 
     Examples
     --------
-    >>> from globalmatch.sequence import chain_tracks
+    >>> from globalmatch.images.sequence import chain_tracks
     >>> tr = chain_tracks([2, 2], [([0], [1])])
     >>> tr.index.tolist()
     [[0, 1, -1], [1, -1, 0]]
@@ -309,7 +317,7 @@ def track_matrix(
 
     Examples
     --------
-    >>> from globalmatch.sequence import chain_tracks, track_matrix
+    >>> from globalmatch.images.sequence import chain_tracks, track_matrix
     >>> tr = chain_tracks([2, 2], [([0, 1], [1, 0])])
     >>> track_matrix(tr, [[[0, 1], [2, 3]], [[4, 5], [6, 7]]])
     array([[0., 2.],
@@ -414,7 +422,7 @@ def reject_outlier_tracks(
     Examples
     --------
     >>> import numpy as np
-    >>> from globalmatch.sequence import reject_outlier_tracks
+    >>> from globalmatch.images.sequence import reject_outlier_tracks
     >>> g = np.random.default_rng(1)
     >>> W = g.normal(size=(8, 3)) @ g.normal(size=(3, 40)) * 50 + 100
     >>> W[:, 7] += 30.0  # a corrupted track
@@ -640,7 +648,7 @@ def factorize(W: ArrayLike, *, metric: bool = True) -> Factorization:
     A non-planar cloud seen by three orthographic cameras:
 
     >>> import numpy as np
-    >>> from globalmatch.sequence import factorize
+    >>> from globalmatch.images.sequence import factorize
     >>> X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1.0]]) * 10
     >>> c, s = np.cos(0.3), np.sin(0.3)
     >>> R = [np.eye(3), [[c, 0, s], [0, 1, 0], [-s, 0, c]], [[1, 0, 0], [0, c, -s], [0, s, c]]]
@@ -691,3 +699,173 @@ def factorize(W: ArrayLike, *, metric: bool = True) -> Factorization:
         metric_ok=ok,
         metric_residual=metric_residual,
     )
+
+
+# --------------------------------------------------------------------------------------------
+# matching a sequence
+
+
+@dataclasses.dataclass(frozen=True, repr=False)
+class SequenceMatches:
+    """Matches between consecutive frames of a sequence, chained into tracks.
+
+    Attributes
+    ----------
+    points : list of (n_f, 2) float64
+        The features of every frame (after dropping border and flat patches).
+    matches : list of Selection
+        ``matches[f]`` joins frame ``f`` to frame ``f + 1``.
+    tracks : Tracks
+        The chained tracks (:func:`chain_tracks`).
+    stage_times : dict
+        Seconds per stage: ``features``, ``support``, ``costs``, ``solve`` (summed over frames;
+        ``times``, the old name, is deprecated).
+
+    ``status`` is ``"optimal"`` when every frame pair was solved to optimality (``success``
+    likewise); ``pairs``, ``row_ind`` and ``col_ind`` hold one entry per frame pair.
+    """
+
+    points: list[NDArray[np.float64]]
+    matches: list[Selection]
+    tracks: Any
+    stage_times: dict[str, float] = dataclasses.field(default_factory=dict)
+
+    times = renamed("SequenceMatches", "times", "stage_times")
+
+    @property
+    def status(self) -> Status:
+        """``"optimal"`` when every frame pair is, else the first other status."""
+        return next((m.status for m in self.matches if m.status != "optimal"), "optimal")
+
+    @property
+    def success(self) -> bool:
+        """``status == "optimal"``."""
+        return self.status == "optimal"
+
+    @property
+    def pairs(self) -> tuple[NDArray[np.int64], ...]:
+        """The matches of every frame pair, each ``(k_f, 2)`` int64."""
+        return tuple(m.pairs for m in self.matches)
+
+    @property
+    def row_ind(self) -> tuple[NDArray[np.int64], ...]:
+        """The matched points of frame ``f`` for every frame pair ``f, f + 1``."""
+        return tuple(m.row_ind for m in self.matches)
+
+    @property
+    def col_ind(self) -> tuple[NDArray[np.int64], ...]:
+        """The matched points of frame ``f + 1`` for every frame pair ``f, f + 1``."""
+        return tuple(m.col_ind for m in self.matches)
+
+    def __repr__(self) -> str:
+        return (
+            f"SequenceMatches(n_frames={len(self.points)}, n_tracks={self.tracks.n_tracks}, "
+            f"complete={int(self.tracks.is_complete.sum())})"
+        )
+
+
+def match_sequence(
+    frames,
+    *,
+    max_disparity: float = 30.0,
+    k: int | KRule = "auto",
+    min_correlation: float = 0.8,
+    n_points: int = 500,
+    detector: Literal["shi_tomasi", "harris", "canny"] = "shi_tomasi",
+    patch_size: int = 7,
+    points=None,
+    progress: bool = False,
+) -> SequenceMatches:
+    """Match every frame to the next one globally and chain the matches into tracks.
+
+    Features are detected once per frame (or given as ``points``, a list of ``(n_f, 2)``
+    arrays); frame ``f`` is matched to frame ``f + 1`` by :func:`select_matches` on the patch
+    correlations of the pairs within ``max_disparity`` px of each other (the motion between
+    consecutive frames is small); the matches are chained with
+    :func:`globalmatch.images.sequence.chain_tracks` (Maciel & Costeira 2003, Secs. 2.10 and 4.1.1).
+    Each pair of frames is an independent block of the block-diagonal problem, so solving them
+    one after the other is the joint optimum.
+
+    Parameters
+    ----------
+    frames : sequence of (H, W) or (H, W, 3|4) array_like
+        At least two images of the same size.
+    progress : bool, default False
+        Show a progress bar over the frames (tqdm, on stderr).
+
+    Returns
+    -------
+    SequenceMatches
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> scene = rng.random((80, 140))
+    >>> frames = [scene[:, 3 * f : 3 * f + 100] for f in range(4)]  # the camera pans 3 px
+    >>> seq = match_sequence(frames, max_disparity=6, n_points=80)
+    >>> int(seq.tracks.is_complete.sum()) > 20
+    True
+    """
+    from globalmatch.images.costs import patch_correlation
+    from globalmatch.images.features import extract_patches, to_gray
+    from globalmatch.images.support import radius_support
+
+    frames = list(frames)
+    if len(frames) < 2:
+        raise ValueError(f"`frames` must hold at least 2 images, got {len(frames)}")
+    if points is not None and len(points) != len(frames):
+        raise ValueError(
+            f"`points` must hold one array per frame ({len(frames)}), got {len(points)}"
+        )
+    n_points = _v.check_int(n_points, "n_points", 1)
+    patch_size = _v.check_int(patch_size, "patch_size", 3)
+    if detector not in ("shi_tomasi", "harris", "canny"):
+        raise ValueError(f"`detector` must be 'shi_tomasi', 'harris' or 'canny', got {detector!r}")
+    if not (np.isfinite(max_disparity) and max_disparity >= 0):
+        raise ValueError(f"`max_disparity` must be a finite number >= 0, got {max_disparity!r}")
+    border = max(8, patch_size // 2)
+    timer = StageTimer(("features", "support", "costs", "solve"))
+    shape0 = None
+    feats: list[NDArray[np.float64]] = []
+    patches: list[NDArray[np.float64]] = []
+    iterator = range(len(frames))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=2 * len(frames) - 1, desc="frames", unit="step", leave=False)
+    for f in iterator:
+        timer.restart()
+        g = to_gray(frames[f], f"frames[{f}]")
+        if shape0 is None:
+            shape0 = g.shape
+        elif g.shape != shape0:
+            raise ValueError(
+                f"all frames must have the same size: `frames[0]` is {shape0[1]} x {shape0[0]}, "
+                f"`frames[{f}]` is {g.shape[1]} x {g.shape[0]} (width x height)"
+            )
+        given = None if points is None else points[f]
+        c = _features(g, given, n_points, detector, border, f"points[{f}]")
+        x, kept = extract_patches(g, c, patch_size)
+        feats.append(c[kept])
+        patches.append(x)
+        timer.lap("features")
+        if bar is not None:
+            bar.update(1)
+    selections: list[Selection] = []
+    for f in range(len(frames) - 1):
+        timer.restart()
+        support = radius_support(feats[f], feats[f + 1], max_disparity)
+        timer.lap("support")
+        scores = patch_correlation(patches[f], patches[f + 1], support)
+        timer.lap("costs")
+        sel = select_matches(scores, support, k=k, threshold=min_correlation)
+        timer.lap("solve")
+        selections.append(sel)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    tracks = chain_tracks([len(p) for p in feats], [(s.row_ind, s.col_ind) for s in selections])
+    return SequenceMatches(points=feats, matches=selections, tracks=tracks, stage_times=timer.times)

@@ -64,7 +64,7 @@ def _result(src, dst, transform, pairs, threshold, status, message, t0, method, 
         status=status,
         success=status == "converged",
         message=message,
-        timings=timings,
+        stage_times=timings,
         n_lps=0,
         method=method,
     )
@@ -109,7 +109,7 @@ def icp(
     Examples
     --------
     >>> import numpy as np
-    >>> from globalmatch.baselines.registration import icp
+    >>> from globalmatch.baselines.point_registration import icp
     >>> rng = np.random.default_rng(0)
     >>> src = rng.normal(size=(50, 2))
     >>> c, s = np.cos(0.2), np.sin(0.2)
@@ -140,7 +140,7 @@ def icp(
     tree = cKDTree(dst)
     floor = 1e-12 * float(np.ptp(dst, axis=0).max() or 1.0)  # an exact fit has mean ~ 0
     prev = np.inf
-    status = "max_iter"
+    status = "iteration_limit"
     pairs = np.zeros((0, 2), dtype=np.int64)
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 - reported below
@@ -212,7 +212,7 @@ def scott_longuet_higgins(
     Examples
     --------
     >>> import numpy as np
-    >>> from globalmatch.baselines.registration import scott_longuet_higgins
+    >>> from globalmatch.baselines.point_registration import scott_longuet_higgins
     >>> x = np.array([[0.0, 0], [4, 0], [0, 3], [5, 5]])
     >>> scott_longuet_higgins(x, x[::-1] + 0.1).correspondences.tolist()
     [[0, 3], [1, 2], [2, 1], [3, 0]]
@@ -260,7 +260,7 @@ def shapiro_brady(
     Examples
     --------
     >>> import numpy as np
-    >>> from globalmatch.baselines.registration import shapiro_brady
+    >>> from globalmatch.baselines.point_registration import shapiro_brady
     >>> x = np.array([[0.0, 0], [4, 0], [0, 3], [5, 6], [9, 1]])
     >>> c, s = np.cos(2.5), np.sin(2.5)
     >>> res = shapiro_brady(x, x @ [[c, s], [-s, c]])

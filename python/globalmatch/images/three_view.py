@@ -57,7 +57,7 @@ FloatArray = NDArray[np.float64]
 
 
 def _fundamentals(cameras, fundamentals) -> tuple[FloatArray, FloatArray, FloatArray]:
-    from globalmatch.support import fundamental_from_projections
+    from globalmatch.images.support import fundamental_from_projections
 
     if (cameras is None) == (fundamentals is None):
         raise ValueError(
@@ -78,7 +78,7 @@ def _fundamentals(cameras, fundamentals) -> tuple[FloatArray, FloatArray, FloatA
 
 
 def _patch_sets(images, points, patch_size: int) -> list[FloatArray] | None:
-    from globalmatch.features import extract_patches, to_gray
+    from globalmatch.images.features import extract_patches, to_gray
 
     if images is None:
         return None
@@ -93,8 +93,8 @@ def _patch_sets(images, points, patch_size: int) -> list[FloatArray] | None:
 
 
 def _pair_terms(pts, patches, i, j, F, rows, cols, delta, weight, reward) -> FloatArray:
-    from globalmatch.costs import patch_correlation
-    from globalmatch.support import epipolar_distance
+    from globalmatch.images.costs import patch_correlation
+    from globalmatch.images.support import epipolar_distance
 
     s = epipolar_distance(pts[i], pts[j], F, rows, cols) / delta - reward
     if patches is not None and weight > 0:
@@ -140,7 +140,7 @@ def trinocular_problem(
         Supports ``pairs12``, ``pairs23`` from the bands, every chain through view 2 as a
         triplet. See the module documentation for the costs.
     """
-    from globalmatch.support import epipolar_band
+    from globalmatch.images.support import epipolar_band
 
     if isinstance(points, np.ndarray) or len(points) != 3:
         raise ValueError("`points` must be a sequence of 3 point arrays, one per view")
@@ -156,8 +156,9 @@ def trinocular_problem(
     f12, f23, f13 = _fundamentals(cameras, fundamentals)
     patches = _patch_sets(images, pts, patch_size)
     n = (len(pts[0]), len(pts[1]), len(pts[2]))
-    r12, c12 = epipolar_band(pts[0], pts[1], f12, max_distance=delta)
-    r23, c23 = epipolar_band(pts[1], pts[2], f23, max_distance=delta)
+    s12 = epipolar_band(pts[0], pts[1], f12, max_distance=delta)
+    s23 = epipolar_band(pts[1], pts[2], f23, max_distance=delta)
+    (r12, c12), (r23, c23) = (s12.rows, s12.cols), (s23.rows, s23.cols)
     w12 = _pair_terms(pts, patches, 0, 1, f12, r12, c12, delta, weight, reward)
     w23 = _pair_terms(pts, patches, 1, 2, f23, r23, c23, delta, weight, reward)
     e, f = chain_pairs((r12, c12), (r23, c23), shape=n)
@@ -239,7 +240,7 @@ def match_trinocular(
     Three synthetic cameras looking at random 3-D points, no images (geometry only):
 
     >>> import numpy as np
-    >>> from globalmatch.trinocular import match_trinocular
+    >>> from globalmatch.images.three_view import match_trinocular
     >>> rng = np.random.default_rng(0)
     >>> X = np.c_[rng.uniform(-1, 1, (40, 2)), rng.uniform(4, 6, 40), np.ones(40)]
     >>> K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
@@ -254,7 +255,7 @@ def match_trinocular(
     if points is None:
         if images is None:
             raise ValueError("give `images` (to detect corners) or `points`")
-        from globalmatch.features import detect_corners, to_gray
+        from globalmatch.images.features import detect_corners, to_gray
 
         n_points = _v.check_positive_int(n_points, "n_points")
         if len(images) != 3:

@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["add_parsers"]
+__all__ = ["add_parser"]
 
 
-def add_parsers(commands: Any) -> None:
+def add_parser(commands: Any) -> None:
     """Add ``register`` and ``register2d`` to an argparse subparsers object."""
     reg = commands.add_parser(
         "register",
@@ -90,14 +90,14 @@ def _summary(res: Any, args: argparse.Namespace, extra: dict[str, Any]) -> None:
     info = {
         "transform": res.transform.tolist(), "correspondences": len(res.correspondences),
         "inliers": res.n_inliers, "rmse": res.rmse, "status": res.status,
-        "time_s": res.timings["total"], "n_lps": res.n_lps, **extra,
+        "time_s": res.stage_times["total"], "n_lps": res.n_lps, **extra,
     }  # fmt: skip
     if args.json:
         print(json.dumps(info))
     else:
         print(
             f"{res.status}: {res.n_inliers} inlier pairs of {len(res.correspondences)}, "
-            f"rmse {res.rmse:.4g}, {res.n_lps} LPs, {res.timings['total']:.2f} s; "
+            f"rmse {res.rmse:.4g}, {res.n_lps} LPs, {res.stage_times['total']:.2f} s; "
             f"wrote {args.out}"
         )
 

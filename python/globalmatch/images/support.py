@@ -1,8 +1,8 @@
 """Supports: which pairs ``(i, j)`` of a correspondence problem are allowed at all.
 
-A support is a pair of int64 arrays ``(rows, cols)`` of equal length ``m``, sorted by row then
-column and free of duplicates, over the shape ``(n1, n2) = (len(points1), len(points2))``; it is
-the sparsity pattern of a :class:`globalmatch.SparseCost`. Pairs outside it are not variables of
+A support is a :class:`globalmatch.Support`: int64 arrays ``rows``, ``cols`` of equal length
+``m``, sorted by row then column and free of duplicates, over the shape
+``(n1, n2) = (len(points1), len(points2))``; it is the sparsity pattern of a :class:`globalmatch.SparseCost`. Pairs outside it are not variables of
 the problem (Maciel & Costeira 2003, Sec. 2.8). Supports are built without ever forming an
 ``n1 x n2`` dense array: the working memory is ``O(n1 + n2 + chunk_size + m)``.
 
@@ -25,8 +25,10 @@ from __future__ import annotations
 import numpy as np
 
 from globalmatch import _validation as _v
+from globalmatch.solvers.sparsity import Support
 
 __all__ = [
+    "Support",
     "box_support",
     "epipolar_band",
     "epipolar_distance",
@@ -68,7 +70,7 @@ def rectified_band(
     min_disparity: float | None = None,
     max_disparity: float | None = None,
     chunk_size: int = _DEFAULT_CHUNK,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> Support:
     r"""Support of a rectified stereo pair: same row (within ``max_dy``) and a disparity range.
 
     .. math::
@@ -99,9 +101,9 @@ def rectified_band(
 
     Returns
     -------
-    rows, cols : (m,) int64 ndarrays
-        The allowed pairs, sorted by ``rows`` then ``cols``, unique. Use them with
-        ``shape = (n1, n2)``.
+    Support
+        The allowed pairs over ``shape = (n1, n2)``: ``rows``, ``cols`` (int64), sorted by
+        ``rows`` then ``cols``, unique.
 
     Notes
     -----
@@ -114,8 +116,8 @@ def rectified_band(
     --------
     >>> left = [[10.0, 5.0], [30.0, 5.0]]
     >>> right = [[4.0, 5.5], [28.0, 5.0], [9.0, 9.0]]
-    >>> rows, cols = rectified_band(left, right, max_dy=1.0, min_disparity=0, max_disparity=10)
-    >>> rows.tolist(), cols.tolist()
+    >>> s = rectified_band(left, right, max_dy=1.0, min_disparity=0, max_disparity=10)
+    >>> s.rows.tolist(), s.cols.tolist()
     ([0, 1], [0, 1])
     """
     p1 = _v.as_points(points1, "points1")
@@ -134,10 +136,9 @@ def rectified_band(
     if chunk_size < 1:
         raise ValueError(f"`chunk_size` must be >= 1, got {chunk_size}")
 
-    empty = np.empty(0, dtype=np.int64)
     n1, n2 = len(p1), len(p2)
     if n1 == 0 or n2 == 0:
-        return empty, empty.copy()
+        return _empty((n1, n2))
 
     order2 = np.argsort(p2[:, 1], kind="stable")
     y2 = p2[order2, 1]
@@ -179,16 +180,16 @@ def rectified_band(
         start = stop
 
     if not out_rows:
-        return empty, empty.copy()
-    return np.concatenate(out_rows), np.concatenate(out_cols)
+        return _empty((n1, n2))
+    return Support._sorted((n1, n2), np.concatenate(out_rows), np.concatenate(out_cols))
 
 
 # --------------------------------------------------------------------------------------------
 # shared machinery
 
 
-def _empty() -> tuple[np.ndarray, np.ndarray]:
-    return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+def _empty(shape: tuple[int, int]) -> Support:
+    return Support._sorted(shape, np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64))
 
 
 def _is_sorted_unique(rows: np.ndarray, cols: np.ndarray) -> bool:
@@ -198,17 +199,17 @@ def _is_sorted_unique(rows: np.ndarray, cols: np.ndarray) -> bool:
     return bool(np.all((dr > 0) | ((dr == 0) & (np.diff(cols) > 0))))
 
 
-def _finish(pieces: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+def _finish(pieces: list[tuple[np.ndarray, np.ndarray]], shape: tuple[int, int]) -> Support:
     """Concatenate pieces of pairs; sort by (row, col) unless they already are."""
     pieces = [p for p in pieces if len(p[0])]
     if not pieces:
-        return _empty()
+        return _empty(shape)
     rows = np.concatenate([p[0] for p in pieces])
     cols = np.concatenate([p[1] for p in pieces])
     if not _is_sorted_unique(rows, cols):
         srt = np.lexsort((cols, rows))
         rows, cols = rows[srt], cols[srt]
-    return rows, cols
+    return Support._sorted(shape, rows, cols)
 
 
 def _expand(seg_row, seg_start, seg_count, perm, chunk_size, accept, out) -> None:
@@ -374,7 +375,7 @@ def epipolar_band(
     max_distance: float = 2.0,
     symmetric: bool = False,
     chunk_size: int = _DEFAULT_CHUNK,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> Support:
     r"""Epipolar band: pairs whose point of image 2 lies near the epipolar line of the first.
 
     .. math::
@@ -407,8 +408,8 @@ def epipolar_band(
 
     Returns
     -------
-    rows, cols : (m,) int64 ndarrays
-        The pairs, sorted by ``rows`` then ``cols``, unique, for ``shape = (n1, n2)``. They are
+    Support
+        The pairs over ``shape = (n1, n2)``, sorted by ``rows`` then ``cols``, unique. They are
         exactly the pairs with ``epipolar_distance(points1, points2, F, rows, cols,
         symmetric=symmetric) <= max_distance``, computed with the same floating-point formula.
 
@@ -466,8 +467,8 @@ def epipolar_band(
     >>> F = [[0, 0, 0], [0, 0, -1], [0, 1, 0]]
     >>> left = [[10.0, 5.0], [30.0, 20.0]]
     >>> right = [[4.0, 5.5], [28.0, 20.0], [9.0, 9.0]]
-    >>> rows, cols = epipolar_band(left, right, F, max_distance=1.0)
-    >>> rows.tolist(), cols.tolist()
+    >>> s = epipolar_band(left, right, F, max_distance=1.0)
+    >>> s.rows.tolist(), s.cols.tolist()
     ([0, 1], [0, 1])
     """
     p1 = _v.as_points(points1, "points1")
@@ -478,7 +479,7 @@ def epipolar_band(
     chunk = _v.check_positive_int(chunk_size, "chunk_size")
     n1, n2 = len(p1), len(p2)
     if n1 == 0 or n2 == 0:
-        return _empty()
+        return _empty((n1, n2))
 
     lines1 = _lines(F, p1)
     a, b, c, h, degenerate = lines1
@@ -512,7 +513,7 @@ def epipolar_band(
                 keep = _distances(lines2, e1, j, p1[i, 0], p1[i, 1]) <= delta
                 i, j = i[keep], j[keep]
             pieces.append((i, j))
-    return _finish(pieces)
+    return _finish(pieces, (n1, n2))
 
 
 def _band_regular(regular, lines1, e2, p2, delta, chunk, accept, out) -> None:
@@ -698,7 +699,7 @@ def _tree_pairs(q1: np.ndarray, q2: np.ndarray, reach: float, p: float):
     return pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
 
 
-def radius_support(points1, points2, radius: float) -> tuple[np.ndarray, np.ndarray]:
+def radius_support(points1, points2, radius: float) -> Support:
     r"""Pairs of points closer than a radius, in any dimension.
 
     .. math::
@@ -716,8 +717,8 @@ def radius_support(points1, points2, radius: float) -> tuple[np.ndarray, np.ndar
 
     Returns
     -------
-    rows, cols : (m,) int64 ndarrays
-        The pairs, sorted by ``rows`` then ``cols``, unique, for ``shape = (n1, n2)``.
+    Support
+        The pairs over ``shape = (n1, n2)``, sorted by ``rows`` then ``cols``, unique.
 
     Raises
     ------
@@ -737,22 +738,22 @@ def radius_support(points1, points2, radius: float) -> tuple[np.ndarray, np.ndar
 
     Examples
     --------
-    >>> rows, cols = radius_support([[0, 0], [10, 0]], [[1, 0], [0, 3], [10, 1]], 2.0)
-    >>> rows.tolist(), cols.tolist()
+    >>> s = radius_support([[0, 0], [10, 0]], [[1, 0], [0, 3], [10, 1]], 2.0)
+    >>> s.rows.tolist(), s.cols.tolist()
     ([0, 1], [0, 2])
     """
     p1, p2 = _point_sets(points1, points2)
     r = _v.as_nonnegative(radius, "radius")
     if len(p1) == 0 or len(p2) == 0:
-        return _empty()
+        return _empty((len(p1), len(p2)))
     coord = max(float(np.abs(p1).max()), float(np.abs(p2).max()))
     i, j = _tree_pairs(p1, p2, r * (1 + _SLACK) + _SLACK * coord, 2.0)
     diff = p1[i] - p2[j]
     keep = np.sqrt(np.sum(diff * diff, axis=1)) <= r
-    return _finish([(i[keep], j[keep])])
+    return _finish([(i[keep], j[keep])], (len(p1), len(p2)))
 
 
-def box_support(points1, points2, half_widths) -> tuple[np.ndarray, np.ndarray]:
+def box_support(points1, points2, half_widths) -> Support:
     r"""Pairs within a box: every coordinate differs by at most its half-width.
 
     .. math::
@@ -773,8 +774,8 @@ def box_support(points1, points2, half_widths) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    rows, cols : (m,) int64 ndarrays
-        The pairs, sorted by ``rows`` then ``cols``, unique, for ``shape = (n1, n2)``.
+    Support
+        The pairs over ``shape = (n1, n2)``, sorted by ``rows`` then ``cols``, unique.
 
     Raises
     ------
@@ -792,8 +793,8 @@ def box_support(points1, points2, half_widths) -> tuple[np.ndarray, np.ndarray]:
 
     Examples
     --------
-    >>> rows, cols = box_support([[0, 0], [5, 5]], [[1, 0.5], [0, 3], [5, 5]], [1.0, 0.5])
-    >>> rows.tolist(), cols.tolist()
+    >>> s = box_support([[0, 0], [5, 5]], [[1, 0.5], [0, 3], [5, 5]], [1.0, 0.5])
+    >>> s.rows.tolist(), s.cols.tolist()
     ([0, 1], [0, 2])
     """
     p1, p2 = _point_sets(points1, points2)
@@ -810,7 +811,7 @@ def box_support(points1, points2, half_widths) -> tuple[np.ndarray, np.ndarray]:
         if not (np.all(np.isfinite(w)) and np.all(w >= 0)):
             raise ValueError(f"`half_widths` must be finite and >= 0, got {w.tolist()}")
     if len(p1) == 0 or len(p2) == 0:
-        return _empty()
+        return _empty((len(p1), len(p2)))
     positive = w > 0
     if positive.any():
         scale = np.where(positive, 1.0 / np.where(positive, w, 1.0), 0.0)
@@ -821,46 +822,34 @@ def box_support(points1, points2, half_widths) -> tuple[np.ndarray, np.ndarray]:
     coord = max(float(np.abs(q1).max()), float(np.abs(q2).max()))
     i, j = _tree_pairs(q1, q2, reach * (1 + _SLACK) + _SLACK * coord, np.inf)
     keep = np.all(np.abs(p2[j] - p1[i]) <= w, axis=1)
-    return _finish([(i[keep], j[keep])])
+    return _finish([(i[keep], j[keep])], (len(p1), len(p2)))
 
 
 # --------------------------------------------------------------------------------------------
 # combining supports
 
 
-def _pair_keys(supports, shape) -> tuple[tuple[int, int], list[np.ndarray]]:
-    n1, n2 = _v.as_shape(shape, "shape")
-    if n1 * n2 > np.iinfo(np.int64).max:
-        raise ValueError(f"`shape` must have n1 * n2 < 2**63 to encode pairs, got {(n1, n2)}")
+def _as_supports(supports, shape) -> list[Support]:
+    n_shape = _v.as_shape(shape, "shape")
     if not supports:
-        raise ValueError("`supports` must hold at least one support (rows, cols), got none")
-    keys = []
-    for k, support in enumerate(supports):
-        rows, cols = _v.as_support(support, (n1, n2), f"supports[{k}]")
-        keys.append(rows * n2 + cols)
-    return (n1, n2), keys
+        raise ValueError("`supports` must hold at least one support, got none")
+    return [_v.as_support_type(s, n_shape, f"supports[{k}]") for k, s in enumerate(supports)]
 
 
-def _decode(keys: np.ndarray, n2: int) -> tuple[np.ndarray, np.ndarray]:
-    if not len(keys):
-        return _empty()
-    return keys // n2, keys % n2
-
-
-def intersect_supports(*supports, shape) -> tuple[np.ndarray, np.ndarray]:
+def intersect_supports(*supports, shape) -> Support:
     r"""Pairs in every support: :math:`S_1 \cap S_2 \cap \dots`.
 
     Parameters
     ----------
-    *supports : pairs ``(rows, cols)`` of (m_k,) int array_likes
-        At least one support over ``shape``; any order, duplicates allowed.
+    *supports : Support, or pairs ``(rows, cols)`` of (m_k,) int array_likes
+        At least one support over ``shape``; pairs in any order, duplicates allowed.
     shape : (int, int), keyword-only
         ``(n1, n2)``; every index must satisfy ``0 <= rows < n1``, ``0 <= cols < n2``.
 
     Returns
     -------
-    rows, cols : (m,) int64 ndarrays
-        Sorted by ``rows`` then ``cols``, unique.
+    Support
+        Over ``shape``; sorted by ``rows`` then ``cols``, unique.
 
     Raises
     ------
@@ -877,31 +866,28 @@ def intersect_supports(*supports, shape) -> tuple[np.ndarray, np.ndarray]:
     --------
     >>> band = ([0, 0, 1], [0, 2, 1])
     >>> near = ([0, 1, 1], [2, 0, 1])
-    >>> rows, cols = intersect_supports(band, near, shape=(2, 3))
-    >>> rows.tolist(), cols.tolist()
+    >>> s = intersect_supports(band, near, shape=(2, 3))
+    >>> s.rows.tolist(), s.cols.tolist()
     ([0, 1], [2, 1])
     """
-    (_, n2), keys = _pair_keys(supports, shape)
-    out = np.unique(keys[0])
-    for k in keys[1:]:
-        out = np.intersect1d(out, k)
-    return _decode(out, n2)
+    first, *rest = _as_supports(supports, shape)
+    return first.intersection(*rest)
 
 
-def union_supports(*supports, shape) -> tuple[np.ndarray, np.ndarray]:
+def union_supports(*supports, shape) -> Support:
     r"""Pairs in any support: :math:`S_1 \cup S_2 \cup \dots`.
 
     Parameters
     ----------
-    *supports : pairs ``(rows, cols)`` of (m_k,) int array_likes
-        At least one support over ``shape``; any order, duplicates allowed.
+    *supports : Support, or pairs ``(rows, cols)`` of (m_k,) int array_likes
+        At least one support over ``shape``; pairs in any order, duplicates allowed.
     shape : (int, int), keyword-only
         ``(n1, n2)``; every index must satisfy ``0 <= rows < n1``, ``0 <= cols < n2``.
 
     Returns
     -------
-    rows, cols : (m,) int64 ndarrays
-        Sorted by ``rows`` then ``cols``, unique.
+    Support
+        Over ``shape``; sorted by ``rows`` then ``cols``, unique.
 
     Raises
     ------
@@ -915,9 +901,9 @@ def union_supports(*supports, shape) -> tuple[np.ndarray, np.ndarray]:
 
     Examples
     --------
-    >>> rows, cols = union_supports(([1, 0], [0, 2]), ([0], [2]), ([1], [1]), shape=(2, 3))
-    >>> rows.tolist(), cols.tolist()
+    >>> s = union_supports(([1, 0], [0, 2]), ([0], [2]), ([1], [1]), shape=(2, 3))
+    >>> s.rows.tolist(), s.cols.tolist()
     ([0, 1, 1], [2, 0, 1])
     """
-    (_, n2), keys = _pair_keys(supports, shape)
-    return _decode(np.unique(np.concatenate(keys)), n2)
+    first, *rest = _as_supports(supports, shape)
+    return first.union(*rest)

@@ -7,12 +7,6 @@ the other elements and properties. Faces and other elements are neither written 
 
 Format reference: G. Turk, "The PLY polygon file format" (1994); P. Bourke's copy at
 paulbourke.net/dataformats/ply/.
-
-:func:`read_points` / :func:`write_points`: plain-text point lists, one point per line,
-coordinates separated by white space or commas, ``#`` comments.
-
-:func:`read_vgg_views`: an Oxford VGG multi-view data set (``*.corners``, ``*.P``,
-``nview-corners``), as used by the trinocular benchmark.
 """
 
 from __future__ import annotations
@@ -20,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import os
-from pathlib import Path
 from typing import Any, BinaryIO, Literal
 
 import numpy as np
@@ -28,15 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
 
-__all__ = [
-    "MultiView",
-    "PointCloud",
-    "read_ply",
-    "read_points",
-    "read_vgg_views",
-    "write_ply",
-    "write_points",
-]
+__all__ = ["PointCloud", "read_ply", "write_ply"]
 
 PlyFormat = Literal["ascii", "binary_little_endian"]
 _WRITE_FORMATS: tuple[str, ...] = ("ascii", "binary_little_endian")
@@ -447,169 +432,3 @@ def _read_vertex_binary_lists(
         out[row] = [values[k] for k in wanted]
     colors = None if rgb is None else out[:, 3:].astype(np.uint8)
     return PointCloud(np.ascontiguousarray(out[:, :3]), colors)
-
-
-# --------------------------------------------------------------------------------------------
-# text point lists
-
-
-def read_points(path: str | os.PathLike[str], *, dim: int | None = None) -> NDArray[np.float64]:
-    """Read a text point list: one point per line, white space or commas, ``#`` comments.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-    dim : int, optional
-        Expected number of coordinates per point (e.g. 2); any when None.
-
-    Returns
-    -------
-    ndarray of float64, shape (N, d)
-
-    Raises
-    ------
-    ValueError
-        A line that is not numeric, lines of different lengths, no points, the wrong ``dim``,
-        or non-finite values.
-
-    Examples
-    --------
-    >>> import tempfile, os
-    >>> from globalmatch.io import read_points, write_points
-    >>> path = os.path.join(tempfile.mkdtemp(), "pts.txt")
-    >>> write_points(path, [[1, 2], [3.5, 4]])
-    >>> read_points(path, dim=2).tolist()
-    [[1.0, 2.0], [3.5, 4.0]]
-    """
-    name = os.fspath(path)
-    rows: list[list[float]] = []
-    with open(name, encoding="utf-8", errors="replace") as handle:
-        for lineno, line in enumerate(handle, 1):
-            text = line.split("#", 1)[0].replace(",", " ").strip()
-            if not text:
-                continue
-            try:
-                values = [float(w) for w in text.split()]
-            except ValueError:
-                raise ValueError(
-                    f"{name}: line {lineno} is not numeric: {line.strip()!r}"
-                ) from None
-            if rows and len(values) != len(rows[0]):
-                raise ValueError(
-                    f"{name}: line {lineno} has {len(values)} coordinates, earlier lines have "
-                    f"{len(rows[0])}"
-                )
-            rows.append(values)
-    if not rows:
-        raise ValueError(f"{name}: no points found")
-    pts = np.array(rows, dtype=np.float64)
-    if dim is not None and pts.shape[1] != dim:
-        raise ValueError(f"{name}: expected {dim} coordinates per point, got {pts.shape[1]}")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError(f"{name}: points must be finite (found NaN or inf)")
-    return pts
-
-
-def write_points(path: str | os.PathLike[str], points: ArrayLike) -> None:
-    """Write ``points`` (N, d) as a text point list, one point per line (17 significant digits)."""
-    pts = _v.as_point_set(points, "points")
-    Path(os.fspath(path)).write_text(
-        "".join(" ".join(f"{v:.17g}" for v in p) + "\n" for p in pts), encoding="utf-8"
-    )
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class MultiView:
-    """Views of one scene: points and camera of each view, and the ground-truth tracks.
-
-    Attributes
-    ----------
-    names : tuple of str
-        The view names (``"001"``, ``"002"``, ...).
-    points : tuple of ndarray (n_v, 2)
-        Feature points ``(x, y)`` of each view, 0-based pixels.
-    cameras : tuple of ndarray (3, 4)
-        Projection matrices.
-    tracks : ndarray of int64, shape (n_tracks, n_views)
-        ``tracks[t, v]``: the index of track ``t``'s point in view ``v``, or -1 if unseen.
-    images : tuple of pathlib.Path or None
-        The image files, where present.
-    """
-
-    names: tuple[str, ...]
-    points: tuple[NDArray[np.float64], ...]
-    cameras: tuple[NDArray[np.float64], ...]
-    tracks: NDArray[np.int64]
-    images: tuple[Path | None, ...]
-
-    def pairs(self, i: int, j: int) -> NDArray[np.int64]:
-        """Ground-truth matches ``(index in view i, index in view j)`` of tracks seen in both."""
-        t = self.tracks
-        seen = (t[:, i] >= 0) & (t[:, j] >= 0)
-        return t[seen][:, [i, j]]
-
-
-def read_vgg_views(path: str | os.PathLike[str]) -> MultiView:
-    """Read an Oxford VGG multi-view data set (e.g. "Merton College I").
-
-    Layout: ``2D/<name>.corners`` (one ``x y`` per line, (0, 0) the top-left pixel),
-    ``2D/<name>.P`` (3 x 4 camera), ``2D/nview-corners`` (one row per track, one 0-based corner
-    index or ``*`` per view, in the order of the sorted names) and optionally
-    ``images/<name>.jpg`` (or ``.png``, ``.pgm``).
-
-    Raises
-    ------
-    ValueError
-        A missing file, a malformed line, or a track index out of range (the message names
-        the file and line).
-    """
-    root = Path(path)
-    two_d = root / "2D"
-    names = tuple(sorted(p.stem for p in two_d.glob("*.corners")))
-    if not names:
-        raise ValueError(f"`path`: no 2D/*.corners files under {root}")
-    points = []
-    cameras = []
-    images: list[Path | None] = []
-    for name in names:
-        points.append(read_points(two_d / f"{name}.corners", dim=2))
-        cam_file = two_d / f"{name}.P"
-        if not cam_file.is_file():
-            raise ValueError(f"`path`: missing camera file {cam_file}")
-        try:
-            cam = np.loadtxt(cam_file, dtype=np.float64, ndmin=2)
-        except ValueError as exc:
-            raise ValueError(f"{cam_file}: not a matrix of numbers ({exc})") from None
-        if cam.shape != (3, 4):
-            raise ValueError(f"{cam_file}: expected a 3 x 4 matrix, got shape {cam.shape}")
-        cameras.append(cam)
-        found = [root / "images" / f"{name}{ext}" for ext in (".jpg", ".png", ".pgm")]
-        images.append(next((f for f in found if f.is_file()), None))
-    tracks_file = two_d / "nview-corners"
-    if not tracks_file.is_file():
-        raise ValueError(f"`path`: missing track file {tracks_file}")
-    rows = []
-    with open(tracks_file, encoding="ascii") as fh:
-        for line_no, line in enumerate(fh, 1):
-            tokens = line.split()
-            if not tokens:
-                continue
-            if len(tokens) != len(names):
-                raise ValueError(
-                    f"{tracks_file}:{line_no}: expected {len(names)} entries, got {len(tokens)}"
-                )
-            try:
-                row = [-1 if tok == "*" else int(tok) for tok in tokens]
-            except ValueError:
-                raise ValueError(
-                    f"{tracks_file}:{line_no}: entries must be indices or '*', got {line.strip()!r}"
-                ) from None
-            for v, idx in enumerate(row):
-                if idx < -1 or idx >= len(points[v]):
-                    raise ValueError(
-                        f"{tracks_file}:{line_no}: index {idx} is out of range for the "
-                        f"{len(points[v])} corners of view {names[v]}"
-                    )
-            rows.append(row)
-    tracks = np.asarray(rows, dtype=np.int64).reshape(-1, len(names))
-    return MultiView(names, tuple(points), tuple(cameras), tracks, tuple(images))

@@ -312,7 +312,7 @@ def compute_descriptors(
     descriptors are upright, as suits stereo pairs and sequences with little in-plane rotation
     (detect keypoints with OpenCV itself when rotation invariance matters). OpenCV drops points whose descriptor
     window leaves the image; the indices of the kept points are returned. Use the descriptors
-    with :func:`globalmatch.costs.descriptor_distance` (``metric="euclidean"`` for SIFT,
+    with :func:`globalmatch.images.costs.descriptor_distance` (``metric="euclidean"`` for SIFT,
     ``"hamming"`` for ORB). Needs OpenCV (``pip install opencv-python-headless``).
 
     Returns

@@ -109,7 +109,7 @@ class QAPInstance:
     def problem(self) -> Any:
         """The instance as a :class:`~globalmatch.QuadraticProblem` (one full block, every
         row matched; variable ``i * n + k`` means ``p(i) = k``)."""
-        from globalmatch.solvers.quadratic import QuadraticProblem
+        from globalmatch.solvers.quadratic_problem import QuadraticProblem
 
         return QuadraticProblem.from_qap(self.A, self.B)
 
@@ -131,7 +131,7 @@ def read_instance(
     Examples
     --------
     >>> import os, tempfile
-    >>> from globalmatch import io_qaplib
+    >>> from globalmatch.io import qaplib as io_qaplib
     >>> d = tempfile.mkdtemp()
     >>> _ = open(os.path.join(d, "t.dat"), "w").write("2\\n0 1\\n1 0\\n0 3\\n3 0\\n")
     >>> _ = open(os.path.join(d, "t.sln"), "w").write("2 6\\n2 1\\n")

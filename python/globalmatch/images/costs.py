@@ -1,7 +1,7 @@
 """Costs evaluated on a support only (never on all ``n1 x n2`` pairs).
 
 Each function takes per-point data of both views and a support ``(rows, cols)`` (see
-:mod:`globalmatch.support`) and returns the ``values`` array of a :class:`globalmatch.SparseCost`
+:mod:`globalmatch.images.support`) and returns the ``values`` array of a :class:`globalmatch.SparseCost`
 with the same pattern.
 """
 
@@ -47,6 +47,14 @@ def _as_index(a, name: str, bound: int, what: str) -> np.ndarray:
 def _as_pairs(
     rows, cols, n1: int, n2: int, what1: str, what2: str
 ) -> tuple[np.ndarray, np.ndarray]:
+    from globalmatch.solvers.sparsity import Support
+
+    if isinstance(rows, Support):
+        if cols is not None:
+            raise TypeError("`cols` must be None when `rows` is a Support (it holds the columns)")
+        rows, cols = rows.rows, rows.cols
+    elif cols is None:
+        raise TypeError("`cols` is required unless `rows` is a Support")
     r = _as_index(rows, "rows", n1, what1)
     c = _as_index(cols, "cols", n2, what2)
     if r.shape != c.shape:
@@ -63,11 +71,11 @@ def _check_chunk(chunk_size) -> int:
 
 
 def patch_correlation(
-    patches1, patches2, rows, cols, *, chunk_size: int = _DEFAULT_CHUNK
+    patches1, patches2, rows, cols=None, *, chunk_size: int = _DEFAULT_CHUNK
 ) -> np.ndarray:
     r"""Correlation of patch pairs on a support: ``values[t] = <x_{rows[t]}, y_{cols[t]}>``.
 
-    With the patches of :func:`globalmatch.features.extract_patches` (zero mean, unit norm) this
+    With the patches of :func:`globalmatch.images.features.extract_patches` (zero mean, unit norm) this
     is the normalised cross-correlation, in ``[-1, 1]``. Maciel & Costeira (2003, Eq. 21) match
     by maximising the total correlation ``tr(P Y X^T) = sum_{(i,j) in P} <x_i, y_j>``; pass the
     values with ``maximize=True`` to :func:`globalmatch.solve_assignment`, or negate them to
@@ -79,7 +87,9 @@ def patch_correlation(
         One row ``x_i`` per point of view 1.
     patches2 : (n2, D) array_like of real numbers
         One row ``y_j`` per point of view 2, same ``D``.
-    rows, cols : (m,) array_like of integers
+    rows, cols : (m,) array_like of integers, or a Support and None
+        The pairs: ``rows``, ``cols`` index arrays, or a :class:`globalmatch.Support` as
+        ``rows`` (then ``cols`` is left out).
         The support pairs (any order; duplicates allowed, they are evaluated twice).
     chunk_size : int, default 65536
         Pairs evaluated at once; the working memory is ``O(chunk_size * D)`` besides the output.
@@ -114,7 +124,7 @@ def patch_correlation(
 
 
 def squared_distance(
-    points1, points2, rows, cols, *, chunk_size: int = _DEFAULT_CHUNK
+    points1, points2, rows, cols=None, *, chunk_size: int = _DEFAULT_CHUNK
 ) -> np.ndarray:
     r"""Proximity cost on a support: ``values[t] = ||p_{rows[t]} - q_{cols[t]}||^2``.
 
@@ -125,7 +135,9 @@ def squared_distance(
     ----------
     points1 : (n1, d) array_like of real numbers
     points2 : (n2, d) array_like of real numbers, same ``d``
-    rows, cols : (m,) array_like of integers
+    rows, cols : (m,) array_like of integers, or a Support and None
+        The pairs: ``rows``, ``cols`` index arrays, or a :class:`globalmatch.Support` as
+        ``rows`` (then ``cols`` is left out).
         The support pairs.
     chunk_size : int, default 65536
         Pairs evaluated at once.
@@ -163,7 +175,7 @@ def descriptor_distance(
     descriptors1,
     descriptors2,
     rows,
-    cols,
+    cols=None,
     *,
     metric: Literal["euclidean", "sqeuclidean", "cosine", "hamming"] = "euclidean",
     chunk_size: int = _DEFAULT_CHUNK,
@@ -179,14 +191,16 @@ def descriptor_distance(
     with ``a = descriptors1[rows[t]]``, ``b = descriptors2[cols[t]]``. Minimise it. ``hamming``
     expects packed binary descriptors (uint8 rows, as OpenCV's ORB, BRISK and AKAZE return);
     the others accept any real dtype. For zero-mean unit-norm patches
-    (:func:`globalmatch.features.extract_patches`), ``sqeuclidean = 2 - 2 NCC``, so minimising it
+    (:func:`globalmatch.images.features.extract_patches`), ``sqeuclidean = 2 - 2 NCC``, so minimising it
     is maximising the correlation.
 
     Parameters
     ----------
     descriptors1 : (n1, D) array_like
     descriptors2 : (n2, D) array_like, same ``D`` and, for ``hamming``, dtype uint8
-    rows, cols : (m,) array_like of integers
+    rows, cols : (m,) array_like of integers, or a Support and None
+        The pairs: ``rows``, ``cols`` index arrays, or a :class:`globalmatch.Support` as
+        ``rows`` (then ``cols`` is left out).
         The support pairs.
     metric : {"euclidean", "sqeuclidean", "cosine", "hamming"}, default "euclidean"
     chunk_size : int, default 65536
