@@ -139,21 +139,37 @@ def planted_qap(rng, n):
     return gm.QuadraticProblem.from_qap(-a, b + b.T), perm
 
 
-def test_qap_planted_and_limits(rng):
+def test_qap_planted(rng):
     p, _ = planted_qap(rng, 7)
     exact = gm.solve_quadratic(p)
-    assert exact.status == "optimal"
-    limited = gm.solve_quadratic(p, node_limit=1, n_starts=1, local_search=False)
+    assert exact.status == "optimal" and exact.success and exact.gap == 0
+
+
+def hard_qap() -> gm.QuadraticProblem:
+    """A random 7-point QAP whose root bound (without reformulation) leaves a gap: the exact
+    search needs many nodes, so every limit below is provably reached first."""
+    rng = np.random.default_rng(5)
+    a = rng.integers(0, 10, size=(7, 7)).astype(float)
+    b = rng.integers(0, 10, size=(7, 7)).astype(float)
+    return gm.QuadraticProblem.from_qap(a, b)
+
+
+@pytest.mark.parametrize(
+    ("options", "status"),
+    [
+        ({"node_limit": 1}, "node_limit"),
+        ({"time_limit": 1e-9}, "time_limit"),
+        ({"method": "ranking", "node_limit": 2}, "node_limit"),
+    ],
+)
+def test_limits_are_reached_and_reported(options, status):
+    p = hard_qap()
+    exact = gm.solve_quadratic(p, method=options.get("method", "bnb"), reformulate=False)
+    assert exact.status == "optimal" and exact.nodes > 2  # the limits below cut it short
+    limited = gm.solve_quadratic(p, reformulate=False, n_starts=1, **options)
+    assert limited.status == status and not limited.success and limited.gap > 0
     assert limited.lower_bound <= exact.objective + 1e-9 <= limited.objective + 2e-9
-    assert limited.status in ("node_limit", "optimal")
-    if limited.status == "node_limit":
-        assert limited.gap > 0 and not limited.success
-    timed = gm.solve_quadratic(p, time_limit=1e-9, n_starts=1)
-    assert timed.status in ("time_limit", "optimal")
-    assert timed.lower_bound <= exact.objective + 1e-9
-    ranked = gm.solve_quadratic(p, method="ranking", node_limit=3)
-    assert ranked.status in ("node_limit", "optimal")
-    assert ranked.lower_bound <= exact.objective + 1e-9
+    assert "limit reached" in limited.message
 
 
 def test_same_input_same_output(rng):

@@ -132,7 +132,10 @@ def test_limits_are_outcomes_not_errors():
     a = rng.integers(0, 9, size=(8, 8)).astype(float)
     b = rng.integers(0, 9, size=(8, 8)).astype(float)
     p = gm.QuadraticProblem.from_qap(a + a.T, b + b.T)
+    exact = gm.solve_quadratic(p)
+    assert exact.status == "optimal" and exact.nodes > 2  # two nodes cannot prove it
     res = gm.solve_quadratic(p, node_limit=2, n_starts=1, local_search=False)
-    assert res.status in ("node_limit", "optimal")
-    assert np.isfinite(res.lower_bound) and res.lower_bound <= res.objective
+    assert res.status == "node_limit" and not res.success and res.gap > 0
+    assert np.isfinite(res.lower_bound) and res.lower_bound <= exact.objective + 1e-9
+    assert exact.objective <= res.objective + 1e-9
     assert "lower bound" in res.message

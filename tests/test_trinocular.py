@@ -210,7 +210,8 @@ def test_limits_return_the_incumbent_with_a_bound():
     assert limited.status == "node_limit" and not limited.success and limited.gap > 0
     assert "node limit" in limited.message
     timed = gm.solve_trinocular(p, time_limit=1e-9)
-    assert timed.status in ("time_limit", "optimal")
+    # The limit has passed at the first check, and the root alone cannot close the gap.
+    assert timed.status == "time_limit" and not timed.success and timed.gap > 0
     assert timed.lower_bound <= full.objective + 1e-9 <= timed.objective + 2e-9
 
 

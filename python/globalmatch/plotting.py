@@ -97,7 +97,9 @@ def plot_matches(
         ax.plot(p2[:, 0] + offset[0], p2[:, 1] + offset[1], ",", color="yellow")
         seg = np.stack([p1[r], p2[c] + offset], axis=1)  # (n, 2 points, (x, y))
         if correct is None:
-            ax.add_collection(LineCollection(seg, colors="deepskyblue", linewidths=0.4, alpha=0.8))
+            ax.add_collection(
+                LineCollection(list(seg), colors="deepskyblue", linewidths=0.4, alpha=0.8)
+            )
         else:
             ok = np.asarray(correct, dtype=bool)
             unk = np.zeros_like(ok) if unknown is None else np.asarray(unknown, dtype=bool)
@@ -243,7 +245,9 @@ def plot_trinocular(
         ax.plot(p[:, 0], p[:, 1], ".", color="yellow", markersize=1.5)
     lines = np.stack([pts[0][t[:, 0]], pts[1][t[:, 1]], pts[2][t[:, 2]]], axis=1)
     if correct is None:
-        ax.add_collection(LineCollection(lines, colors="deepskyblue", linewidths=0.5, alpha=0.8))
+        ax.add_collection(
+            LineCollection(list(lines), colors="deepskyblue", linewidths=0.5, alpha=0.8)
+        )
     else:
         ok = np.asarray(correct, dtype=bool)
         ax.add_collection(LineCollection(lines[ok], colors="lime", linewidths=0.5))

@@ -173,7 +173,7 @@ def greedy_matching(
         order = order[good]
     row_used: dict[int, bool] = {}
     col_used: dict[int, bool] = {}
-    taken = []
+    taken: list[int] = []
     limit = np.inf if k is None else k
     for t_idx in order.tolist():
         if len(taken) >= limit:
@@ -286,7 +286,7 @@ def fundamental_filter(
     r, c = matches.row_ind, matches.col_ind
     if r.size and (r.max() >= len(p1) or c.max() >= len(p2)):
         raise ValueError("`matches` index points outside `points1` / `points2`")
-    info = {"n_putative": int(r.size), "method": method}
+    info: dict[str, Any] = {"n_putative": int(r.size), "method": method}
     if r.size < 8:
         info["reason"] = f"{r.size} putative matches; at least 8 are needed to estimate F"
         empty = np.empty(0, dtype=np.int64)
@@ -339,7 +339,13 @@ def global_lmeds(
     p1 = _v.as_points(points1, "points1")
     p2 = _v.as_points(points2, "points2")
     sel = select_matches(
-        scores, rows, cols, (len(p1), len(p2)), k=k, threshold=threshold, maximize=maximize
+        scores,
+        rows,
+        cols,
+        (len(p1), len(p2)),
+        k=k,
+        threshold=threshold,
+        maximize=maximize,  # type: ignore[arg-type]
     )
     putative = Matches(sel.row_ind, sel.col_ind, sel.scores)
     return fundamental_filter(p1, p2, putative, method="lmeds")
@@ -392,10 +398,10 @@ def opencv_matching(
     g1 = to_uint8_gray(image1, "image1")
     g2 = to_uint8_gray(image2, "image2")
     if detector == "sift":
-        det = cv2.SIFT_create(nfeatures=int(n_features))
+        det = cv2.SIFT_create(nfeatures=int(n_features))  # type: ignore[attr-defined]
         norm = cv2.NORM_L2
     else:
-        det = cv2.ORB_create(nfeatures=int(n_features))
+        det = cv2.ORB_create(nfeatures=int(n_features))  # type: ignore[attr-defined]
         norm = cv2.NORM_HAMMING
     k1, d1 = det.detectAndCompute(g1, None)
     k2, d2 = det.detectAndCompute(g2, None)

@@ -334,7 +334,7 @@ def compute_descriptors(
         cv2.KeyPoint(float(x), float(y), float(size), 0.0, 0.0, 0, t)
         for t, (x, y) in enumerate(pts.tolist())
     ]
-    extractor = cv2.SIFT_create() if kind == "sift" else cv2.ORB_create()
+    extractor = cv2.SIFT_create() if kind == "sift" else cv2.ORB_create()  # type: ignore[attr-defined]
     kps, desc = extractor.compute(gray, keypoints)
     width = 128 if kind == "sift" else 32
     dtype = np.float32 if kind == "sift" else np.uint8

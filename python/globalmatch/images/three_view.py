@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
+from globalmatch.solvers.outcome import Status
 from globalmatch.solvers.trinocular import (
     TrinocularProblem,
     TrinocularResult,
@@ -182,7 +183,9 @@ class TrinocularMatches:
         Points matched in all three views, ``(a, b, c)``.
     problem : TrinocularProblem
     result : TrinocularResult
-        Objective, lower bound, gap, status, nodes and time of the exact solve.
+        Objective, lower bound, gap, status, nodes and time of the exact solve (``status``,
+        ``success``, ``time``, ``pairs``, ``row_ind`` and ``col_ind`` are also properties of
+        the matches).
     """
 
     points: tuple[FloatArray, FloatArray, FloatArray]
@@ -192,6 +195,36 @@ class TrinocularMatches:
     triplets: NDArray[np.int64]
     problem: TrinocularProblem
     result: TrinocularResult
+
+    @property
+    def status(self) -> Status:
+        """The exact solve's status (``result.status``)."""
+        return self.result.status
+
+    @property
+    def success(self) -> bool:
+        """``status == "optimal"``."""
+        return self.result.success
+
+    @property
+    def time(self) -> float:
+        """Seconds in the exact solver (``result.time``)."""
+        return self.result.time
+
+    @property
+    def pairs(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """``(pairs12, pairs23)``: the matching of each view pair of the chain."""
+        return (self.pairs12, self.pairs23)
+
+    @property
+    def row_ind(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The matched points of views 1 and 2: ``(pairs12[:, 0], pairs23[:, 0])``."""
+        return (self.pairs12[:, 0], self.pairs23[:, 0])
+
+    @property
+    def col_ind(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The matched points of views 2 and 3: ``(pairs12[:, 1], pairs23[:, 1])``."""
+        return (self.pairs12[:, 1], self.pairs23[:, 1])
 
     def __repr__(self) -> str:
         r = self.result

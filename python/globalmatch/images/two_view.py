@@ -241,38 +241,42 @@ def select_matches(
     if not np.isfinite(t):
         raise ValueError(f"`threshold` must be finite, got {threshold!r}")
 
+    values: FloatArray | None
     if k == "auto":
         res = solve_assignment(
             SparseCost(shape, r, c, s - t), constraint="free", maximize=maximize, curve=want_curve
         )
-        curve = None
+        values = None
         if res.curve is not None:
-            curve = np.asarray(res.curve) + t * np.arange(len(res.curve))
+            values = np.asarray(res.curve) + t * np.arange(len(res.curve))
         rule = "auto"
     elif k in ("knee", "max"):
         res = solve_assignment(
             SparseCost(shape, r, c, s), k=None, maximize=maximize, curve=want_curve or k == "knee"
         )
-        curve = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
+        values = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
         rule = str(k)
-        if k == "knee" and curve is not None:
-            k_knee = choose_k(curve, rule="knee", maximize=maximize)
+        if k == "knee" and values is not None:
+            k_knee = choose_k(values, rule="knee", maximize=maximize)
             res = solve_assignment(
                 SparseCost(shape, r, c, s), k=k_knee, maximize=maximize, curve=False
             )
     else:
-        if k > min(shape):
+        k_given = int(k)
+        if k_given > min(shape):
             # Say the maximum, as the solver does when the support is what limits k.
             from globalmatch.errors import InfeasibleError
 
             most = solve_assignment(SparseCost(shape, r, c, s), k=None, curve=False).k
             raise InfeasibleError(
                 f"the support admits at most {most} disjoint pairs ({shape[0]} x {shape[1]} "
-                f"points), {k} were asked for (`k`)",
+                f"points), {k_given} were asked for (`k`)",
                 most,
             )
-        res = solve_assignment(SparseCost(shape, r, c, s), k=k, maximize=maximize, curve=want_curve)
-        curve = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
+        res = solve_assignment(
+            SparseCost(shape, r, c, s), k=k_given, maximize=maximize, curve=want_curve
+        )
+        values = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
         rule = "given"
     mi = np.asarray(res.row_ind, dtype=np.int64)
     mj = np.asarray(res.col_ind, dtype=np.int64)
@@ -283,7 +287,7 @@ def select_matches(
         scores=ms,
         k=int(mi.size),
         rule=rule,
-        curve=curve,
+        curve=values,
         status=res.status,
         message=res.message,
         assignment=res,
@@ -590,10 +594,11 @@ def match_images(
     (x1, kept1), (x2, kept2) = _describe(
         (g1, g2), (c1, c2), descriptor, (descriptors1, descriptors2), patch_size
     )
+    metric_name: str | None = None
     if maximize:
         threshold = float(min_correlation)
     else:
-        metric, threshold = _distance_options(metric, max_distance, descriptor, x1, given, k)
+        metric_name, threshold = _distance_options(metric, max_distance, descriptor, x1, given, k)
     p1, p2 = c1[kept1], c2[kept2]
     timer.lap("features")
     if len(p1) == 0 or len(p2) == 0:
@@ -618,7 +623,7 @@ def match_images(
             f"the support has no candidate pair for {len(p1)} x {len(p2)} features: widen "
             "`band` (or `max_disparity`), or check `fundamental` and the image order"
         )
-    scores = _scores(x1, x2, support, maximize, metric)
+    scores = _scores(x1, x2, support, maximize, metric_name)
     timer.lap("costs")
     sel = select_matches(scores, support, k=k, threshold=threshold, maximize=maximize, curve=curve)
     timer.lap("solve")

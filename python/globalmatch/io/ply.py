@@ -199,7 +199,7 @@ def _parse_header(fh: BinaryIO, file: str) -> tuple[str, list[_Element]]:
             if not elements:
                 raise ValueError(f"{file!r}: PLY property {raw.strip()!r} before any element")
             if len(words) == 5 and words[1] == "list":
-                types = (words[2], words[3])
+                types: tuple[str, ...] = (words[2], words[3])
                 prop: tuple[str, Any] = (words[4], types)
             elif len(words) == 3:
                 types = (words[1],)

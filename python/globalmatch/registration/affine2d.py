@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -74,7 +75,7 @@ def _pose_search(x, y, cols0, n_centres: int, n_threads, n_keep: int = 20, n_alt
     mats = np.concatenate([f * ry * mats for f in (0.4, 0.7, 1.0)])  # (72, 2, 2)
     shaped = np.einsum("mab,ib->mia", mats, xn)  # (72, p1, 2)
     n_lps = 0
-    scored = []
+    scored: list[Any] = []
     for centre in y[idx]:
         pred = shaped + centre
         costs = np.sum((pred[:, :, None, :] - y[None, None, :, :]) ** 2, axis=3)

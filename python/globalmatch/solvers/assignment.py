@@ -474,7 +474,12 @@ def _solve_sparse(
             )
         return _empty_result(shape, constraint, maximize, curve)
 
-    options = {"mode": constraint, "k": k_checked, "maximize": maximize, "curve": curve}
+    options: dict[str, Any] = {
+        "mode": constraint,
+        "k": k_checked,
+        "maximize": maximize,
+        "curve": curve,
+    }
     tic = time.perf_counter()
     if csr is None:
         out = _core.solve_coo(shape[0], shape[1], rows, cols, values, **options)

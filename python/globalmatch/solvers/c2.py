@@ -102,7 +102,7 @@ def minimize_c2(
     import scipy.sparse as sp
 
     n = sum(b.nnz for b in blocks) if isinstance(blocks, Sequence) else 0
-    structure = QuadraticProblem(blocks, sp.coo_array((n, n)))
+    structure = QuadraticProblem(tuple(blocks), sp.coo_array((n, n)))
 
     def call(q: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         value, grad = fun(q)

@@ -120,7 +120,7 @@ def concavify(
     """
     if not isinstance(problem, QuadraticProblem):
         raise TypeError(f"`problem` must be a QuadraticProblem, got {type(problem).__name__}")
-    method = _v.check_choice(method, "method", ("diagonal", "eigen"))
-    lam = _max_eigenvalue(problem.Q) if method == "eigen" else None
+    choice = _v.check_choice(method, "method", ("diagonal", "eigen"))
+    lam = _max_eigenvalue(problem.Q) if choice == "eigen" else None
     eps = np.asarray(_core.concavify_eps(*problem._core_args(), lambda_max=lam), dtype=float)
-    return ConcaveProblem(problem=problem, eps=_readonly(eps), method=method)
+    return ConcaveProblem(problem=problem, eps=_readonly(eps), method=choice)

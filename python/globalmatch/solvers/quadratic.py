@@ -236,7 +236,7 @@ def solve_quadratic(
     method = _v.check_choice(method, "method", ("bnb", "ranking", "frank_wolfe"))  # type: ignore[assignment]
     time_limit = _v.check_optional_limit(time_limit, "time_limit")
     node_limit = _v.check_optional_count(node_limit, "node_limit")
-    options = {
+    options: dict[str, Any] = {
         "n_starts": _v.check_positive_int(n_starts, "n_starts"),
         "max_iter": _v.check_positive_int(max_iter, "max_iter"),
         "local_search": _v.check_bool(local_search, "local_search"),
@@ -253,7 +253,7 @@ def solve_quadratic(
             return _from_trinocular(problem, res)
     out = _core.solve_quadratic(
         *problem._core_args(),
-        method={"frank_wolfe": "heuristic"}.get(method, method),
+        method="heuristic" if method == "frank_wolfe" else method,
         time_limit=time_limit,
         node_limit=node_limit,
         eps=_concave_weights(problem, eps),
@@ -297,7 +297,7 @@ def _from_trinocular(problem: QuadraticProblem, res: TrinocularResult) -> Quadra
     )
 
 
-def _result(problem: QuadraticProblem, out: dict[str, Any], method: str) -> QuadraticResult:
+def _result(problem: QuadraticProblem, out: Any, method: str) -> QuadraticResult:
     vars_ = np.asarray(out["vars"], dtype=np.int64)
     x = np.zeros(problem.n_vars)
     x[vars_] = 1.0
@@ -309,7 +309,7 @@ def _result(problem: QuadraticProblem, out: dict[str, Any], method: str) -> Quad
         blocks.append(pairs[np.argsort(pairs[:, 0], kind="stable")])
     objective = float(out["objective"])
     lower = float(out["lower_bound"])
-    status = str(out["status"])
+    status: Status = out["status"]
     gap, message = gap_and_message(status, objective, lower, "vertex")
     return QuadraticResult(
         pairs=tuple(blocks),

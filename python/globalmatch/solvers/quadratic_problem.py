@@ -51,7 +51,7 @@ class Block:
     shape: tuple[int, int]
     rows: NDArray[np.int64] = None  # type: ignore[assignment]
     cols: NDArray[np.int64] = None  # type: ignore[assignment]
-    constraint: str = "k"
+    constraint: _v.Constraint = "k"
     k: int | None = None
 
     def __post_init__(self) -> None:
@@ -87,7 +87,9 @@ class Block:
         return int(self.rows.shape[0])
 
     @classmethod
-    def full(cls, n_rows: int, n_cols: int, *, constraint: str = "k", k: int | None = None):
+    def full(
+        cls, n_rows: int, n_cols: int, *, constraint: _v.Constraint = "k", k: int | None = None
+    ) -> Block:
         """Every pair of an ``n_rows x n_cols`` block, in row-major order."""
         rows = np.repeat(np.arange(n_rows, dtype=np.int64), n_cols)
         cols = np.tile(np.arange(n_cols, dtype=np.int64), n_rows)
@@ -152,7 +154,7 @@ class QuadraticProblem:
 
     blocks: tuple[Block, ...]
     Q: Any
-    c: NDArray[np.float64] | None = None
+    c: NDArray[np.float64] = None  # type: ignore[assignment]
     symmetrize: bool = False
 
     def __post_init__(self) -> None:
@@ -244,7 +246,7 @@ class QuadraticProblem:
         q4[eye[:, None, :, None] | eye[None, :, None, :]] = 0.0
         q = sp.coo_array(q4.reshape(n * n, n * n))
         c = np.outer(np.diag(a), np.diag(b)).ravel()
-        return cls([Block.full(n, n, constraint="rows")], q, c)
+        return cls((Block.full(n, n, constraint="rows"),), q, c)
 
     def save(self, path: Any) -> None:
         """Write the problem to a ``.npz`` file (numpy's zip of arrays; read it with
@@ -298,13 +300,13 @@ class QuadraticProblem:
                     tuple(int(x) for x in data[f"block{b}_shape"]),  # type: ignore[arg-type]
                     data[f"block{b}_rows"],
                     data[f"block{b}_cols"],
-                    constraint=str(data[f"block{b}_constraint"][0]),
+                    constraint=_v.check_constraint(str(data[f"block{b}_constraint"][0])),
                     k=None if k < 0 else k,
                 )
             )
         n = sum(blk.nnz for blk in blocks)
         q = sp.coo_array((data["Q_values"], (data["Q_rows"], data["Q_cols"])), shape=(n, n))
-        return cls(blocks, q, data["c"])
+        return cls(tuple(blocks), q, data["c"])
 
     def _core_args(self) -> tuple[Any, ...]:
         q = self.Q

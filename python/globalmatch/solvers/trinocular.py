@@ -454,7 +454,7 @@ def solve_trinocular(
     triplets = np.column_stack((p12[chained], c_of_b[p12[chained, 1]])).astype(np.int64)
     objective = float(out["objective"])
     lower = float(out["lower_bound"])
-    status: Status = out["status"]
+    status: Status = out["status"]  # type: ignore[assignment]
     gap, message = gap_and_message(status, objective, lower, "matching")
     return TrinocularResult(
         index12=_readonly(x),
@@ -497,7 +497,7 @@ def as_trinocular(problem: Any) -> TrinocularProblem | None:
     >>> as_trinocular(gm.QuadraticProblem.from_qap([[0, 1], [1, 0]], [[0, 2], [2, 0]])) is None
     True
     """
-    blocks = getattr(problem, "blocks", ())
+    blocks: tuple[Any, ...] = tuple(getattr(problem, "blocks", ()))
     if len(blocks) != 2 or any(b.constraint != "free" for b in blocks):
         return None
     b12, b23 = blocks
