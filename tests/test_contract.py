@@ -87,7 +87,7 @@ def points2d():
 def points3d():
     rng = np.random.default_rng(0)
     src = rng.normal(size=(120, 3)) * [3, 2, 1]
-    return src, src + [1.0, 2.0, 3.0]
+    return src, src + np.array([1.0, 2.0, 3.0])
 
 
 def run_match_images():

@@ -343,9 +343,9 @@ def global_lmeds(
         rows,
         cols,
         (len(p1), len(p2)),
-        k=k,
+        k=k,  # type: ignore[arg-type]
         threshold=threshold,
-        maximize=maximize,  # type: ignore[arg-type]
+        maximize=maximize,
     )
     putative = Matches(sel.row_ind, sel.col_ind, sel.scores)
     return fundamental_filter(p1, p2, putative, method="lmeds")
