@@ -94,3 +94,24 @@ def test_finite_garbage_values_are_solved_in_rust(spy):
             continue
         assert res.status == "optimal" and res.pairs.shape == (res.k, 2)
     assert spy.calls.count("solve_dense") == 40
+
+
+@pytest.mark.parametrize("method", ["nope", "", "BNB", "frank_wolfe"])
+def test_glue_refuses_an_unknown_quadratic_method(spy, method):
+    """The glue itself refuses a method it does not know (it used to fall through to the
+    heuristic); the Python wrapper spells Frank-Wolfe "frank_wolfe", the core "heuristic"."""
+    p = gm.QuadraticProblem.from_qap(np.eye(3), np.ones((3, 3)))
+    with pytest.raises(ValueError, match="`method` must be 'bnb', 'ranking' or 'heuristic'"):
+        _core.solve_quadratic(
+            *p._core_args(),
+            method=method,
+            time_limit=None,
+            node_limit=None,
+            n_starts=1,
+            seed=0,
+            max_iter=10,
+            eps=None,
+            tol=1e-9,
+            local_search=True,
+        )
+    assert spy.calls[-1] == "solve_quadratic" and isinstance(spy.raised[-1], ValueError)

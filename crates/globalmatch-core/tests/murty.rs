@@ -113,6 +113,10 @@ proptest! {
                 prop_assert!(matches!(family, Constraint::Rows) && n1 > n2);
                 return Ok(());
             }
+            Err(e @ Error::Internal { .. }) => {
+                prop_assert!(false, "{e}");
+                return Ok(());
+            }
         };
         prop_assert_eq!(got.len(), want.len());
         let mut seen = std::collections::HashSet::new();

@@ -93,200 +93,19 @@ pub(crate) struct Bound {
 
 /// Computes the Gilmore-Lawler bound of the node `state`; `None` when the node is empty.
 pub(crate) fn gl_bound(p: &QuadraticProblem, state: &[u8]) -> Result<Option<Bound>> {
-    let n = p.n_vars();
-    let nb = p.n_blocks();
-    // Rows and columns taken by forced pairs, per block.
-    let mut row_used: Vec<Vec<bool>> = p.blocks.iter().map(|b| vec![false; b.n_rows]).collect();
-    let mut col_used: Vec<Vec<bool>> = p.blocks.iter().map(|b| vec![false; b.n_cols]).collect();
-    let forced: Vec<usize> = (0..n).filter(|&v| state[v] == FORCED).collect();
-    for &f in &forced {
-        let b = p.var_block[f];
-        let (i, j) = p.pair(f);
-        if row_used[b][i] || col_used[b][j] {
-            return Ok(None);
-        }
-        row_used[b][i] = true;
-        col_used[b][j] = true;
-    }
-    let mut in_v = vec![false; n];
-    for v in 0..n {
-        if state[v] == FREE {
-            let b = p.var_block[v];
-            let (i, j) = p.pair(v);
-            in_v[v] = !row_used[b][i] && !col_used[b][j];
-        }
-    }
-    let mut is_forced = vec![false; n];
-    for &f in &forced {
-        is_forced[f] = true;
-    }
-    let mut constant = 0.0;
-    for &f in &forced {
-        constant += p.c[f];
-        let (idx, val) = p.q_row(f);
-        for (&j, &q) in idx.iter().zip(val) {
-            if is_forced[j] {
-                constant += q;
-            }
-        }
-    }
-    // The node's state restricted to V for the inner problems: everything not in V and not
-    // forced is forbidden.
-    let mut inner_state = state.to_vec();
-    for v in 0..n {
-        if state[v] == FREE && !in_v[v] {
-            inner_state[v] = FORBIDDEN;
-        }
-    }
-    // Blocks whose remaining rows must all be matched take the dense Hungarian path: their
-    // available rows and columns, and a base matrix (0 on available pairs, +inf elsewhere).
-    let mut dense: Vec<Option<DenseBlock>> = Vec::with_capacity(nb);
-    for b in 0..nb {
-        let blk = &p.blocks[b];
-        let n_forced = forced.iter().filter(|&&f| p.var_block[f] == b).count();
-        let rows: Vec<usize> = (0..blk.n_rows).filter(|&i| !row_used[b][i]).collect();
-        let cols: Vec<usize> = (0..blk.n_cols).filter(|&j| !col_used[b][j]).collect();
-        let ok = blk
-            .k
-            .is_some_and(|k| k >= n_forced && k - n_forced == rows.len())
-            && rows.len() <= cols.len()
-            && rows.len() * cols.len() <= 1 << 16;
-        if !ok {
-            dense.push(None);
-            continue;
-        }
-        let mut row_pos = vec![usize::MAX; blk.n_rows];
-        let mut col_pos = vec![usize::MAX; blk.n_cols];
-        for (t, &i) in rows.iter().enumerate() {
-            row_pos[i] = t;
-        }
-        for (t, &j) in cols.iter().enumerate() {
-            col_pos[j] = t;
-        }
-        let mut base = vec![f64::INFINITY; rows.len() * cols.len()];
-        for v in p.block_vars(b) {
-            if in_v[v] {
-                let (i, j) = p.pair(v);
-                base[row_pos[i] * cols.len() + col_pos[j]] = 0.0;
-            }
-        }
-        dense.push(Some(DenseBlock {
-            nr: rows.len(),
-            nc: cols.len(),
-            row_pos,
-            col_pos,
-            base,
-        }));
-    }
-    let mut hungarian = Hungarian::default();
-    let mut scratch: Vec<f64> = Vec::new();
-    let mut l = vec![f64::INFINITY; n];
-    let mut w = vec![0.0; n];
-    let mut touched: Vec<usize> = Vec::new();
-    let mut blocks_hit = vec![false; nb];
-    for v in 0..n {
-        if !in_v[v] {
-            continue;
-        }
-        let (idx, val) = p.q_row(v);
-        let mut lin = p.c[v];
-        let mut hit: Vec<usize> = Vec::new();
-        for (&j, &q) in idx.iter().zip(val) {
-            if j == v {
-                lin += q;
-            } else if is_forced[j] {
-                lin += 2.0 * q;
-            } else if in_v[j] && q != 0.0 {
-                w[j] = q;
-                touched.push(j);
-                let b = p.var_block[j];
-                if !blocks_hit[b] {
-                    blocks_hit[b] = true;
-                    hit.push(b);
-                }
-            }
-        }
-        let own = p.var_block[v];
-        let (vi, vj) = p.pair(v);
-        let mut inner = 0.0;
-        let mut feasible = true;
-        for &b in &hit {
-            // Nothing to gain from non-negative couplings into a free block.
-            let only_nonneg = p.blocks[b].k.is_none()
-                && touched.iter().all(|&j| p.var_block[j] != b || w[j] >= 0.0);
-            if only_nonneg && b != own {
-                continue;
-            }
-            let value = if let Some(d) = &dense[b] {
-                let (nr, nc) = if b == own {
-                    (d.nr - 1, d.nc - 1)
-                } else {
-                    (d.nr, d.nc)
-                };
-                let (skip_r, skip_c) = if b == own {
-                    (d.row_pos[vi], d.col_pos[vj])
-                } else {
-                    (usize::MAX, usize::MAX)
-                };
-                // Position of a row / column of the base matrix in the sub-matrix.
-                let shift = |t: usize, skip: usize| if t > skip { t - 1 } else { t };
-                scratch.clear();
-                if b == own {
-                    for r in 0..d.nr {
-                        if r == skip_r {
-                            continue;
-                        }
-                        let row = &d.base[r * d.nc..(r + 1) * d.nc];
-                        for (c, &x) in row.iter().enumerate() {
-                            if c != skip_c {
-                                scratch.push(x);
-                            }
-                        }
-                    }
-                } else {
-                    scratch.extend_from_slice(&d.base);
-                }
-                for &j in &touched {
-                    if p.var_block[j] != b {
-                        continue;
-                    }
-                    let (i2, j2) = p.pair(j);
-                    let (r, c) = (d.row_pos[i2], d.col_pos[j2]);
-                    if r == skip_r || c == skip_c {
-                        continue;
-                    }
-                    scratch[shift(r, skip_r) * nc + shift(c, skip_c)] = w[j];
-                }
-                hungarian.solve(nr, nc, &scratch)
-            } else {
-                let exclude = (b == own).then_some(v);
-                p.block_vertex(b, &w, Some(&inner_state), exclude)?
-                    .map(|t| t.0)
-            };
-            match value {
-                Some(x) => inner += x,
-                None => {
-                    feasible = false;
-                    break;
-                }
-            }
-        }
-        for &j in &touched {
-            w[j] = 0.0;
-        }
-        touched.clear();
-        for &b in &hit {
-            blocks_hit[b] = false;
-        }
-        if feasible {
-            l[v] = lin + inner;
-        }
-    }
+    let Some(node) = NodeSets::new(p, state) else {
+        return Ok(None);
+    };
+    let inner_state = node.inner_state(state);
+    let dense: Vec<Option<DenseBlock>> = (0..p.n_blocks())
+        .map(|b| DenseBlock::new(p, b, &node))
+        .collect();
+    let l = linear_terms(p, &node, &inner_state, &dense)?;
     // Outer problem: min sum l_v x_v over the node's vertices.
     let mut outer_state = inner_state;
-    let mut lw = vec![0.0; n];
-    for v in 0..n {
-        if in_v[v] {
+    let mut lw = vec![0.0; p.n_vars()];
+    for v in 0..p.n_vars() {
+        if node.in_v[v] {
             if l[v].is_finite() {
                 lw[v] = l[v];
             } else {
@@ -298,10 +117,163 @@ pub(crate) fn gl_bound(p: &QuadraticProblem, state: &[u8]) -> Result<Option<Boun
         return Ok(None);
     };
     Ok(Some(Bound {
-        value: constant + vertex.value,
+        value: node.forced_value(p) + vertex.value,
         vertex,
         l,
     }))
+}
+
+/// The variables of a node: forced `F`, free and compatible with them `V`, and the rows and
+/// columns that the forced pairs take in each block.
+pub(crate) struct NodeSets {
+    pub forced: Vec<usize>,
+    pub is_forced: Vec<bool>,
+    pub in_v: Vec<bool>,
+    pub row_used: Vec<Vec<bool>>,
+    pub col_used: Vec<Vec<bool>>,
+}
+
+impl NodeSets {
+    /// `None` when two forced pairs share a row or a column (an empty node).
+    pub(crate) fn new(p: &QuadraticProblem, state: &[u8]) -> Option<Self> {
+        let n = p.n_vars();
+        let mut row_used: Vec<Vec<bool>> = p.blocks.iter().map(|b| vec![false; b.n_rows]).collect();
+        let mut col_used: Vec<Vec<bool>> = p.blocks.iter().map(|b| vec![false; b.n_cols]).collect();
+        let forced: Vec<usize> = (0..n).filter(|&v| state[v] == FORCED).collect();
+        let mut is_forced = vec![false; n];
+        for &f in &forced {
+            let b = p.var_block[f];
+            let (i, j) = p.pair(f);
+            if row_used[b][i] || col_used[b][j] {
+                return None;
+            }
+            row_used[b][i] = true;
+            col_used[b][j] = true;
+            is_forced[f] = true;
+        }
+        let in_v = (0..n)
+            .map(|v| {
+                let (b, (i, j)) = (p.var_block[v], p.pair(v));
+                state[v] == FREE && !row_used[b][i] && !col_used[b][j]
+            })
+            .collect();
+        Some(NodeSets {
+            forced,
+            is_forced,
+            in_v,
+            row_used,
+            col_used,
+        })
+    }
+
+    /// `J(F)`: the objective of the forced pairs alone.
+    pub(crate) fn forced_value(&self, p: &QuadraticProblem) -> f64 {
+        let mut value = 0.0;
+        for &f in &self.forced {
+            value += p.c[f];
+            let (idx, val) = p.q_row(f);
+            for (&j, &q) in idx.iter().zip(val) {
+                if self.is_forced[j] {
+                    value += q;
+                }
+            }
+        }
+        value
+    }
+
+    /// The node's state restricted to `V` for the inner problems: everything not in `V` and
+    /// not forced is forbidden.
+    fn inner_state(&self, state: &[u8]) -> Vec<u8> {
+        let mut inner = state.to_vec();
+        for (v, s) in inner.iter_mut().enumerate() {
+            if *s == FREE && !self.in_v[v] {
+                *s = FORBIDDEN;
+            }
+        }
+        inner
+    }
+}
+
+/// `l_v = c_v + Q_vv + 2 sum_F Q_vf + inner_v` for every `v` in `V` (`+inf` elsewhere, and
+/// where a coupled block has no completion).
+fn linear_terms(
+    p: &QuadraticProblem,
+    node: &NodeSets,
+    inner_state: &[u8],
+    dense: &[Option<DenseBlock>],
+) -> Result<Vec<f64>> {
+    let n = p.n_vars();
+    let mut hungarian = Hungarian::default();
+    let mut scratch: Vec<f64> = Vec::new();
+    let mut l = vec![f64::INFINITY; n];
+    let mut w = vec![0.0; n];
+    let mut touched: Vec<usize> = Vec::new();
+    let mut blocks_hit = vec![false; p.n_blocks()];
+    for (v, lv) in l.iter_mut().enumerate() {
+        if !node.in_v[v] {
+            continue;
+        }
+        let (idx, val) = p.q_row(v);
+        let mut lin = p.c[v];
+        let mut hit: Vec<usize> = Vec::new();
+        for (&j, &q) in idx.iter().zip(val) {
+            if j == v {
+                lin += q;
+            } else if node.is_forced[j] {
+                lin += 2.0 * q;
+            } else if node.in_v[j] && q != 0.0 {
+                w[j] = q;
+                touched.push(j);
+                let b = p.var_block[j];
+                if !blocks_hit[b] {
+                    blocks_hit[b] = true;
+                    hit.push(b);
+                }
+            }
+        }
+        let own = p.var_block[v];
+        let mut inner = Some(0.0);
+        for &b in &hit {
+            // Nothing to gain from non-negative couplings into a free block.
+            let only_nonneg = p.blocks[b].k.is_none()
+                && touched.iter().all(|&j| p.var_block[j] != b || w[j] >= 0.0);
+            if only_nonneg && b != own {
+                continue;
+            }
+            let value = match &dense[b] {
+                Some(d) => {
+                    let skip = (b == own).then(|| p.pair(v));
+                    d.fill(p, b, skip, &touched, &w, &mut scratch);
+                    let (nr, nc) = if b == own {
+                        (d.nr - 1, d.nc - 1)
+                    } else {
+                        (d.nr, d.nc)
+                    };
+                    hungarian.solve(nr, nc, &scratch)
+                }
+                None => {
+                    let exclude = (b == own).then_some(v);
+                    p.block_vertex(b, &w, Some(inner_state), exclude)?
+                        .map(|t| t.0)
+                }
+            };
+            inner = inner.zip(value).map(|(a, x)| a + x);
+            if inner.is_none() {
+                break;
+            }
+        }
+        for &j in &touched {
+            w[j] = 0.0;
+        }
+        touched.clear();
+        for &b in &hit {
+            blocks_hit[b] = false;
+        }
+        if let Some(x) = inner {
+            *lv = lin + x;
+        }
+    }
+    Ok(l)
 }
 
 /// A block whose remaining rows must all be matched, as a dense matrix of its free pairs.
@@ -311,6 +283,93 @@ struct DenseBlock {
     row_pos: Vec<usize>,
     col_pos: Vec<usize>,
     base: Vec<f64>,
+}
+
+impl DenseBlock {
+    /// Block `b` of the node as a dense matrix (0 on its free pairs, `+inf` elsewhere) when
+    /// its remaining rows must all be matched and it is small; the Hungarian method solves
+    /// its inner problems then.
+    fn new(p: &QuadraticProblem, b: usize, node: &NodeSets) -> Option<Self> {
+        let blk = &p.blocks[b];
+        let n_forced = node.forced.iter().filter(|&&f| p.var_block[f] == b).count();
+        let rows: Vec<usize> = (0..blk.n_rows).filter(|&i| !node.row_used[b][i]).collect();
+        let cols: Vec<usize> = (0..blk.n_cols).filter(|&j| !node.col_used[b][j]).collect();
+        let ok = blk
+            .k
+            .is_some_and(|k| k >= n_forced && k - n_forced == rows.len())
+            && rows.len() <= cols.len()
+            && rows.len() * cols.len() <= 1 << 16;
+        if !ok {
+            return None;
+        }
+        let mut row_pos = vec![usize::MAX; blk.n_rows];
+        let mut col_pos = vec![usize::MAX; blk.n_cols];
+        for (t, &i) in rows.iter().enumerate() {
+            row_pos[i] = t;
+        }
+        for (t, &j) in cols.iter().enumerate() {
+            col_pos[j] = t;
+        }
+        let mut base = vec![f64::INFINITY; rows.len() * cols.len()];
+        for v in p.block_vars(b) {
+            if node.in_v[v] {
+                let (i, j) = p.pair(v);
+                base[row_pos[i] * cols.len() + col_pos[j]] = 0.0;
+            }
+        }
+        Some(DenseBlock {
+            nr: rows.len(),
+            nc: cols.len(),
+            row_pos,
+            col_pos,
+            base,
+        })
+    }
+
+    /// Writes into `scratch` the inner cost matrix of block `b`: the base matrix without the
+    /// row and column of `skip` (the pair `v` itself, in its own block), with the couplings
+    /// `w` of the `touched` variables of this block.
+    fn fill(
+        &self,
+        p: &QuadraticProblem,
+        b: usize,
+        skip: Option<(usize, usize)>,
+        touched: &[usize],
+        w: &[f64],
+        scratch: &mut Vec<f64>,
+    ) {
+        let (skip_r, skip_c) = skip.map_or((usize::MAX, usize::MAX), |(i, j)| {
+            (self.row_pos[i], self.col_pos[j])
+        });
+        let nc = if skip.is_some() { self.nc - 1 } else { self.nc };
+        // Position of a row / column of the base matrix in the sub-matrix.
+        let shift = |t: usize, skip: usize| if t > skip { t - 1 } else { t };
+        scratch.clear();
+        if skip.is_some() {
+            for r in (0..self.nr).filter(|&r| r != skip_r) {
+                let row = &self.base[r * self.nc..(r + 1) * self.nc];
+                scratch.extend(
+                    row.iter()
+                        .enumerate()
+                        .filter(|&(c, _)| c != skip_c)
+                        .map(|t| *t.1),
+                );
+            }
+        } else {
+            scratch.extend_from_slice(&self.base);
+        }
+        for &j in touched {
+            if p.var_block[j] != b {
+                continue;
+            }
+            let (i2, j2) = p.pair(j);
+            let (r, c) = (self.row_pos[i2], self.col_pos[j2]);
+            if r == skip_r || c == skip_c {
+                continue;
+            }
+            scratch[shift(r, skip_r) * nc + shift(c, skip_c)] = w[j];
+        }
+    }
 }
 
 /// An open node: its bound and the branching decided when it was bounded.
@@ -331,6 +390,75 @@ struct Node {
 /// Largest number of expanded nodes skipped between two local searches that found nothing
 /// (the gap doubles after each such search and closes after one that improves).
 const LS_MAX_BACKOFF: usize = 63;
+
+/// When to run the local search at an expanded node: every time while it improves, then
+/// with a gap that doubles (up to [`LS_MAX_BACKOFF`]) while it finds nothing.
+#[derive(Default)]
+struct Backoff {
+    skip: usize,
+    gap: usize,
+}
+
+impl Backoff {
+    /// Whether the search is due at this node (counts the skipped ones).
+    fn due(&mut self) -> bool {
+        if self.skip == 0 {
+            return true;
+        }
+        self.skip -= 1;
+        false
+    }
+
+    /// After a search: close the gap if it improved the incumbent, else widen it.
+    fn record(&mut self, improved: bool) {
+        self.gap = if improved {
+            0
+        } else {
+            (2 * self.gap + 1).min(LS_MAX_BACKOFF)
+        };
+        self.skip = self.gap;
+    }
+}
+
+/// The status of a search that the caller stops (interrupt or time limit), if it does now.
+fn stopped(stop: &Stopper<'_>) -> Option<Status> {
+    if !stop.should_stop() {
+        return None;
+    }
+    Some(if stop.interrupted.get() {
+        Status::Interrupted
+    } else {
+        Status::TimeLimit
+    })
+}
+
+/// The children of `node` still below `cutoff`: their states and parent-side bounds, and the
+/// variables forced by the ones that force a pair (the warm-started path bounds those). The
+/// child forbidding the whole branching row, if any, comes last.
+fn open_children(node: &Node, cutoff: f64) -> (Vec<Vec<u8>>, Vec<f64>, Vec<usize>) {
+    let mut kids: Vec<Vec<u8>> = Vec::new();
+    let mut kid_bounds: Vec<f64> = Vec::new();
+    let mut kid_vars: Vec<usize> = Vec::new();
+    for &(v, cb) in &node.children {
+        if cb >= cutoff {
+            continue;
+        }
+        let mut st = node.state.clone();
+        st[v] = FORCED;
+        kids.push(st);
+        kid_bounds.push(cb);
+        kid_vars.push(v);
+    }
+    if let Some(row) = &node.unmatched {
+        let mut st = node.state.clone();
+        for &v in row {
+            st[v] = FORBIDDEN;
+        }
+        kids.push(st);
+        kid_bounds.push(node.bound);
+    }
+    (kids, kid_bounds, kid_vars)
+}
 
 /// Heap bytes of inner states kept in open nodes at most.
 const STATES_BUDGET: usize = 64 << 20;
@@ -526,7 +654,7 @@ fn search(
     }
 
     let mut kept_bytes = 0usize;
-    let (mut ls_skip, mut ls_backoff) = (0usize, 0usize);
+    let mut backoff = Backoff::default();
     'search: while let Some(mut node) = heap.pop() {
         let cached = node.inner.take();
         kept_bytes -= cached.as_ref().map_or(0, InnerStates::bytes);
@@ -534,47 +662,22 @@ fn search(
             heap.clear();
             break;
         }
-        if stop.should_stop() {
+        if let Some(st) = stopped(stop) {
             floor = floor.min(node.bound);
-            status = if stop.interrupted.get() {
-                Status::Interrupted
-            } else {
-                Status::TimeLimit
-            };
+            status = st;
             break;
         }
         // The local search from the node's bound vertex, backing off while it finds nothing
         // (its vertex value was already compared with the incumbent when it was bounded).
-        if !node.vertex.is_empty() {
-            if ls_skip == 0 {
-                let before = inc;
-                consider(&node.vertex, &mut inc, &mut inc_vars);
-                ls_backoff = if inc < before {
-                    0
-                } else {
-                    (2 * ls_backoff + 1).min(LS_MAX_BACKOFF)
-                };
-                ls_skip = ls_backoff;
-                if node.bound >= inc - tol_abs(inc) {
-                    continue;
-                }
-            } else {
-                ls_skip -= 1;
-            }
-        }
-        let mut kids: Vec<Vec<u8>> = Vec::new();
-        let mut kid_bounds: Vec<f64> = Vec::new();
-        let mut kid_vars: Vec<usize> = Vec::new();
-        for &(v, cb) in &node.children {
-            if cb >= inc - tol_abs(inc) {
+        if !node.vertex.is_empty() && backoff.due() {
+            let before = inc;
+            consider(&node.vertex, &mut inc, &mut inc_vars);
+            backoff.record(inc < before);
+            if node.bound >= inc - tol_abs(inc) {
                 continue;
             }
-            let mut st = node.state.clone();
-            st[v] = FORCED;
-            kids.push(st);
-            kid_bounds.push(cb);
-            kid_vars.push(v);
         }
+        let (kids, kid_bounds, kid_vars) = open_children(&node, inc - tol_abs(inc));
         // All the children's bounds at once when the warm-started path applies.
         let mut batch = match node.unmatched {
             None => {
@@ -584,27 +687,15 @@ fn search(
             }
             Some(_) => None,
         };
-        if let Some(row) = &node.unmatched {
-            let mut st = node.state.clone();
-            for &v in row {
-                st[v] = FORBIDDEN;
-            }
-            kids.push(st);
-            kid_bounds.push(node.bound);
-        }
         for (st, pb) in kids.into_iter().zip(kid_bounds) {
-            if opts.node_limit.is_some_and(|m| nodes >= m) {
+            let limit = if opts.node_limit.is_some_and(|m| nodes >= m) {
+                Some(Status::NodeLimit)
+            } else {
+                stopped(stop)
+            };
+            if let Some(st) = limit {
                 floor = floor.min(node.bound);
-                status = Status::NodeLimit;
-                break 'search;
-            }
-            if stop.should_stop() {
-                floor = floor.min(node.bound);
-                status = if stop.interrupted.get() {
-                    Status::Interrupted
-                } else {
-                    Status::TimeLimit
-                };
+                status = st;
                 break 'search;
             }
             nodes += 1;

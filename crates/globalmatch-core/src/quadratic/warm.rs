@@ -8,9 +8,9 @@
 //! it by one augmenting path ([`Hungarian::solve_without`], `O(m^2)`). The bounds are those of
 //! [`gl_bound`](super::bnb::gl_bound) on each child's state (the tests compare them).
 
-use super::bnb::Bound;
+use super::bnb::{Bound, NodeSets};
 use super::lap::{Hungarian, Rows};
-use super::problem::{QuadraticProblem, FORBIDDEN, FORCED, FREE};
+use super::problem::{LinearVertex, QuadraticProblem, FORBIDDEN, FORCED, FREE};
 use crate::error::Result;
 
 /// The solved inner problems of a node's free pairs, for its own children to start from
@@ -61,40 +61,20 @@ pub(crate) fn child_bounds(
     }
     let blk = &p.blocks[0];
     let n = p.n_vars();
-    let mut row_used = vec![false; blk.n_rows];
-    let mut col_used = vec![false; blk.n_cols];
-    let mut n_forced = 0usize;
-    let mut is_forced = vec![false; n];
-    for v in 0..n {
-        if state[v] == FORCED {
-            let (i, j) = p.pair(v);
-            if row_used[i] || col_used[j] {
-                return Ok(None);
-            }
-            row_used[i] = true;
-            col_used[j] = true;
-            is_forced[v] = true;
-            n_forced += 1;
-        }
-    }
+    let Some(node) = NodeSets::new(p, state) else {
+        return Ok(None);
+    };
+    let (row_used, col_used) = (&node.row_used[0], &node.col_used[0]);
     let rows: Vec<usize> = (0..blk.n_rows).filter(|&i| !row_used[i]).collect();
     let cols: Vec<usize> = (0..blk.n_cols).filter(|&j| !col_used[j]).collect();
     let m0 = rows.len();
+    let n_forced = node.forced.len();
     let applies = blk.k.is_some_and(|k| k >= n_forced && k - n_forced == m0)
         && cols.len() == m0
         && m0 >= 2
         && m0 * m0 <= 1 << 16;
-    if !applies {
-        return Ok(None);
-    }
-    let mut in_v = vec![false; n];
-    for v in 0..n {
-        if state[v] == FREE {
-            let (i, j) = p.pair(v);
-            in_v[v] = !row_used[i] && !col_used[j];
-        }
-    }
-    if kids.iter().any(|&f| !in_v[f]) {
+    let in_v = &node.in_v;
+    if !applies || kids.iter().any(|&f| !in_v[f]) {
         return Ok(None);
     }
     let mut row_pos = vec![usize::MAX; blk.n_rows];
@@ -105,18 +85,7 @@ pub(crate) fn child_bounds(
     for (t, &j) in cols.iter().enumerate() {
         col_pos[j] = t;
     }
-    // J(F) and the base matrix of the node: 0 on its free pairs, +inf elsewhere.
-    let mut constant = 0.0;
-    for f in (0..n).filter(|&f| is_forced[f]) {
-        constant += p.c[f];
-        let (idx, val) = p.q_row(f);
-        for (&j, &q) in idx.iter().zip(val) {
-            if is_forced[j] {
-                constant += q;
-            }
-        }
-    }
-    let forced: Vec<usize> = (0..n).filter(|&f| is_forced[f]).collect();
+    let forced = &node.forced;
     // The node's grid: the free variable at each (free row, free column), u32::MAX if none.
     let mut grid = vec![u32::MAX; m0 * m0];
     for v in (0..n).filter(|&v| in_v[v]) {
@@ -209,26 +178,11 @@ pub(crate) fn child_bounds(
         }
     }
     // Outer problems: min sum l_v x_v over each child's vertices.
+    let constant = node.forced_value(p);
     let mut out = Vec::with_capacity(kids.len());
-    let mut outer_state = vec![FORBIDDEN; n];
-    let mut lw = vec![0.0; n];
     for (t, &f) in kids.iter().enumerate() {
-        let (fi, fj) = p.pair(f);
         let l = std::mem::take(&mut kid_l[t]);
-        for v in 0..n {
-            lw[v] = 0.0;
-            outer_state[v] = if is_forced[v] || v == f {
-                FORCED
-            } else if in_v[v] && l[v].is_finite() {
-                let (i, j) = p.pair(v);
-                debug_assert!(i != fi && j != fj);
-                lw[v] = l[v];
-                FREE
-            } else {
-                FORBIDDEN
-            };
-        }
-        let vertex = p.linear_vertex(&lw, Some(&outer_state))?;
+        let vertex = child_vertex(p, &node, f, &l)?;
         let states = kid_states[t].take();
         out.push(vertex.map(|vertex| {
             let b = Bound {
@@ -240,6 +194,27 @@ pub(crate) fn child_bounds(
         }));
     }
     Ok(Some(out))
+}
+
+/// The outer problem of the child that forces `f`: `min sum l_v x_v` over its vertices.
+fn child_vertex(
+    p: &QuadraticProblem,
+    node: &NodeSets,
+    f: usize,
+    l: &[f64],
+) -> Result<Option<LinearVertex>> {
+    let n = p.n_vars();
+    let mut outer_state = vec![FORBIDDEN; n];
+    let mut lw = vec![0.0; n];
+    for v in 0..n {
+        if node.is_forced[v] || v == f {
+            outer_state[v] = FORCED;
+        } else if node.in_v[v] && l[v].is_finite() {
+            lw[v] = l[v];
+            outer_state[v] = FREE;
+        }
+    }
+    p.linear_vertex(&lw, Some(&outer_state))
 }
 
 /// The inner matrix of one free pair `v` of a node: the node's grid without `v`'s row
