@@ -88,7 +88,7 @@ from globalmatch.baselines.correlation import (
 from globalmatch.evaluation import label_by_identity
 from globalmatch.images.costs import patch_correlation
 from globalmatch.images.features import detect_corners, extract_patches, to_gray
-from globalmatch.images.support import radius_support, rectified_band
+from globalmatch.images.support import Support, radius_support, rectified_band
 from globalmatch.images.two_view import choose_k, select_matches
 
 HERE = Path(__file__).resolve().parent
@@ -183,7 +183,7 @@ class Pools:
 # one trial
 
 
-def support_of(name: str, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def support_of(name: str, p1: np.ndarray, p2: np.ndarray) -> Support:
     if name == "window":
         return radius_support(p1, p2, MAX_DISPARITY)
     return rectified_band(p1, p2, max_dy=BAND_DY, min_disparity=0.0, max_disparity=MAX_DISPARITY)
@@ -196,8 +196,8 @@ def scored_support(
     x2, k2 = extract_patches(right, p2, PATCH)
     if len(k1) != len(p1) or len(k2) != len(p2):  # noise never makes a patch flat in practice
         raise RuntimeError("a feature lost its patch (border or flat patch)")
-    rows, cols = support_of(support, p1, p2)
-    return patch_correlation(x1, x2, rows, cols), rows, cols
+    supp = support_of(support, p1, p2)
+    return patch_correlation(x1, x2, supp), supp.rows, supp.cols
 
 
 def run_methods(

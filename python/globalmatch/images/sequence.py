@@ -47,7 +47,7 @@ from globalmatch import _validation as _v
 from globalmatch._deprecation import renamed
 from globalmatch._stages import StageTimer
 from globalmatch.images.two_view import KRule, Selection, _features, select_matches
-from globalmatch.solvers.outcome import Status
+from globalmatch.solvers.outcome import BlockMatchings, Status, Succeeds
 
 __all__ = [
     "Factorization",
@@ -706,7 +706,7 @@ def factorize(W: ArrayLike, *, metric: bool = True) -> Factorization:
 
 
 @dataclasses.dataclass(frozen=True, repr=False)
-class SequenceMatches:
+class SequenceMatches(BlockMatchings, Succeeds):
     """Matches between consecutive frames of a sequence, chained into tracks.
 
     Attributes
@@ -738,24 +738,9 @@ class SequenceMatches:
         return next((m.status for m in self.matches if m.status != "optimal"), "optimal")
 
     @property
-    def success(self) -> bool:
-        """``status == "optimal"``."""
-        return self.status == "optimal"
-
-    @property
     def pairs(self) -> tuple[NDArray[np.int64], ...]:
-        """The matches of every frame pair, each ``(k_f, 2)`` int64."""
+        """The matches of every frame pair ``f, f + 1``, each ``(k_f, 2)`` int64."""
         return tuple(m.pairs for m in self.matches)
-
-    @property
-    def row_ind(self) -> tuple[NDArray[np.int64], ...]:
-        """The matched points of frame ``f`` for every frame pair ``f, f + 1``."""
-        return tuple(m.row_ind for m in self.matches)
-
-    @property
-    def col_ind(self) -> tuple[NDArray[np.int64], ...]:
-        """The matched points of frame ``f + 1`` for every frame pair ``f, f + 1``."""
-        return tuple(m.col_ind for m in self.matches)
 
     def __repr__(self) -> str:
         return (

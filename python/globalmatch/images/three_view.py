@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
-from globalmatch.solvers.outcome import Status
+from globalmatch.solvers.outcome import ChainMatching, Status, Succeeds
 from globalmatch.solvers.trinocular import (
     TrinocularProblem,
     TrinocularResult,
@@ -168,7 +168,7 @@ def trinocular_problem(
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class TrinocularMatches:
+class TrinocularMatches(ChainMatching, Succeeds):
     """What :func:`match_trinocular` returns.
 
     Attributes
@@ -202,29 +202,9 @@ class TrinocularMatches:
         return self.result.status
 
     @property
-    def success(self) -> bool:
-        """``status == "optimal"``."""
-        return self.result.success
-
-    @property
     def time(self) -> float:
         """Seconds in the exact solver (``result.time``)."""
         return self.result.time
-
-    @property
-    def pairs(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """``(pairs12, pairs23)``: the matching of each view pair of the chain."""
-        return (self.pairs12, self.pairs23)
-
-    @property
-    def row_ind(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """The matched points of views 1 and 2: ``(pairs12[:, 0], pairs23[:, 0])``."""
-        return (self.pairs12[:, 0], self.pairs23[:, 0])
-
-    @property
-    def col_ind(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """The matched points of views 2 and 3: ``(pairs12[:, 1], pairs23[:, 1])``."""
-        return (self.pairs12[:, 1], self.pairs23[:, 1])
 
     def __repr__(self) -> str:
         r = self.result

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from globalmatch import _validation as _v
 from globalmatch._deprecation import renamed
 from globalmatch._stages import StageTimer
-from globalmatch.solvers.outcome import Matching, Status
+from globalmatch.solvers.outcome import Matching, Status, Succeeds
 from globalmatch.solvers.sparsity import Support
 
 __all__ = [
@@ -58,7 +58,7 @@ KRule = Literal["auto", "knee", "max"]
 
 
 @dataclass(frozen=True, repr=False)
-class Selection(Matching):
+class Selection(Matching, Succeeds):
     """The optimal matching over a scored support, and how its size was chosen.
 
     Attributes
@@ -95,11 +95,6 @@ class Selection(Matching):
 
     rows = renamed("Selection", "rows", "row_ind")
     cols = renamed("Selection", "cols", "col_ind")
-
-    @property
-    def success(self) -> bool:
-        """``status == "optimal"``."""
-        return self.status == "optimal"
 
     @property
     def time(self) -> float:
@@ -312,7 +307,7 @@ def _support_arrays(
 
 
 @dataclass(frozen=True, repr=False)
-class MatchResult(Matching):
+class MatchResult(Matching, Succeeds):
     """Matches between two images.
 
     Attributes
@@ -364,11 +359,6 @@ class MatchResult(Matching):
     rows = renamed("MatchResult", "rows", "row_ind")
     cols = renamed("MatchResult", "cols", "col_ind")
     times = renamed("MatchResult", "times", "stage_times")
-
-    @property
-    def success(self) -> bool:
-        """``status == "optimal"``."""
-        return self.status == "optimal"
 
     def full_curve(self) -> FloatArray:
         """The optimal total score ``v(t)`` for every ``t = 0..k_max`` (one more solve).

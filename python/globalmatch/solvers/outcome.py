@@ -18,7 +18,17 @@ from typing import Any, Literal, get_args
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["STATUSES", "Matching", "Status", "gap_and_message", "pairs_array", "readonly"]
+__all__ = [
+    "STATUSES",
+    "BlockMatchings",
+    "ChainMatching",
+    "Matching",
+    "Status",
+    "Succeeds",
+    "gap_and_message",
+    "pairs_array",
+    "readonly",
+]
 
 Status = Literal[
     "optimal",
@@ -57,6 +67,44 @@ class Matching:
     def pairs(self) -> NDArray[np.int64]:
         """The matched pairs as a ``(k, 2)`` int64 array of ``(row, col)``."""
         return pairs_array(self.row_ind, self.col_ind)
+
+
+class BlockMatchings:
+    """Mixin of the results that hold one matching per block as ``pairs`` (a tuple of
+    ``(k_b, 2)`` arrays): ``row_ind`` and ``col_ind`` per block."""
+
+    @property
+    def row_ind(self) -> tuple[NDArray[np.int64], ...]:
+        """The matched rows of each block."""
+        return tuple(p[:, 0] for p in self.pairs)  # type: ignore[attr-defined]
+
+    @property
+    def col_ind(self) -> tuple[NDArray[np.int64], ...]:
+        """The matched columns of each block."""
+        return tuple(p[:, 1] for p in self.pairs)  # type: ignore[attr-defined]
+
+
+class ChainMatching(BlockMatchings):
+    """Mixin of the results over a chain of three views: ``pairs = (pairs12, pairs23)``."""
+
+    pairs12: NDArray[np.int64]
+    pairs23: NDArray[np.int64]
+
+    @property
+    def pairs(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """``(pairs12, pairs23)``: the matching of each view pair of the chain."""
+        return (self.pairs12, self.pairs23)
+
+
+class Succeeds:
+    """Mixin: ``success`` is ``status == "optimal"``."""
+
+    status: Any
+
+    @property
+    def success(self) -> bool:
+        """``status == "optimal"``."""
+        return bool(self.status == "optimal")
 
 
 def gap_and_message(status: str, objective: float, lower: float, found: str) -> tuple[float, str]:

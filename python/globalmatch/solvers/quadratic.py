@@ -21,7 +21,7 @@ from globalmatch import _core
 from globalmatch import _validation as _v
 from globalmatch._deprecation import renamed
 from globalmatch.solvers.concave import concavify
-from globalmatch.solvers.outcome import Status, gap_and_message, pairs_array
+from globalmatch.solvers.outcome import BlockMatchings, Status, gap_and_message, pairs_array
 from globalmatch.solvers.quadratic_problem import QuadraticProblem
 from globalmatch.solvers.trinocular import TrinocularResult, as_trinocular, solve_trinocular
 
@@ -32,7 +32,7 @@ SolvedBy = Literal["bnb", "ranking", "frank_wolfe", "trinocular"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class QuadraticResult:
+class QuadraticResult(BlockMatchings):
     """What :func:`solve_quadratic` returns: the best vertex found and its certificate.
 
     Attributes
@@ -85,16 +85,6 @@ class QuadraticResult:
     message: str
 
     blocks = renamed("QuadraticResult", "blocks", "pairs")
-
-    @property
-    def row_ind(self) -> tuple[NDArray[np.int64], ...]:
-        """The matched rows of each block."""
-        return tuple(p[:, 0] for p in self.pairs)
-
-    @property
-    def col_ind(self) -> tuple[NDArray[np.int64], ...]:
-        """The matched columns of each block."""
-        return tuple(p[:, 1] for p in self.pairs)
 
     def __repr__(self) -> str:
         return (

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from globalmatch import _core
 from globalmatch import _validation as _v
 from globalmatch._deprecation import renamed
-from globalmatch.solvers.outcome import Status, gap_and_message, pairs_array
+from globalmatch.solvers.outcome import ChainMatching, Status, gap_and_message, pairs_array
 from globalmatch.solvers.outcome import readonly as _readonly
 
 __all__ = [
@@ -286,7 +286,7 @@ class TrinocularProblem:
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class TrinocularResult:
+class TrinocularResult(ChainMatching):
     """What :func:`solve_trinocular` returns.
 
     Attributes
@@ -341,21 +341,6 @@ class TrinocularResult:
 
     x = renamed("TrinocularResult", "x", "index12")
     y = renamed("TrinocularResult", "y", "index23")
-
-    @property
-    def pairs(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """``(pairs12, pairs23)``."""
-        return (self.pairs12, self.pairs23)
-
-    @property
-    def row_ind(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """The matched rows of each block: ``(pairs12[:, 0], pairs23[:, 0])``."""
-        return (self.pairs12[:, 0], self.pairs23[:, 0])
-
-    @property
-    def col_ind(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """The matched columns of each block: ``(pairs12[:, 1], pairs23[:, 1])``."""
-        return (self.pairs12[:, 1], self.pairs23[:, 1])
 
     def __repr__(self) -> str:
         return (
