@@ -3,10 +3,7 @@
 
 use std::time::Instant;
 
-use globalmatch_core::assign::Constraint;
-use globalmatch_core::quadratic::{
-    frank_wolfe, heuristic, Block, FwOptions, QuadraticProblem, Stopper,
-};
+use globalmatch_core::quadratic::{frank_wolfe, heuristic, FwOptions, QuadraticProblem, Stopper};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -21,30 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a = &tok[1..1 + n * n];
     let b = &tok[1 + n * n..1 + 2 * n * n];
     let t0 = Instant::now();
-    let (rows, cols): (Vec<usize>, Vec<usize>) = (0..n * n).map(|v| (v / n, v % n)).unzip();
-    let mut c = vec![0.0; n * n];
-    let mut q = Vec::new();
-    for i in 0..n {
-        for k in 0..n {
-            c[i * n + k] = a[i * n + i] * b[k * n + k];
-            for j in (0..n).filter(|&j| j != i) {
-                for l in (0..n).filter(|&l| l != k) {
-                    let v = 0.5 * (a[i * n + j] * b[k * n + l] + a[j * n + i] * b[l * n + k]);
-                    if v != 0.0 {
-                        q.push((i * n + k, j * n + l, v));
-                    }
-                }
-            }
-        }
-    }
-    let blocks = vec![Block {
-        n_rows: n,
-        n_cols: n,
-        rows,
-        cols,
-        constraint: Constraint::Rows,
-    }];
-    let p = QuadraticProblem::new(blocks, c, &q)?;
+    let p = QuadraticProblem::from_qap(n, a, b)?;
     println!("build {:.2} ms", t0.elapsed().as_secs_f64() * 1e3);
     let never = || false;
     let opts = FwOptions {

@@ -1,7 +1,6 @@
 //! Solves a QAPLIB instance: `cargo run --release --example qap -- path.dat [time_limit]`.
 
-use globalmatch_core::assign::Constraint;
-use globalmatch_core::quadratic::{branch_and_bound, Block, BnbOptions, QuadraticProblem, Stopper};
+use globalmatch_core::quadratic::{branch_and_bound, BnbOptions, QuadraticProblem, Stopper};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -15,38 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n = tok[0] as usize;
     let a = &tok[1..1 + n * n];
     let b = &tok[1 + n * n..1 + 2 * n * n];
-    let (mut rows, mut cols) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        for k in 0..n {
-            rows.push(i);
-            cols.push(k);
-        }
-    }
-    let mut c = vec![0.0; n * n];
-    let mut q = Vec::new();
-    for i in 0..n {
-        for k in 0..n {
-            c[i * n + k] = a[i * n + i] * b[k * n + k];
-            for j in 0..n {
-                for l in 0..n {
-                    if i != j && k != l {
-                        let v = 0.5 * (a[i * n + j] * b[k * n + l] + a[j * n + i] * b[l * n + k]);
-                        if v != 0.0 {
-                            q.push((i * n + k, j * n + l, v));
-                        }
-                    }
-                }
-            }
-        }
-    }
-    let blocks = vec![Block {
-        n_rows: n,
-        n_cols: n,
-        rows,
-        cols,
-        constraint: Constraint::Rows,
-    }];
-    let p = QuadraticProblem::new(blocks, c, &q)?;
+    let p = QuadraticProblem::from_qap(n, a, b)?;
     let never = || false;
     let stop = Stopper::new(Some(limit), &never);
     let s = branch_and_bound(

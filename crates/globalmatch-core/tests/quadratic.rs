@@ -305,37 +305,7 @@ fn random_qap(n: usize, seed: u64) -> QuadraticProblem {
     let mut m = |_: usize| (rng.uniform() * 10.0).floor();
     let a: Vec<f64> = (0..n * n).map(&mut m).collect();
     let b: Vec<f64> = (0..n * n).map(&mut m).collect();
-    let (mut rows, mut cols) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        for k in 0..n {
-            rows.push(i);
-            cols.push(k);
-        }
-    }
-    let mut q = Vec::new();
-    for i in 0..n {
-        for k in 0..n {
-            for j in 0..n {
-                for l in 0..n {
-                    if i != j && k != l {
-                        let v = 0.5 * (a[i * n + j] * b[k * n + l] + a[j * n + i] * b[l * n + k]);
-                        q.push((i * n + k, j * n + l, v));
-                    }
-                }
-            }
-        }
-    }
-    let c = (0..n * n)
-        .map(|v| a[(v / n) * n + v / n] * b[(v % n) * n + v % n])
-        .collect();
-    let blocks = vec![Block {
-        n_rows: n,
-        n_cols: n,
-        rows,
-        cols,
-        constraint: Constraint::Rows,
-    }];
-    QuadraticProblem::new(blocks, c, &q).unwrap()
+    QuadraticProblem::from_qap(n, &a, &b).unwrap()
 }
 
 #[test]

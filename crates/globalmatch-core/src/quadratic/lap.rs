@@ -50,19 +50,17 @@ pub(crate) struct Hungarian {
 /// one; then the matching is augmented along it. Keeps the potentials feasible and the
 /// matched pairs tight. `false` when no unmatched column is reachable (nothing changed but
 /// the scratch buffers).
-#[allow(clippy::too_many_arguments)]
-fn augment<A: Rows + ?Sized>(
-    a: &mut A,
-    t: usize,
-    u: &mut [f64],
-    v: &mut [f64],
-    p: &mut [usize],
-    way: &mut [usize],
-    minv: &mut [f64],
-    col_of: &mut [usize],
-    todo: &mut Vec<usize>,
-    done: &mut Vec<usize>,
-) -> bool {
+fn augment<A: Rows + ?Sized>(h: &mut Hungarian, a: &mut A, t: usize) -> bool {
+    let Hungarian {
+        u,
+        v,
+        p,
+        way,
+        minv,
+        col_of,
+        todo,
+        done,
+    } = h;
     for &j in todo.iter() {
         minv[j] = f64::INFINITY;
     }
@@ -148,19 +146,7 @@ impl Hungarian {
         self.todo.extend(1..=nc);
         let mut m = Full { a, n: nc };
         for i in 1..=nr {
-            let ok = augment(
-                &mut m,
-                i,
-                &mut self.u,
-                &mut self.v,
-                &mut self.p,
-                &mut self.way,
-                &mut self.minv,
-                &mut self.col_of,
-                &mut self.todo,
-                &mut self.done,
-            );
-            if !ok {
+            if !augment(self, &mut m, i) {
                 return None;
             }
         }
@@ -205,19 +191,7 @@ impl Hungarian {
             work.col_of.resize(n + 1, 0);
             work.todo.clear();
             work.todo.extend((1..=n).filter(|&j| j != s));
-            let ok = augment(
-                a,
-                t,
-                &mut work.u,
-                &mut work.v,
-                &mut work.p,
-                &mut work.way,
-                &mut work.minv,
-                &mut work.col_of,
-                &mut work.todo,
-                &mut work.done,
-            );
-            if !ok {
+            if !augment(work, a, t) {
                 return None;
             }
         }

@@ -65,6 +65,52 @@ pub struct QuadraticProblem {
 }
 
 impl QuadraticProblem {
+    /// The Koopmans-Beckmann QAP `min_p sum_ij a_ij b_p(i)p(j)` of two row-major `n x n`
+    /// matrices: one full block with every row matched, variable `i * n + k` meaning
+    /// `p(i) = k`, `Q_(ik),(jl) = (a_ij b_kl + a_ji b_lk) / 2` for `i != j`, `k != l` (the
+    /// other entries never contribute at a vertex) and `c_ik = a_ii b_kk`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] when `a` or `b` does not hold `n * n` values, or for a
+    /// non-finite value.
+    pub fn from_qap(n: usize, a: &[f64], b: &[f64]) -> Result<Self> {
+        let nn = n
+            .checked_mul(n)
+            .ok_or_else(|| Error::invalid("A", format!("size {n} is too large")))?;
+        for (arg, m) in [("A", a), ("B", b)] {
+            if m.len() != nn {
+                return Err(Error::invalid(
+                    arg,
+                    format!("must hold n * n = {nn} values, got {}", m.len()),
+                ));
+            }
+        }
+        let (rows, cols): (Vec<usize>, Vec<usize>) = (0..nn).map(|v| (v / n, v % n)).unzip();
+        let mut c = vec![0.0; nn];
+        let mut q = Vec::new();
+        for i in 0..n {
+            for k in 0..n {
+                c[i * n + k] = a[i * n + i] * b[k * n + k];
+                for j in (0..n).filter(|&j| j != i) {
+                    for l in (0..n).filter(|&l| l != k) {
+                        let v = 0.5 * (a[i * n + j] * b[k * n + l] + a[j * n + i] * b[l * n + k]);
+                        if v != 0.0 {
+                            q.push((i * n + k, j * n + l, v));
+                        }
+                    }
+                }
+            }
+        }
+        let block = Block {
+            n_rows: n,
+            n_cols: n,
+            rows,
+            cols,
+            constraint: Constraint::Rows,
+        };
+        QuadraticProblem::new(vec![block], c, &q)
+    }
+
     /// Validates the blocks, `c` (one value per variable) and `Q` (triplets over variable
     /// indices; duplicates are summed) and resolves each block's cardinality.
     ///
