@@ -3,22 +3,16 @@
 
 use std::time::Instant;
 
-use globalmatch_core::quadratic::{frank_wolfe, heuristic, FwOptions, QuadraticProblem, Stopper};
+use globalmatch_core::quadratic::{frank_wolfe, heuristic, FwOptions, Stopper};
+
+mod common;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let text = std::fs::read_to_string(&args[1])?;
     let n_starts: usize = args.get(2).map_or(Ok(1), |s| s.parse())?;
     let repeats: usize = args.get(3).map_or(Ok(5), |s| s.parse())?;
-    let tok: Vec<f64> = text
-        .split_whitespace()
-        .map(|t| t.parse())
-        .collect::<Result<_, _>>()?;
-    let n = tok[0] as usize;
-    let a = &tok[1..1 + n * n];
-    let b = &tok[1 + n * n..1 + 2 * n * n];
     let t0 = Instant::now();
-    let p = QuadraticProblem::from_qap(n, a, b)?;
+    let (n, p) = common::read_qaplib(&args[1])?;
     println!("build {:.2} ms", t0.elapsed().as_secs_f64() * 1e3);
     let never = || false;
     let opts = FwOptions {

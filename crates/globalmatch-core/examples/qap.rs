@@ -1,20 +1,14 @@
 //! Solves a QAPLIB instance: `cargo run --release --example qap -- path.dat [time_limit]`.
 
-use globalmatch_core::quadratic::{branch_and_bound, BnbOptions, QuadraticProblem, Stopper};
+use globalmatch_core::quadratic::{branch_and_bound, BnbOptions, Stopper};
+
+mod common;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let text = std::fs::read_to_string(&args[1])?;
     let limit: f64 = args.get(2).map_or(Ok(10.0), |s| s.parse())?;
     let rounds: usize = args.get(3).map_or(Ok(50), |s| s.parse())?;
-    let tok: Vec<f64> = text
-        .split_whitespace()
-        .map(|t| t.parse())
-        .collect::<Result<_, _>>()?;
-    let n = tok[0] as usize;
-    let a = &tok[1..1 + n * n];
-    let b = &tok[1 + n * n..1 + 2 * n * n];
-    let p = QuadraticProblem::from_qap(n, a, b)?;
+    let (n, p) = common::read_qaplib(&args[1])?;
     let never = || false;
     let stop = Stopper::new(Some(limit), &never);
     let s = branch_and_bound(
