@@ -1,6 +1,6 @@
 //! Solves a QAPLIB instance: `cargo run --release --example qap -- path.dat [time_limit]`.
 
-use globalmatch_core::quadratic::{branch_and_bound, BnbOptions, Stopper};
+use globalmatch_core::quadratic::{branch_and_bound, BnbOptions, Limits, Stopper};
 
 mod common;
 
@@ -14,7 +14,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let s = branch_and_bound(
         &p,
         &BnbOptions {
-            time_limit: Some(limit),
+            limits: Limits {
+                time_limit: Some(limit),
+                ..Limits::default()
+            },
             reformulate: rounds,
             ..BnbOptions::default()
         },

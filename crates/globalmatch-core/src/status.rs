@@ -3,6 +3,7 @@
 //! * [`Status`]: the outcome, with the lowercase names of the Python API (`optimal`,
 //!   `time_limit`, `node_limit`, `iteration_limit`, `interrupted`, `heuristic`). Limits are
 //!   outcomes, never errors.
+//! * [`Limits`]: the time and node limits and the optimality tolerance of an exact search.
 //! * [`Stopper`]: a time limit and the caller's interrupt check (Ctrl-C in Python), polled at
 //!   most every 20 ms.
 //! * [`Rng`]: the small deterministic generator behind every random start (seeded by the
@@ -38,6 +39,39 @@ impl Status {
             Status::Heuristic => "heuristic",
             Status::IterationLimit => "iteration_limit",
         }
+    }
+}
+
+/// The limits of an exact search. Reaching one is an outcome (a [`Status`]), never an error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Seconds; `None` for no limit.
+    pub time_limit: Option<f64>,
+    /// Largest number of nodes bounded (vertices ranked); `None` for no limit.
+    pub node_limit: Option<usize>,
+    /// Relative optimality tolerance: stop when `incumbent - bound <= tol * max(1, |incumbent|)`.
+    pub tol: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            time_limit: None,
+            node_limit: None,
+            tol: 1e-9,
+        }
+    }
+}
+
+impl Limits {
+    /// `tol * max(1, |incumbent|)`: the absolute gap at which the search is optimal.
+    pub fn gap(&self, incumbent: f64) -> f64 {
+        self.tol * incumbent.abs().max(1.0)
+    }
+
+    /// Whether `nodes` nodes reach the node limit.
+    pub fn nodes_reached(&self, nodes: usize) -> bool {
+        self.node_limit.is_some_and(|m| nodes >= m)
     }
 }
 

@@ -5,7 +5,7 @@ use globalmatch_core::assign::Constraint;
 use globalmatch_core::quadratic::concave::{concave_value, default_margin, diagonal_eps};
 use globalmatch_core::quadratic::{
     branch_and_bound, frank_wolfe, frank_wolfe_general, heuristic, ranking, Block, BnbOptions,
-    FwOptions, GeneralOptions, QuadraticProblem, Status, Stopper,
+    FwOptions, GeneralOptions, Limits, QuadraticProblem, Status, Stopper,
 };
 use globalmatch_core::Error;
 use proptest::prelude::*;
@@ -235,7 +235,10 @@ fn node_limit_keeps_a_valid_bound() {
     let exact = branch_and_bound(&p, &BnbOptions::default(), &stop).unwrap();
     assert_eq!(exact.status, Status::Optimal);
     let opts = BnbOptions {
-        node_limit: Some(1),
+        limits: Limits {
+            node_limit: Some(1),
+            ..Limits::default()
+        },
         fw: FwOptions {
             n_starts: 1,
             local_search: false,

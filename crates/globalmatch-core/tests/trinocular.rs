@@ -2,8 +2,8 @@
 
 use globalmatch_core::assign::Constraint;
 use globalmatch_core::quadratic::{
-    branch_and_bound, solve_trinocular, Block, BnbOptions, QuadraticProblem, Status, Stopper,
-    TrinocularOptions, TrinocularProblem,
+    branch_and_bound, solve_trinocular, Block, BnbOptions, Limits, QuadraticProblem, Status,
+    Stopper, TrinocularOptions, TrinocularProblem,
 };
 use globalmatch_core::Error;
 use proptest::prelude::*;
@@ -193,7 +193,10 @@ fn node_limit_is_an_outcome() {
     let full = solve_trinocular(&p, &TrinocularOptions::default(), &stop).unwrap();
     assert_eq!(full.status, Status::Optimal);
     let opts = TrinocularOptions {
-        node_limit: Some(1),
+        limits: Limits {
+            node_limit: Some(1),
+            ..TrinocularOptions::default().limits
+        },
         root_iterations: 5,
         ..TrinocularOptions::default()
     };

@@ -10,8 +10,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use globalmatch_core::assign::{self, Assignment, Constraint, Options, RankedMatching};
 use globalmatch_core::graph::{CooCsr, CostGraph, CsrCost, DenseCost};
 use globalmatch_core::quadratic::{
-    self as quad, concave, Block, BnbOptions, FwOptions, QuadraticProblem, QuadraticSolution,
-    Stopper, TrinocularOptions, TrinocularProblem,
+    self as quad, concave, Block, BnbOptions, FwOptions, Limits, QuadraticProblem,
+    QuadraticSolution, Stopper, TrinocularOptions, TrinocularProblem,
 };
 use globalmatch_core::Error;
 use numpy::{
@@ -376,9 +376,11 @@ fn solve_quadratic<'py>(
         local_search,
     };
     let opts = BnbOptions {
-        time_limit,
-        node_limit,
-        tol,
+        limits: Limits {
+            time_limit,
+            node_limit,
+            tol,
+        },
         fw,
         reformulate,
     };
@@ -597,9 +599,11 @@ fn solve_trinocular<'py>(
         slice(&cost23, "cost23")?.to_vec(),
     );
     let opts = TrinocularOptions {
-        time_limit,
-        node_limit,
-        tol,
+        limits: Limits {
+            time_limit,
+            node_limit,
+            tol,
+        },
         root_iterations,
         node_iterations,
     };

@@ -33,17 +33,13 @@ use super::problem::{LinearVertex, QuadraticProblem, FORBIDDEN, FORCED, FREE};
 use super::reform::reformulate;
 use super::warm::{child_bounds, InnerStates};
 use crate::error::{Error, Result};
-pub use crate::status::Status;
+pub use crate::status::{Limits, Status};
 
 /// Options of [`branch_and_bound`].
 #[derive(Debug, Clone)]
 pub struct BnbOptions {
-    /// Seconds; `None` for no limit.
-    pub time_limit: Option<f64>,
-    /// Largest number of nodes whose bound is computed; `None` for no limit.
-    pub node_limit: Option<usize>,
-    /// Relative optimality tolerance: stop when `incumbent - bound <= tol * max(1, |incumbent|)`.
-    pub tol: f64,
+    /// Time and node limits (nodes whose bound is computed) and the optimality tolerance.
+    pub limits: Limits,
     /// Options of the root heuristic.
     pub fw: FwOptions,
     /// Rounds of the dual reformulation of single full-permutation blocks before the search
@@ -55,9 +51,7 @@ pub struct BnbOptions {
 impl Default for BnbOptions {
     fn default() -> Self {
         BnbOptions {
-            time_limit: None,
-            node_limit: None,
-            tol: 1e-9,
+            limits: Limits::default(),
             fw: FwOptions::default(),
             reformulate: 50,
         }
@@ -569,7 +563,7 @@ pub(crate) fn with_reformulation(
 ) -> Result<QuadraticSolution> {
     // The incumbent first: the rounds of the reformulation stop once its bound is close.
     let fw = frank_wolfe(p, &opts.fw, stop)?;
-    let close = opts.tol * fw.value.abs().max(1.0);
+    let close = opts.limits.gap(fw.value);
     match reformulate(p, opts.reformulate, stop, Some((fw.value, close)))? {
         Some((q, _)) => {
             let mut s = inner(&q, opts, stop, Some(fw.vars))?;
@@ -609,7 +603,7 @@ fn search(
     let n = p.n_vars();
     let (mut inc_vars, mut inc) = incumbent(p, opts, stop, start)?;
     let ls_tol = 1e-12 * p.scale * (1.0 + n as f64);
-    let tol_abs = |inc: f64| opts.tol * inc.abs().max(1.0);
+    let tol_abs = |inc: f64| opts.limits.gap(inc);
     let mut nodes = 0usize;
     let mut seq = 0u64;
     let mut heap: BinaryHeap<Node> = BinaryHeap::new();
@@ -688,7 +682,7 @@ fn search(
             Some(_) => None,
         };
         for (st, pb) in kids.into_iter().zip(kid_bounds) {
-            let limit = if opts.node_limit.is_some_and(|m| nodes >= m) {
+            let limit = if opts.limits.nodes_reached(nodes) {
                 Some(Status::NodeLimit)
             } else {
                 stopped(stop)

@@ -28,7 +28,7 @@ mod reform;
 pub mod trinocular;
 mod warm;
 
-pub use bnb::{branch_and_bound, BnbOptions, QuadraticSolution, Status};
+pub use bnb::{branch_and_bound, BnbOptions, Limits, QuadraticSolution, Status};
 pub use frank_wolfe::{frank_wolfe, FwOptions, FwResult, Rng, Stopper};
 pub use general::{frank_wolfe_general, GeneralOptions, GeneralResult};
 pub use problem::{Block, QuadraticProblem};

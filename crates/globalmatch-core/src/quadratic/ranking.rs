@@ -51,7 +51,7 @@ min_first_order!(Tuple, key, seq);
 
 /// Exact solve by extreme-point ranking on the root Gilmore-Lawler underestimator.
 ///
-/// `opts.node_limit` bounds the number of vertices ranked.
+/// `opts.limits.node_limit` bounds the number of vertices ranked.
 ///
 /// # Errors
 /// Only [`Error::Internal`] (a failed linear solve on the validated problem).
@@ -71,7 +71,7 @@ fn rank(
 ) -> Result<QuadraticSolution> {
     let n = p.n_vars();
     let (mut inc_vars, mut inc) = incumbent(p, opts, stop, start)?;
-    let tol_abs = |inc: f64| opts.tol * inc.abs().max(1.0);
+    let tol_abs = |inc: f64| opts.limits.gap(inc);
     let root_state = vec![FREE; n];
     let Some(root) = gl_bound(p, &root_state)? else {
         return Ok(QuadraticSolution {
@@ -142,8 +142,8 @@ fn rank(
             heap.clear();
             break;
         }
-        if opts.node_limit.is_some_and(|m| nodes >= m) || stop.should_stop() {
-            status = if opts.node_limit.is_some_and(|m| nodes >= m) {
+        if opts.limits.nodes_reached(nodes) || stop.should_stop() {
+            status = if opts.limits.nodes_reached(nodes) {
                 Status::NodeLimit
             } else if stop.interrupted.get() {
                 Status::Interrupted

@@ -40,7 +40,7 @@
 
 use std::collections::BinaryHeap;
 
-use super::bnb::Status;
+use super::bnb::{Limits, Status};
 use super::frank_wolfe::Stopper;
 use crate::assign::{self, Constraint, Options};
 use crate::error::{Error, Result};
@@ -422,12 +422,8 @@ fn free_assignment(
 /// Options of [`solve_trinocular`].
 #[derive(Debug, Clone)]
 pub struct TrinocularOptions {
-    /// Seconds; `None` for no limit.
-    pub time_limit: Option<f64>,
-    /// Largest number of nodes bounded; `None` for no limit.
-    pub node_limit: Option<usize>,
-    /// Relative optimality tolerance: stop when `incumbent - bound <= tol * max(1, |incumbent|)`.
-    pub tol: f64,
+    /// Time and node limits and the optimality tolerance (default `1e-6`).
+    pub limits: Limits,
     /// Subgradient steps at the root.
     pub root_iterations: usize,
     /// Subgradient steps at every other node.
@@ -437,9 +433,10 @@ pub struct TrinocularOptions {
 impl Default for TrinocularOptions {
     fn default() -> Self {
         TrinocularOptions {
-            time_limit: None,
-            node_limit: None,
-            tol: 1e-6,
+            limits: Limits {
+                tol: 1e-6,
+                ..Limits::default()
+            },
             root_iterations: 3000,
             node_iterations: 300,
         }
@@ -783,7 +780,7 @@ impl Search<'_> {
                 self.improve_relaxed(&r)?;
             }
             let target = self.best.2;
-            let step = theta * (target - r.value).max(self.tol(opts.tol)) / norm2;
+            let step = theta * (target - r.value).max(self.tol(opts.limits.tol)) / norm2;
             let next: Vec<f64> = mu
                 .iter()
                 .zip(&r.g)
@@ -806,7 +803,7 @@ impl Search<'_> {
             }
             let closed = best
                 .as_ref()
-                .is_some_and(|b| b.bound >= self.best.2 - self.tol(opts.tol));
+                .is_some_and(|b| b.bound >= self.best.2 - self.tol(opts.limits.tol));
             if closed || theta < min_theta || stop.should_stop() {
                 break;
             }
@@ -877,7 +874,7 @@ pub fn solve_trinocular(
             lower_bound = search.best.2;
             break;
         };
-        if node.bound >= search.best.2 - search.tol(opts.tol) {
+        if node.bound >= search.best.2 - search.tol(opts.limits.tol) {
             lower_bound = node.bound.min(search.best.2);
             break;
         }
@@ -887,7 +884,7 @@ pub fn solve_trinocular(
             } else {
                 Status::TimeLimit
             })
-        } else if opts.node_limit.is_some_and(|n| nodes >= n) {
+        } else if opts.limits.nodes_reached(nodes) {
             Some(Status::NodeLimit)
         } else {
             None
@@ -905,7 +902,7 @@ pub fn solve_trinocular(
         }
         nodes += 1;
         search.improve_relaxed(&nb.relaxed)?;
-        if nb.exact || bound >= search.best.2 - search.tol(opts.tol) {
+        if nb.exact || bound >= search.best.2 - search.tol(opts.limits.tol) {
             continue;
         }
         // A relaxed solution that is not exact uses some point twice, or leaves one with a
