@@ -105,3 +105,27 @@ def test_renamed_pipeline_fields_warn_and_forward():
     assert deprecated(res, "rows", "row_ind") is res.row_ind
     assert deprecated(res, "cols", "col_ind") is res.col_ind
     assert deprecated(res, "times", "stage_times") is res.stage_times
+
+
+@pytest.mark.parametrize(
+    ("name", "new"),
+    [
+        ("Block", "globalmatch.solvers.quadratic_problem"),
+        ("ConcaveProblem", "globalmatch.solvers.concave"),
+        ("minimize_c2", "globalmatch.solvers.c2"),
+    ],
+)
+def test_names_moved_out_of_solvers_quadratic(name, new):
+    import globalmatch.solvers.quadratic as quadratic
+
+    with pytest.warns(DeprecationWarning, match=f"use `{new}.{name}`"):
+        old = getattr(quadratic, name)
+    assert old is getattr(importlib.import_module(new), name)
+
+
+def test_solvers_quadratic_still_uses_its_problem_and_concavify():
+    """solve_quadratic takes a QuadraticProblem and concavifies: both stay importable there."""
+    import globalmatch.solvers.quadratic as quadratic
+
+    assert quadratic.QuadraticProblem is gm.QuadraticProblem
+    assert quadratic.concavify is gm.concavify

@@ -19,13 +19,31 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
-from globalmatch._deprecation import renamed
+from globalmatch._deprecation import renamed, warn_renamed
 from globalmatch.solvers.concave import concavify
 from globalmatch.solvers.outcome import BlockMatchings, Status, gap_and_message, pairs_array
 from globalmatch.solvers.quadratic_problem import QuadraticProblem
 from globalmatch.solvers.trinocular import TrinocularResult, as_trinocular, solve_trinocular
 
 __all__ = ["QuadraticResult", "solve_quadratic"]
+
+# Names that lived here before quadratic.py was split by job (one release, with a warning).
+_MOVED = {
+    "Block": "globalmatch.solvers.quadratic_problem",
+    "ConcaveProblem": "globalmatch.solvers.concave",
+    "minimize_c2": "globalmatch.solvers.c2",
+    "STATUSES": "globalmatch.solvers.outcome",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _MOVED:
+        import importlib
+
+        warn_renamed(f"globalmatch.solvers.quadratic.{name}", f"{_MOVED[name]}.{name}")
+        return getattr(importlib.import_module(_MOVED[name]), name)
+    raise AttributeError(f"module 'globalmatch.solvers.quadratic' has no attribute {name!r}")
+
 
 Method = Literal["bnb", "ranking", "frank_wolfe"]
 SolvedBy = Literal["bnb", "ranking", "frank_wolfe", "trinocular"]
@@ -127,7 +145,8 @@ def solve_quadratic(
         coupled only through shared points of the middle set; see
         :func:`globalmatch.solvers.trinocular.as_trinocular`) are solved by
         :func:`globalmatch.solve_trinocular` instead, whose Lagrangian bound is far stronger
-        (unless ``structured=False``).
+        (unless ``structured=False``); the result says so (``solved_by="trinocular"``, its
+        ``nodes`` and ``root_bound`` those of that solver).
         ``"ranking"``: the paper's extreme-point ranking (Cabot & Francis) on the root
         Gilmore-Lawler underestimator, vertices in order by Murty's k-best (exact; practical
         when the root bound is tight). ``"frank_wolfe"``: the multi-start heuristic alone,
