@@ -459,6 +459,48 @@ const STATES_BUDGET: usize = 64 << 20;
 
 min_first_order!(Node, bound, seq);
 
+/// The open nodes, best bound first (ties: first opened), and the bytes of inner states they
+/// keep (at most [`STATES_BUDGET`]).
+#[derive(Default)]
+struct OpenNodes {
+    heap: BinaryHeap<Node>,
+    seq: u64,
+    kept_bytes: usize,
+}
+
+impl OpenNodes {
+    /// Opens a node; its inner states are kept only within the budget.
+    fn push(
+        &mut self,
+        bound: f64,
+        state: Vec<u8>,
+        (children, unmatched): Branching,
+        vertex: Vec<usize>,
+        inner: Option<InnerStates>,
+    ) {
+        let inner = inner.filter(|x| self.kept_bytes + x.bytes() <= STATES_BUDGET);
+        self.kept_bytes += inner.as_ref().map_or(0, InnerStates::bytes);
+        self.heap.push(Node {
+            bound,
+            seq: self.seq,
+            state,
+            children,
+            unmatched,
+            vertex,
+            inner,
+        });
+        self.seq += 1;
+    }
+
+    /// The node of least bound, and the inner states it kept (now released).
+    fn pop(&mut self) -> Option<(Node, Option<InnerStates>)> {
+        let mut node = self.heap.pop()?;
+        let inner = node.inner.take();
+        self.kept_bytes -= inner.as_ref().map_or(0, InnerStates::bytes);
+        Some((node, inner))
+    }
+}
+
 /// Children forcing one pair each (variable, bound) and the row to forbid in the last child.
 type Branching = (Vec<(usize, f64)>, Option<Vec<usize>>);
 
@@ -605,8 +647,7 @@ fn search(
     let ls_tol = 1e-12 * p.scale * (1.0 + n as f64);
     let tol_abs = |inc: f64| opts.limits.gap(inc);
     let mut nodes = 0usize;
-    let mut seq = 0u64;
-    let mut heap: BinaryHeap<Node> = BinaryHeap::new();
+    let mut open = OpenNodes::default();
     let mut floor = f64::INFINITY; // bound of a node left half-expanded at a limit
     let mut status = Status::Optimal;
 
@@ -632,28 +673,16 @@ fn search(
     if let Some(b) = root {
         consider(&b.vertex.vars, &mut inc, &mut inc_vars);
         if b.value < inc - tol_abs(inc) {
-            if let Some((children, unmatched)) = branching(p, &root_state, &b, inc - tol_abs(inc)) {
-                heap.push(Node {
-                    bound: b.value,
-                    seq,
-                    state: root_state,
-                    children,
-                    unmatched,
-                    vertex: Vec::new(),
-                    inner: None,
-                });
-                seq += 1;
+            if let Some(children) = branching(p, &root_state, &b, inc - tol_abs(inc)) {
+                open.push(b.value, root_state, children, Vec::new(), None);
             }
         }
     }
 
-    let mut kept_bytes = 0usize;
     let mut backoff = Backoff::default();
-    'search: while let Some(mut node) = heap.pop() {
-        let cached = node.inner.take();
-        kept_bytes -= cached.as_ref().map_or(0, InnerStates::bytes);
+    'search: while let Some((node, cached)) = open.pop() {
         if node.bound >= inc - tol_abs(inc) {
-            heap.clear();
+            open.heap.clear();
             break;
         }
         if let Some(st) = stopped(stop) {
@@ -675,7 +704,7 @@ fn search(
         // All the children's bounds at once when the warm-started path applies.
         let mut batch = match node.unmatched {
             None => {
-                let keep = kept_bytes < STATES_BUDGET;
+                let keep = open.kept_bytes < STATES_BUDGET;
                 child_bounds(p, &node.state, &kid_vars, cached.as_ref(), keep)?
                     .map(|b| b.into_iter())
             }
@@ -709,29 +738,18 @@ fn search(
             if value >= inc - tol_abs(inc) {
                 continue;
             }
-            match branching(p, &st, &b, inc - tol_abs(inc)) {
-                Some((children, unmatched)) => {
-                    let inner = inner.filter(|x| kept_bytes + x.bytes() <= STATES_BUDGET);
-                    kept_bytes += inner.as_ref().map_or(0, InnerStates::bytes);
-                    heap.push(Node {
-                        bound: value,
-                        seq,
-                        state: st,
-                        children,
-                        unmatched,
-                        vertex: b.vertex.vars,
-                        inner,
-                    });
-                    seq += 1;
-                }
-                None => {
-                    // A leaf: its vertex is determined and was considered above.
-                }
+            // A leaf (no branching) has its vertex determined, and it was considered above.
+            if let Some(children) = branching(p, &st, &b, inc - tol_abs(inc)) {
+                open.push(value, st, children, b.vertex.vars, inner);
             }
         }
     }
-    let open = heap.iter().map(|n| n.bound).fold(floor, f64::min);
-    let lower_bound = open.min(inc);
+    let lower_bound = open
+        .heap
+        .iter()
+        .map(|n| n.bound)
+        .fold(floor, f64::min)
+        .min(inc);
     if status != Status::Optimal && inc - lower_bound <= tol_abs(inc) {
         status = Status::Optimal;
     }

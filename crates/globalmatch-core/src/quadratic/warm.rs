@@ -139,19 +139,7 @@ pub(crate) fn child_bounds(
             data: &mut data,
             built: &mut built,
         };
-        let solved = match cached {
-            Some(st) => {
-                let t = st.slot[v];
-                if t != u32::MAX {
-                    let at = t as usize * m;
-                    let r = at..at + m;
-                    parent.load(&st.u[r.clone()], &st.v[r.clone()], &st.p[r]);
-                }
-                t != u32::MAX
-            }
-            None => parent.solve(m, m, sub.full()).is_some(),
-        };
-        if solved {
+        if parent_inner(&mut parent, cached, v, &mut sub) {
             for (t, &f) in kids.iter().enumerate() {
                 let (fr, fc) = kid_pos[t];
                 if fr == skip_r || fc == skip_c {
@@ -194,6 +182,26 @@ pub(crate) fn child_bounds(
         }));
     }
     Ok(Some(out))
+}
+
+/// Solves the parent's inner problem of `v` into `parent`, or loads it from the node's
+/// `cached` states; false when it has no solution.
+fn parent_inner(
+    parent: &mut Hungarian,
+    cached: Option<&InnerStates>,
+    v: usize,
+    sub: &mut LazySub<'_>,
+) -> bool {
+    let m = sub.m;
+    let Some(st) = cached else {
+        return parent.solve(m, m, sub.full()).is_some();
+    };
+    let t = st.slot[v];
+    if t != u32::MAX {
+        let r = t as usize * m..(t as usize + 1) * m;
+        parent.load(&st.u[r.clone()], &st.v[r.clone()], &st.p[r]);
+    }
+    t != u32::MAX
 }
 
 /// The outer problem of the child that forces `f`: `min sum l_v x_v` over its vertices.
