@@ -3,7 +3,8 @@
 Low level: arrays must already have the right dtype and be 1-D / C-contiguous; use
 :func:`globalmatch.solve_assignment`, which validates and converts. Every function releases the
 GIL, checks index ranges, duplicated pairs, non-finite values, ``k`` and feasibility in Rust,
-raises ``ValueError`` or :class:`globalmatch.InfeasibleError`, and returns a :class:`SolveOutput`.
+raises ``ValueError`` or :class:`globalmatch.InfeasibleError` (``RuntimeError`` for an internal
+error of a solver, never the caller's fault), and returns a :class:`SolveOutput`.
 """
 
 from typing import Literal, TypedDict

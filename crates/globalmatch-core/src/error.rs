@@ -64,3 +64,28 @@ impl Error {
 
 /// Result alias of the core crate.
 pub type Result<T> = std::result::Result<T, Error>;
+
+#[cfg(test)]
+mod tests {
+    use super::Error;
+
+    #[test]
+    fn an_input_error_of_validated_data_is_internal() {
+        let err = Error::from_validated("branch_and_bound", Error::invalid("k", "must be <= 3"));
+        assert_eq!(
+            err,
+            Error::Internal {
+                context: "branch_and_bound",
+                message: "`k` must be <= 3".into()
+            }
+        );
+        assert!(err
+            .to_string()
+            .starts_with("internal error (branch_and_bound): `k`"));
+        let infeasible = Error::Infeasible {
+            message: "at most 1 pair".into(),
+            maximum: 1,
+        };
+        assert_eq!(Error::from_validated("x", infeasible.clone()), infeasible);
+    }
+}
