@@ -90,7 +90,7 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
         times.append(res.time)
         if res.time > 1.0:  # long solves run once
             break
-    g12, g23, g13 = mv.pairs(0, 1), mv.pairs(1, 2), mv.pairs(0, 2)
+    g12, g23, g13 = mv.true_pairs(0, 1), mv.true_pairs(1, 2), mv.true_pairs(0, 2)
     tracks3 = mv.tracks[(mv.tracks >= 0).all(1)]
     p12, p23 = pairwise_matches(p)
     rec: dict[str, Any] = {

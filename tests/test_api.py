@@ -129,3 +129,13 @@ def test_solvers_quadratic_still_uses_its_problem_and_concavify():
 
     assert quadratic.QuadraticProblem is gm.QuadraticProblem
     assert quadratic.concavify is gm.concavify
+
+
+def test_multiview_pairs_method_is_renamed(tmp_path):
+    from globalmatch.io.vgg import MultiView
+
+    mv = MultiView(("a", "b"), (), (), np.array([[0, 1], [1, -1], [2, 0]]), (None, None))
+    with pytest.warns(DeprecationWarning, match=r"use `MultiView.true_pairs\(i, j\)`"):
+        old = mv.pairs(0, 1)
+    np.testing.assert_array_equal(old, mv.true_pairs(0, 1))
+    assert mv.true_pairs(0, 1).tolist() == [[0, 1], [2, 0]]

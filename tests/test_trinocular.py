@@ -383,7 +383,7 @@ def test_merton_trinocular_beats_pairwise(merton):
     m = match_trinocular(images, cameras=merton.cameras, points=merton.points)
     assert m.result.status == "optimal"
     p12, p23 = pairwise_matches(m.problem)
-    g12, g23 = merton.pairs(0, 1), merton.pairs(1, 2)
+    g12, g23 = merton.true_pairs(0, 1), merton.true_pairs(1, 2)
     # The third view removes wrong pairs in both view pairs (measured: 0.908 vs 0.894 and
     # 0.942 vs 0.913 precision), at no loss of correct matches.
     assert precision(m.pairs12, g12) > precision(p12, g12)

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from globalmatch._deprecation import warn_renamed
 from globalmatch.io.points import read_points
 
 __all__ = ["MultiView", "read_vgg_views"]
@@ -40,11 +41,17 @@ class MultiView:
     tracks: NDArray[np.int64]
     images: tuple[Path | None, ...]
 
-    def pairs(self, i: int, j: int) -> NDArray[np.int64]:
-        """Ground-truth matches ``(index in view i, index in view j)`` of tracks seen in both."""
+    def true_pairs(self, i: int, j: int) -> NDArray[np.int64]:
+        """Ground-truth matches ``(index in view i, index in view j)`` of tracks seen in both,
+        as a ``(k, 2)`` int64 array."""
         t = self.tracks
         seen = (t[:, i] >= 0) & (t[:, j] >= 0)
-        return t[seen][:, [i, j]]
+        return np.asarray(t[seen][:, [i, j]], dtype=np.int64)
+
+    def pairs(self, i: int, j: int) -> NDArray[np.int64]:
+        """Deprecated: :meth:`true_pairs` (``pairs`` is always an array, never a method)."""
+        warn_renamed("MultiView.pairs(i, j)", "MultiView.true_pairs(i, j)")
+        return self.true_pairs(i, j)
 
 
 def read_vgg_views(path: str | os.PathLike[str]) -> MultiView:
