@@ -769,3 +769,18 @@ def test_support_errors_name_the_argument():
         Support((2, 2), [0], [0]).union(([0], [0]))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="`intersection` needs supports of one shape"):
         Support((2, 2), [0], [0]) & Support((2, 3), [0], [0])
+
+
+def test_epipolar_distance_of_a_support_is_at_most_the_band(rng):
+    """Every pair of the band is within it; the distances of a Support equal those of its
+    index arrays (the brute-force oracle of the band is checked above)."""
+    F = rank2_f(rng, [20.0, 30.0, 1.0], [25.0, 25.0, 1.0])
+    p1, p2 = rng.uniform(0, 50, (40, 2)), rng.uniform(0, 50, (45, 2))
+    band = epipolar_band(p1, p2, F, max_distance=3.0)
+    d = epipolar_distance(p1, p2, F, band)
+    assert d.shape == (band.nnz,) and np.all(d <= 3.0)
+    np.testing.assert_allclose(d, brute_epipolar(p1, p2, F)[band.rows, band.cols], atol=1e-9)
+    with pytest.raises(TypeError, match="`cols` must be None when `rows` is a Support"):
+        epipolar_distance(p1, p2, F, band, band.cols)
+    with pytest.raises(TypeError, match="`cols` is required unless `rows` is a Support"):
+        epipolar_distance(p1, p2, F, band.rows)

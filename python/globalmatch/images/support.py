@@ -300,7 +300,7 @@ def _distances(lines, e, line_idx, px, py):
 
 
 def epipolar_distance(
-    points1, points2, fundamental, rows, cols, *, symmetric: bool = False
+    points1, points2, fundamental, rows, cols=None, *, symmetric: bool = False
 ) -> np.ndarray:
     r"""Distance of ``points2[cols]`` to the epipolar lines of ``points1[rows]``, in pixels.
 
@@ -320,8 +320,9 @@ def epipolar_distance(
     fundamental : (3, 3) array_like of real numbers
         The fundamental matrix ``F``, any scale; finite and not all zero (its rank is not
         checked).
-    rows, cols : (m,) array_like of int
-        The pairs ``(rows[t], cols[t])``, indices into ``points1`` and ``points2``.
+    rows, cols : (m,) array_like of int, or a Support and None
+        The pairs ``(rows[t], cols[t])``, indices into ``points1`` and ``points2``; or a
+        :class:`~globalmatch.Support` as ``rows`` (then ``cols`` is left out).
     symmetric : bool, default False
         Also measure the distance in image 1 and return the larger one.
 
@@ -355,7 +356,14 @@ def epipolar_distance(
     p1 = _v.as_points(points1, "points1")
     p2 = _v.as_points(points2, "points2")
     F = _v.as_fundamental(fundamental, "fundamental")
-    r, c = _v.check_pairs(rows, cols, (len(p1), len(p2)), "rows", "cols")
+    if isinstance(rows, Support):
+        if cols is not None:
+            raise TypeError("`cols` must be None when `rows` is a Support (it holds the columns)")
+        r, c = _v.as_support(rows, (len(p1), len(p2)), "rows")
+    elif cols is None:
+        raise TypeError("`cols` is required unless `rows` is a Support")
+    else:
+        r, c = _v.check_pairs(rows, cols, (len(p1), len(p2)), "rows", "cols")
     symmetric = _v.check_bool(symmetric, "symmetric")
     if not len(r):
         return np.empty(0, dtype=np.float64)
