@@ -3,7 +3,7 @@
 Three real views with cameras and ground-truth tracks (643, 669 and 515 Harris corners; 241
 tracks seen in all three views). For each setting (band half-width ``delta`` px, correlation
 weight ``lambda``), every method sees the same costs
-(:func:`globalmatch.trinocular.trinocular_problem`: epipolar distance / delta +
+(:func:`globalmatch.images.three_view.trinocular_problem`: epipolar distance / delta +
 lambda (1 - NCC of 11 x 11 patches) - 1 per pair, the pairs of P12, P23 and the implied P13):
 
 - ``trinocular``: :func:`globalmatch.solve_trinocular` (Lagrangian bound + branch-and-bound),
@@ -36,9 +36,9 @@ from typing import Any
 import numpy as np
 
 import globalmatch as gm
-from globalmatch.baselines.trinocular import highs_trinocular
+from globalmatch.baselines.highs import highs_trinocular
+from globalmatch.images.three_view import pairwise_matches, trinocular_problem
 from globalmatch.io import read_vgg_views
-from globalmatch.trinocular import pairwise_matches, trinocular_problem
 
 HERE = Path(__file__).resolve().parent
 
@@ -90,7 +90,7 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
         times.append(res.time)
         if res.time > 1.0:  # long solves run once
             break
-    g12, g23, g13 = mv.pairs(0, 1), mv.pairs(1, 2), mv.pairs(0, 2)
+    g12, g23, g13 = mv.true_pairs(0, 1), mv.true_pairs(1, 2), mv.true_pairs(0, 2)
     tracks3 = mv.tracks[(mv.tracks >= 0).all(1)]
     p12, p23 = pairwise_matches(p)
     rec: dict[str, Any] = {

@@ -5,7 +5,7 @@ use globalmatch_core::assign::Constraint;
 use globalmatch_core::quadratic::concave::{concave_value, default_margin, diagonal_eps};
 use globalmatch_core::quadratic::{
     branch_and_bound, frank_wolfe, frank_wolfe_general, heuristic, ranking, Block, BnbOptions,
-    FwOptions, GeneralOptions, QuadraticProblem, Status, Stopper,
+    FwOptions, GeneralOptions, Limits, QuadraticProblem, Status, Stopper,
 };
 use globalmatch_core::Error;
 use proptest::prelude::*;
@@ -235,7 +235,10 @@ fn node_limit_keeps_a_valid_bound() {
     let exact = branch_and_bound(&p, &BnbOptions::default(), &stop).unwrap();
     assert_eq!(exact.status, Status::Optimal);
     let opts = BnbOptions {
-        node_limit: Some(1),
+        limits: Limits {
+            node_limit: Some(1),
+            ..Limits::default()
+        },
         fw: FwOptions {
             n_starts: 1,
             local_search: false,
@@ -305,37 +308,7 @@ fn random_qap(n: usize, seed: u64) -> QuadraticProblem {
     let mut m = |_: usize| (rng.uniform() * 10.0).floor();
     let a: Vec<f64> = (0..n * n).map(&mut m).collect();
     let b: Vec<f64> = (0..n * n).map(&mut m).collect();
-    let (mut rows, mut cols) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        for k in 0..n {
-            rows.push(i);
-            cols.push(k);
-        }
-    }
-    let mut q = Vec::new();
-    for i in 0..n {
-        for k in 0..n {
-            for j in 0..n {
-                for l in 0..n {
-                    if i != j && k != l {
-                        let v = 0.5 * (a[i * n + j] * b[k * n + l] + a[j * n + i] * b[l * n + k]);
-                        q.push((i * n + k, j * n + l, v));
-                    }
-                }
-            }
-        }
-    }
-    let c = (0..n * n)
-        .map(|v| a[(v / n) * n + v / n] * b[(v % n) * n + v % n])
-        .collect();
-    let blocks = vec![Block {
-        n_rows: n,
-        n_cols: n,
-        rows,
-        cols,
-        constraint: Constraint::Rows,
-    }];
-    QuadraticProblem::new(blocks, c, &q).unwrap()
+    QuadraticProblem::from_qap(n, &a, &b).unwrap()
 }
 
 #[test]

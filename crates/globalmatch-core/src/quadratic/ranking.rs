@@ -18,7 +18,7 @@ use super::bnb::{gl_bound, incumbent, with_reformulation, BnbOptions, QuadraticS
 use super::frank_wolfe::{frank_wolfe, FwOptions, Stopper};
 use super::problem::{QuadraticProblem, FREE};
 use crate::assign::{Constraint, KBest, Options, RankedMatching};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::graph::CsrCost;
 
 /// A lazily extended, cached ranking of one block's matchings by `l`.
@@ -51,16 +51,16 @@ min_first_order!(Tuple, key, seq);
 
 /// Exact solve by extreme-point ranking on the root Gilmore-Lawler underestimator.
 ///
-/// `opts.node_limit` bounds the number of vertices ranked.
+/// `opts.limits.node_limit` bounds the number of vertices ranked.
 ///
 /// # Errors
-/// Only internal errors of the linear solver.
+/// Only [`Error::Internal`] (a failed linear solve on the validated problem).
 pub fn ranking(
     p: &QuadraticProblem,
     opts: &BnbOptions,
     stop: &Stopper<'_>,
 ) -> Result<QuadraticSolution> {
-    with_reformulation(p, opts, stop, rank)
+    with_reformulation(p, opts, stop, rank).map_err(|e| Error::from_validated("ranking", e))
 }
 
 fn rank(
@@ -71,7 +71,7 @@ fn rank(
 ) -> Result<QuadraticSolution> {
     let n = p.n_vars();
     let (mut inc_vars, mut inc) = incumbent(p, opts, stop, start)?;
-    let tol_abs = |inc: f64| opts.tol * inc.abs().max(1.0);
+    let tol_abs = |inc: f64| opts.limits.gap(inc);
     let root_state = vec![FREE; n];
     let Some(root) = gl_bound(p, &root_state)? else {
         return Ok(QuadraticSolution {
@@ -142,8 +142,8 @@ fn rank(
             heap.clear();
             break;
         }
-        if opts.node_limit.is_some_and(|m| nodes >= m) || stop.should_stop() {
-            status = if opts.node_limit.is_some_and(|m| nodes >= m) {
+        if opts.limits.nodes_reached(nodes) || stop.should_stop() {
+            status = if opts.limits.nodes_reached(nodes) {
                 Status::NodeLimit
             } else if stop.interrupted.get() {
                 Status::Interrupted

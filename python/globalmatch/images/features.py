@@ -312,7 +312,7 @@ def compute_descriptors(
     descriptors are upright, as suits stereo pairs and sequences with little in-plane rotation
     (detect keypoints with OpenCV itself when rotation invariance matters). OpenCV drops points whose descriptor
     window leaves the image; the indices of the kept points are returned. Use the descriptors
-    with :func:`globalmatch.costs.descriptor_distance` (``metric="euclidean"`` for SIFT,
+    with :func:`globalmatch.images.costs.descriptor_distance` (``metric="euclidean"`` for SIFT,
     ``"hamming"`` for ORB). Needs OpenCV (``pip install opencv-python-headless``).
 
     Returns
@@ -334,7 +334,7 @@ def compute_descriptors(
         cv2.KeyPoint(float(x), float(y), float(size), 0.0, 0.0, 0, t)
         for t, (x, y) in enumerate(pts.tolist())
     ]
-    extractor = cv2.SIFT_create() if kind == "sift" else cv2.ORB_create()
+    extractor = cv2.SIFT_create() if kind == "sift" else cv2.ORB_create()  # type: ignore[attr-defined]
     kps, desc = extractor.compute(gray, keypoints)
     width = 128 if kind == "sift" else 32
     dtype = np.float32 if kind == "sift" else np.uint8
