@@ -465,6 +465,7 @@ proptest! {
                         prop_assert!(c == Constraint::Rows && n1 > n2);
                         prop_assert_eq!(arg, "cost");
                     }
+                    Err(e) => prop_assert!(false, "unexpected error {:?}", e),
                 }
             }
         }
