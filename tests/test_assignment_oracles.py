@@ -94,9 +94,7 @@ def test_brute_force_rows(seed, integer, maximize):
         form = ALL_FORMS[int(rng.integers(len(ALL_FORMS)))]
         cost, kw = as_input(inst, form, rng)
         for curve in (False, True):
-            res = gm.solve_assignment(
-                cost, constraint="rows", maximize=maximize, curve=curve, **kw
-            )
+            res = gm.solve_assignment(cost, constraint="rows", maximize=maximize, curve=curve, **kw)
             check_matching(res, inst, constraint="rows", maximize=maximize)
             assert close(res.cost, bf.best[inst.p1], inst.scale * inst.p1)
             assert pair_set(res) in bf.optimal[inst.p1]

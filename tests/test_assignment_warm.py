@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.optimize
-from _oracles import check_certificate, from_triples
 
 import globalmatch as gm
+from _oracles import check_certificate, from_triples
 from globalmatch import datasets
 
 
