@@ -25,7 +25,9 @@ matchings); :class:`QuadraticProblem` over :class:`Block` s, :func:`concavify` a
 (scikit-image, matplotlib) load only when needed; so are ``sequence`` (tracks through a
 sequence, Tomasi-Kanade factorization to 3-D points), ``registration`` (point-set registration
 without an initial guess), ``baselines``, ``io`` (PLY point clouds and text point lists) and
-``io_qaplib`` (QAPLIB files).
+``io_qaplib`` (QAPLIB files). ``compat`` holds drop-in replacements for scipy's
+``linear_sum_assignment`` and lap's ``lapjv`` / ``lapmod`` (import them from
+``globalmatch.compat``; they are not exported here).
 """
 
 import importlib as _importlib
@@ -91,6 +93,7 @@ _LAZY_SUBMODULES = frozenset(
     {
         "baselines",
         "cli",
+        "compat",
         "costs",
         "datasets",
         "demo",
