@@ -19,6 +19,7 @@ The module is not imported by ``import globalmatch``; import it as ``globalmatch
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Union
 
 import numpy as np
@@ -186,8 +187,9 @@ def _complete(
 ) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
     """``x`` (column of each row) and ``y`` (row of each column) as int32, -1 where unmatched."""
     rows, cols = pairs
-    x = np.full(n_rows, -1, dtype=np.int32)
-    y = np.full(n_cols, -1, dtype=np.int32)
+    full = rows.shape[0] == n_rows == n_cols
+    x = np.empty(n_rows, dtype=np.int32) if full else np.full(n_rows, -1, dtype=np.int32)
+    y = np.empty(n_cols, dtype=np.int32) if full else np.full(n_cols, -1, dtype=np.int32)
     x[rows] = cols
     y[cols] = rows
     return x, y
@@ -221,13 +223,42 @@ _LAP_TIES_MAX_N = 64
 _LAP_LARGE = float(LARGE)  # lap's "infinity" inside its heuristics
 
 
-def _may_tie(
-    rows: NDArray[Any], cols: NDArray[Any], values: NDArray[np.float64], res: AssignmentResult
-) -> bool:
-    """More support pairs of zero reduced cost than matched pairs: other optima may exist."""
-    reduced = values - res.row_dual[rows] - res.col_dual[cols]
-    tol = 1e-9 * (1.0 + float(np.abs(values).max()))
-    return int(np.count_nonzero(reduced <= tol)) > res.k
+def _has_other_optimum(tight: NDArray[np.bool_], res: AssignmentResult) -> bool:
+    """Whether the n x n problem solved by ``res`` (every row matched) has another optimum.
+
+    ``tight`` marks the pairs of zero reduced cost under the optimal duals: every optimal
+    assignment lies on them (complementary slackness), and another one exists if and only if
+    they hold an alternating cycle, i.e. the graph on columns with an arc ``j -> j'`` when the
+    row matched to ``j`` is tight with ``j'`` has a cycle (found by Kahn's topological sort).
+    """
+    n = tight.shape[0]
+    if int(np.count_nonzero(tight)) <= n:
+        return False
+    x = np.empty(n, dtype=np.int64)
+    x[res.row_ind] = res.col_ind
+    extra = tight.copy()
+    extra[res.row_ind, res.col_ind] = False
+    r, dst = np.nonzero(extra)
+    src = x[r]
+    succ: dict[int, list[int]] = {}
+    indegree = dict.fromkeys(src.tolist(), 0)
+    for a, b in zip(src.tolist(), dst.tolist()):
+        succ.setdefault(a, []).append(b)
+        indegree[b] = indegree.get(b, 0) + 1
+    ready = [node for node, d in indegree.items() if d == 0]
+    seen = 0
+    while ready:
+        node = ready.pop()
+        seen += 1
+        for nxt in succ.get(node, ()):
+            indegree[nxt] -= 1
+            if indegree[nxt] == 0:
+                ready.append(nxt)
+    return seen < len(indegree)
+
+
+def _tolerance(values: NDArray[np.float64]) -> float:
+    return 1e-9 * (1.0 + float(np.abs(values).max()))
 
 
 def _lap_heuristic(
@@ -310,28 +341,49 @@ def _lap_heuristic(
     return x
 
 
+@functools.lru_cache(maxsize=_LAP_TIES_MAX_N)
+def _dense_csr(n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """``indptr, indices`` of a full n x n matrix in CSR order (read-only, cached)."""
+    indptr = np.arange(0, n * n + 1, n, dtype=np.int64)
+    indices = np.tile(np.arange(n, dtype=np.int64), n)
+    indptr.flags.writeable = False
+    indices.flags.writeable = False
+    return indptr, indices
+
+
 def _lap_ties(
     n: int,
     indptr: NDArray[Any],
     indices: NDArray[Any],
     values: NDArray[np.float64],
     res: AssignmentResult,
+    tight: NDArray[np.bool_] | None = None,
+    tol: float | None = None,
 ) -> _Pairs:
-    """``res``'s pairs, or lap's assignment when it is a different optimum of the same cost."""
+    """``res``'s pairs, or lap's assignment when it is a different optimum of the same cost.
+
+    ``tight`` (n x n, zero reduced cost within ``tol``) is computed when not given.
+    """
     pairs = (res.row_ind, res.col_ind)
-    if n > _LAP_TIES_MAX_N or not np.isfinite(values).all():
+    if n > _LAP_TIES_MAX_N or not np.isfinite(res.cost):
         return pairs
-    rows = np.repeat(np.arange(n), np.diff(indptr))
-    if not _may_tie(rows, indices, values, res):
+    if tol is None:
+        tol = _tolerance(values)
+    rows = None
+    if tight is None:
+        rows = np.repeat(np.arange(n), np.diff(indptr))
+        reduced = values - res.row_dual[rows] - res.col_dual[indices]
+        tight = np.zeros((n, n), dtype=bool)
+        tight[rows, indices] = reduced <= tol
+    if not _has_other_optimum(tight, res):
         return pairs
     x = _lap_heuristic(n, indptr, indices, values)
     if x is None:
         return pairs
+    if rows is None:
+        rows = np.repeat(np.arange(n), np.diff(indptr))
     pos = np.flatnonzero(indices == x[rows])
-    if pos.shape[0] != n:
-        return pairs
-    tol = 1e-9 * (1.0 + float(np.abs(values).max()))
-    if float(values[pos].sum()) > res.cost + tol:
+    if pos.shape[0] != n or float(values[pos].sum()) > res.cost + tol:
         return pairs
     return np.arange(n, dtype=np.int64), x
 
@@ -453,11 +505,13 @@ def lapjv(
         try:
             res = _solve_rows(side, maximize=False)
             pairs = (res.row_ind, res.col_ind)
-            if n_rows == n_cols <= _LAP_TIES_MAX_N:
-                n = n_rows
-                dense_ptr = np.arange(0, n * n + 1, n)
-                dense_cols = np.tile(np.arange(n), n)
-                pairs = _lap_ties(n, dense_ptr, dense_cols, c.ravel(), res)
+            if n_rows == n_cols <= _LAP_TIES_MAX_N and np.isfinite(res.cost):
+                tol = _tolerance(c)
+                if tol < np.inf:  # no forbidden (inf) pairs
+                    reduced = c - res.row_dual[:, None] - res.col_dual[None, :]
+                    pairs = _lap_ties(
+                        n_rows, *_dense_csr(n_rows), c.ravel(), res, reduced <= tol, tol
+                    )
         except InfeasibleError:
             infeasible = True
             pairs = _max_matching(side, support=_forbidden_support(side, maximize=False))
@@ -470,11 +524,11 @@ def lapjv(
     x, y = _complete(pairs, n_rows, n_cols)
     if infeasible:
         x, y = _fill_infeasible(x, y)
+        pairs = (np.flatnonzero(x >= 0), x[x >= 0])
     if not return_cost:
         return x, y
-    matched = np.flatnonzero(x >= 0)
-    opt = float(c[matched, x[matched]].sum())
-    return opt, x, y
+    # Summed in row order over the matched pairs, as lap sums (the rows of `pairs` are sorted).
+    return float(c[pairs[0], pairs[1]].sum()), x, y
 
 
 def lapmod(
