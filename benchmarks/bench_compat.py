@@ -1,0 +1,330 @@
+"""Benchmark the drop-in facades of globalmatch.compat against the originals they replace.
+
+Run from the repository root::
+
+    python benchmarks/bench_compat.py             # full grid, ~5 min on 2 cores
+    python benchmarks/bench_compat.py --quick     # smoke run, < 1 min
+    python benchmarks/bench_compat.py --only 'dense*' --repeats 7
+
+Each case calls the facade and the original (``scipy.optimize.linear_sum_assignment``,
+``lap.lapjv``) in the same process on the same arrays, built outside the timed region. Every
+timing is the median of ``--repeats`` runs after one warm-up; the spread is (max - min) /
+median. Outside the timed region the results are checked: the same total cost (relative
+1e-9) and, on these random real costs (one optimum), the same assignment.
+
+Cases:
+
+- ``dense<n>``: square n x n, uniform costs in [0, 1) (seeded), every row matched;
+  ``linear_sum_assignment(C)`` and ``lapjv(C)``.
+- ``rect<n>x<m>``: rectangular uniform costs; ``linear_sum_assignment(C)`` and
+  ``lapjv(C, extend_cost=True)``.
+- ``tracking<n>``: the gated association of multi-object trackers (SORT, ByteTrack): a loop
+  over 1000 frames of about n x n costs ``1 - IoU`` between predicted track boxes and
+  detections (missed and spurious detections, boxes entering and leaving), each solved by
+  ``lapjv(cost, extend_cost=True, cost_limit=0.8)``; the time is that of the whole loop.
+- ``overhead<n>``: per-call time on small square matrices (n = 10, 200), the median over
+  many calls, with ``solve_assignment(C, constraint="rows", curve=False)`` itself as a row.
+
+Writes JSON lines (one per case and solver) to benchmarks/results/compat.jsonl and prints a
+table with the ratio of each original's time to the facade's (> 1: the facade is faster).
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_OUT = HERE / "results" / "compat.jsonl"
+GATE = 0.8  # cost_limit of the tracking loop: pairs with IoU > 0.2
+
+
+# --------------------------------------------------------------------------------------------
+# instances
+
+
+def uniform(n_rows: int, n_cols: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).random((n_rows, n_cols))
+
+
+def iou_cost(tracks: np.ndarray, dets: np.ndarray) -> np.ndarray:
+    """``1 - IoU`` of boxes ``(x1, y1, x2, y2)``: rows tracks, columns detections."""
+    x1 = np.maximum(tracks[:, None, 0], dets[None, :, 0])
+    y1 = np.maximum(tracks[:, None, 1], dets[None, :, 1])
+    x2 = np.minimum(tracks[:, None, 2], dets[None, :, 2])
+    y2 = np.minimum(tracks[:, None, 3], dets[None, :, 3])
+    inter = np.clip(x2 - x1, 0, None) * np.clip(y2 - y1, 0, None)
+    area_t = (tracks[:, 2] - tracks[:, 0]) * (tracks[:, 3] - tracks[:, 1])
+    area_d = (dets[:, 2] - dets[:, 0]) * (dets[:, 3] - dets[:, 1])
+    return 1.0 - inter / (area_t[:, None] + area_d[None, :] - inter)
+
+
+def tracking_frames(n: int, n_frames: int, seed: int) -> list[np.ndarray]:
+    """Cost matrices of a synthetic sequence: about n objects in a 1920 x 1080 image, moving
+    at constant velocity; detections jittered, 10 % missed, 5 % spurious; 1 % of the objects
+    are replaced each frame (tracks end, new ones start)."""
+    rng = np.random.default_rng(seed)
+    width, height = 1920.0, 1080.0
+
+    def spawn(k: int) -> tuple[np.ndarray, np.ndarray]:
+        centre = rng.random((k, 2)) * [width, height]
+        size = rng.uniform(20, 60, (k, 2))
+        return np.hstack([centre - size / 2, centre + size / 2]), rng.normal(0, 3, (k, 2))
+
+    boxes, vel = spawn(n)
+    frames = []
+    for _ in range(n_frames):
+        replace = rng.random(n) < 0.01
+        new_boxes, new_vel = spawn(int(replace.sum()))
+        boxes[replace], vel[replace] = new_boxes, new_vel
+        predicted = boxes + np.hstack([vel, vel])  # the tracker's prediction
+        boxes = predicted + rng.normal(0, 1.0, boxes.shape)  # where the objects really are
+        seen = rng.random(n) > 0.10
+        dets = boxes[seen] + rng.normal(0, 2.0, (int(seen.sum()), 4))
+        spurious, _ = spawn(int(0.05 * n))
+        dets = np.vstack([dets, spurious])
+        frames.append(iou_cost(predicted, dets[rng.permutation(len(dets))]))
+    return frames
+
+
+# --------------------------------------------------------------------------------------------
+# timing
+
+
+def timed(fn: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
+    out = fn()  # warm-up
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t0)
+    return samples, out
+
+
+def per_call(fn: Callable[[], Any], repeats: int, min_time: float = 0.2) -> list[float]:
+    """Per-call seconds: ``repeats`` medians of batches of calls lasting about min_time."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    one = max(time.perf_counter() - t0, 1e-7)
+    batch = max(1, int(min_time / one))
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(batch):
+            fn()
+        samples.append((time.perf_counter() - t0) / batch)
+    return samples
+
+
+def summary(samples: list[float]) -> dict[str, float]:
+    med = statistics.median(samples)
+    return {"median_s": med, "spread": (max(samples) - min(samples)) / med if med else 0.0}
+
+
+def lap_cost(out: tuple[Any, ...]) -> float:
+    return float(out[0])
+
+
+# --------------------------------------------------------------------------------------------
+# cases
+
+
+def solvers() -> dict[str, Callable[..., Any]]:
+    import lap
+    import scipy.optimize
+
+    import globalmatch as gm
+    from globalmatch import compat
+
+    return {
+        "gm": gm,
+        "compat": compat,
+        "scipy_lsa": scipy.optimize.linear_sum_assignment,
+        "lap": lap,
+    }
+
+
+def case_dense(name: str, cost: np.ndarray, repeats: int, extend: bool) -> list[dict[str, Any]]:
+    s = solvers()
+    compat, lap = s["compat"], s["lap"]
+    kw = {"extend_cost": True} if extend else {}
+    runs = {
+        "compat.linear_sum_assignment": lambda: compat.linear_sum_assignment(cost),
+        "scipy.linear_sum_assignment": lambda: s["scipy_lsa"](cost),
+        "compat.lapjv": lambda: compat.lapjv(cost, **kw),
+        "lap.lapjv": lambda: lap.lapjv(cost, **kw),
+    }
+    rows, outs = [], {}
+    for solver, fn in runs.items():
+        samples, outs[solver] = timed(fn, repeats)
+        rows.append({"case": name, "solver": solver, **summary(samples)})
+    # checks: same cost and same assignment
+    ref_r, ref_c = outs["scipy.linear_sum_assignment"]
+    got_r, got_c = outs["compat.linear_sum_assignment"]
+    ref_cost = float(cost[ref_r, ref_c].sum())
+    same = np.array_equal(ref_r, got_r) and np.array_equal(ref_c, got_c)
+    for row in rows:
+        if row["solver"].endswith("linear_sum_assignment"):
+            r, c = outs[row["solver"]]
+            row["cost"] = float(cost[r, c].sum())
+            row["same_assignment"] = bool(same)
+        else:
+            row["cost"] = lap_cost(outs[row["solver"]])
+            row["same_assignment"] = bool(
+                np.array_equal(outs["compat.lapjv"][1], outs["lap.lapjv"][1])
+            )
+        row["cost_ok"] = bool(abs(row["cost"] - ref_cost) <= 1e-9 * max(1.0, abs(ref_cost)))
+    return rows
+
+
+def case_tracking(name: str, n: int, n_frames: int, repeats: int) -> list[dict[str, Any]]:
+    s = solvers()
+    compat, lap = s["compat"], s["lap"]
+    frames = tracking_frames(n, n_frames, seed=n)
+
+    def loop(fn: Callable[..., Any]) -> list[Any]:
+        return [fn(c, extend_cost=True, cost_limit=GATE) for c in frames]
+
+    rows, outs = [], {}
+    for solver, fn in (("compat.lapjv", compat.lapjv), ("lap.lapjv", lap.lapjv)):
+        samples, outs[solver] = timed(lambda fn=fn: loop(fn), repeats)
+        rows.append({"case": name, "solver": solver, "frames": n_frames, **summary(samples)})
+    ours, theirs = outs["compat.lapjv"], outs["lap.lapjv"]
+    same = sum(np.array_equal(a[1], b[1]) for a, b in zip(ours, theirs))
+    cost_ok = all(abs(a[0] - b[0]) <= 1e-9 * max(1.0, abs(b[0])) for a, b in zip(ours, theirs))
+    shape = np.mean([f.shape for f in frames], axis=0).round(1).tolist()
+    matched = float(np.mean([np.count_nonzero(o[1] >= 0) for o in ours]))
+    for row in rows:
+        row.update(
+            {"frames_same": int(same), "cost_ok": cost_ok, "shape": shape, "matched": matched}
+        )
+    return rows
+
+
+def case_overhead(name: str, n: int, repeats: int) -> list[dict[str, Any]]:
+    s = solvers()
+    gm, compat, lap = s["gm"], s["compat"], s["lap"]
+    cost = uniform(n, n, seed=n)
+    runs = {
+        "solve_assignment(rows, curve=False)": lambda: gm.solve_assignment(
+            cost, constraint="rows", curve=False
+        ),
+        "compat.linear_sum_assignment": lambda: compat.linear_sum_assignment(cost),
+        "scipy.linear_sum_assignment": lambda: s["scipy_lsa"](cost),
+        "compat.lapjv": lambda: compat.lapjv(cost),
+        "lap.lapjv": lambda: lap.lapjv(cost),
+        "compat.lapjv(cost_limit)": lambda: compat.lapjv(cost, cost_limit=0.1),
+        "lap.lapjv(cost_limit)": lambda: lap.lapjv(cost, cost_limit=0.1),
+    }
+    return [
+        {"case": name, "solver": solver, **summary(per_call(fn, repeats))}
+        for solver, fn in runs.items()
+    ]
+
+
+def grid(quick: bool) -> dict[str, Callable[[int], list[dict[str, Any]]]]:
+    dense = (300, 600) if quick else (1000, 3000)
+    rect = ((200, 500), (500, 200)) if quick else ((1000, 3000), (3000, 1000))
+    frames = 50 if quick else 1000
+    cases: dict[str, Callable[[int], list[dict[str, Any]]]] = {}
+    for n in dense:
+        cases[f"dense{n}"] = lambda r, n=n: case_dense(f"dense{n}", uniform(n, n, n), r, False)
+    for p, q in rect:
+        cases[f"rect{p}x{q}"] = lambda r, p=p, q=q: case_dense(
+            f"rect{p}x{q}", uniform(p, q, p + q), r, True
+        )
+    cases["tracking200"] = lambda r: case_tracking("tracking200", 200, frames, r)
+    for n in (10, 200):
+        cases[f"overhead{n}"] = lambda r, n=n: case_overhead(f"overhead{n}", n, r)
+    return cases
+
+
+# --------------------------------------------------------------------------------------------
+# report
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "| case | solver | median | spread | original / facade | check |",
+        "|---|---|---|---|---|---|",
+    ]
+    by_case: dict[str, dict[str, dict[str, Any]]] = {}
+    for row in rows:
+        by_case.setdefault(row["case"], {})[row["solver"]] = row
+    for case, runs in by_case.items():
+        for solver, row in runs.items():
+            med = row["median_s"]
+            shown = f"{med * 1e6:.1f} us" if med < 1e-3 else f"{med:.4g} s"
+            ratio = ""
+            peer = {
+                "compat.linear_sum_assignment": "scipy.linear_sum_assignment",
+                "compat.lapjv": "lap.lapjv",
+                "compat.lapjv(cost_limit)": "lap.lapjv(cost_limit)",
+            }.get(solver)
+            if peer in runs:
+                ratio = f"{runs[peer]['median_s'] / med:.2f}x"
+            check = ""
+            if "cost_ok" in row:
+                check = "cost ok" if row["cost_ok"] else "COST DIFFERS"
+                if "frames_same" in row:
+                    check += f", same x in {row['frames_same']}/{row['frames']} frames"
+                elif row.get("same_assignment"):
+                    check += ", same assignment"
+            lines.append(
+                f"| {case} | {solver} | {shown} | {row['spread']:.0%} | {ratio} | {check} |"
+            )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes, 3 repeats")
+    parser.add_argument("--repeats", type=int, default=None, help="timed runs (default 5)")
+    parser.add_argument("--only", default="*", help="glob over case names")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON lines output")
+    args = parser.parse_args(argv)
+    repeats = args.repeats or (3 if args.quick else 5)
+
+    import lap
+    import scipy
+
+    import globalmatch
+
+    meta = {
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        "globalmatch": globalmatch.__version__,
+        "scipy": scipy.__version__,
+        "lap": getattr(lap, "__version__", "?"),
+        "repeats": repeats,
+        "quick": args.quick,
+    }
+    rows: list[dict[str, Any]] = []
+    for name, run in grid(args.quick).items():
+        if not fnmatch.fnmatch(name, args.only):
+            continue
+        print(f"-- {name}", flush=True)
+        for row in run(repeats):
+            row.update(meta)
+            rows.append(row)
+            print(f"   {row['solver']:38s} {row['median_s']:.6f} s", flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with args.out.open("a", encoding="utf-8") as f:
+        for row in rows:
+            f.write(json.dumps(row) + "\n")
+    print()
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()
