@@ -168,6 +168,24 @@ def test_lapjv_refuses_nan_and_minus_inf(bad):
         compat.lapjv(cost)
 
 
+@pytest.mark.parametrize("limit", [0.5, 2.0])  # the sparse and the dense gated path
+def test_lapjv_cost_limit_refuses_nan(limit):
+    cost = np.full((4, 4), 0.9)
+    cost[2, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        compat.lapjv(cost, cost_limit=limit)
+
+
+@pytest.mark.parametrize("limit", [0.5, 2.0])
+def test_lapjv_cost_limit_dense_and_sparse_paths_equal_lap(rng, limit):
+    cost = rng.random((40, 30))
+    cost[rng.random(cost.shape) < 0.2] = np.inf
+    _assert_same_lap(
+        compat.lapjv(cost, extend_cost=True, cost_limit=limit),
+        lap.lapjv(cost, extend_cost=True, cost_limit=limit),
+    )
+
+
 def test_lapjv_infeasible_is_infinite_like_lap():
     cost = np.full((3, 3), np.inf)
     cost[0, :] = [1.0, 2.0, 3.0]

@@ -220,6 +220,9 @@ def _max_matching(cost: Any, support: NDArray[np.bool_] | None = None) -> _Pairs
 # a small problem. When the optimum found may not be unique, those heuristics are replayed
 # (cheap at this size) and their assignment is taken if it is complete and optimal.
 _LAP_TIES_MAX_N = 64
+# lapjv with cost_limit: the pairs under the limit go to the solver as a sparse support when
+# they are at most this fraction of the matrix (see _solve_gated).
+_GATED_SPARSE_FRACTION = 0.25
 _LAP_LARGE = float(LARGE)  # lap's "infinity" inside its heuristics
 
 
@@ -388,6 +391,27 @@ def _lap_ties(
     return np.arange(n, dtype=np.int64), x
 
 
+def _solve_gated(c: NDArray[np.float64], limit: float) -> AssignmentResult:
+    """The free problem on ``c - limit``: only the pairs cheaper than ``limit`` can be taken.
+
+    Pairs of shifted cost >= 0 (the forbidden +inf ones among them) never lower the total, so
+    they are left out of the support: with tracking costs (a pair or two per row under the
+    gate) the solver sees a few hundred pairs, not the whole matrix. When most pairs pass the
+    gate, the dense matrix with those entries set to 0 is solved instead. NaN and -inf stay in
+    the support, where the solver refuses them.
+    """
+    shifted = np.subtract(c, limit)
+    candidate = ~(shifted >= 0)
+    m = int(np.count_nonzero(candidate))
+    if m <= _GATED_SPARSE_FRACTION * shifted.size:
+        flat = np.flatnonzero(candidate)
+        rows, cols = np.divmod(flat, shifted.shape[1]) if shifted.shape[1] else (flat, flat)
+        sparse = SparseCost(shifted.shape, rows, cols, shifted.ravel()[flat])
+        return solve_assignment(sparse, constraint="free", curve=False)
+    np.minimum(shifted, 0.0, out=shifted, where=~candidate)
+    return solve_assignment(shifted, constraint="free", curve=False)
+
+
 def lapjv(
     cost: ArrayLike,
     extend_cost: bool = False,
@@ -452,8 +476,10 @@ def lapjv(
     -----
     Solved by ``solve_assignment(cost, constraint="rows", curve=False)`` (the transpose when
     ``n > m``) or, with ``cost_limit``, ``solve_assignment(cost - cost_limit,
-    constraint="free", curve=False)``, which never forms lap's ``(n + m)^2`` padded matrix.
-    Those calls also return the LP certificate (``row_dual``, ``col_dual``). ``opt`` is summed
+    constraint="free", curve=False)``, which never forms lap's ``(n + m)^2`` padded matrix;
+    when at most a quarter of the pairs are under the limit (gated tracking costs), only those
+    go to the solver, as a sparse support. Those calls also return the LP certificate
+    (``row_dual``, ``col_dual``). ``opt`` is summed
     over the matched pairs in row order, as lap sums it. Ties: a pair of cost exactly
     ``cost_limit`` is not taken (lap's extended matrix makes it a tie, which lap may break
     either way); among equal-cost assignments the one returned may differ from lap's, except
@@ -491,11 +517,7 @@ def lapjv(
     limit = float(cost_limit)
     infeasible = False
     if limit < np.inf:
-        # Pairs of shifted cost >= 0 are never taken by "free": clamping them to 0 keeps the
-        # optimum and turns the forbidden (+inf) entries into ordinary ones (NaN stays NaN).
-        shifted = np.subtract(c, limit)
-        np.minimum(shifted, 0.0, out=shifted)
-        res = solve_assignment(shifted, constraint="free", curve=False)
+        res = _solve_gated(c, limit)
         pairs = (res.row_ind, res.col_ind)
     elif min(n_rows, n_cols) == 0:
         pairs = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
