@@ -2,7 +2,7 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_compat.py             # full grid, ~5 min on 2 cores
+    python benchmarks/bench_compat.py             # full grid, ~4 min on 2 cores
     python benchmarks/bench_compat.py --quick     # smoke run, < 1 min
     python benchmarks/bench_compat.py --only 'dense*' --repeats 7
 
@@ -22,6 +22,8 @@ Cases:
   over 1000 frames of about n x n costs ``1 - IoU`` between predicted track boxes and
   detections (missed and spurious detections, boxes entering and leaving), each solved by
   ``lapjv(cost, extend_cost=True, cost_limit=0.8)``; the time is that of the whole loop.
+- ``sparse<n>``: n x n CSR with 10 pairs per row (random columns and a planted perfect
+  matching), uniform costs; ``lapmod(n, cc, ii, kk)``.
 - ``overhead<n>``: per-call time on small square matrices (n = 10, 200), the median over
   many calls, with ``solve_assignment(C, constraint="rows", curve=False)`` itself as a row.
 
@@ -65,6 +67,19 @@ def iou_cost(tracks: np.ndarray, dets: np.ndarray) -> np.ndarray:
     area_t = (tracks[:, 2] - tracks[:, 0]) * (tracks[:, 3] - tracks[:, 1])
     area_d = (dets[:, 2] - dets[:, 0]) * (dets[:, 3] - dets[:, 1])
     return 1.0 - inter / (area_t[:, None] + area_d[None, :] - inter)
+
+
+def random_csr(n: int, per_row: int, seed: int) -> tuple[np.ndarray, ...]:
+    """``indptr, indices, values`` of n rows with up to ``per_row`` sorted distinct columns,
+    one of them from a random permutation (so every row can be matched)."""
+    rng = np.random.default_rng(seed)
+    cols = np.column_stack([rng.permutation(n), rng.integers(0, n, (n, per_row - 1))])
+    cols.sort(axis=1)
+    keep = np.ones(cols.shape, dtype=bool)
+    keep[:, 1:] = cols[:, 1:] != cols[:, :-1]
+    indptr = np.r_[0, np.cumsum(keep.sum(axis=1))]
+    indices = cols[keep]
+    return indptr, indices, rng.random(indices.shape[0])
 
 
 def tracking_frames(n: int, n_frames: int, seed: int) -> list[np.ndarray]:
@@ -210,6 +225,22 @@ def case_tracking(name: str, n: int, n_frames: int, repeats: int) -> list[dict[s
     return rows
 
 
+def case_sparse(name: str, n: int, repeats: int) -> list[dict[str, Any]]:
+    s = solvers()
+    indptr, indices, values = random_csr(n, 10, seed=n)
+    rows, outs = [], {}
+    for solver, fn in (("compat.lapmod", s["compat"].lapmod), ("lap.lapmod", s["lap"].lapmod)):
+        samples, outs[solver] = timed(lambda fn=fn: fn(n, values, indptr, indices), repeats)
+        rows.append({"case": name, "solver": solver, **summary(samples)})
+    ref = float(outs["lap.lapmod"][0])
+    same = bool(np.array_equal(outs["compat.lapmod"][1], outs["lap.lapmod"][1]))
+    for row in rows:
+        row["cost"] = float(outs[row["solver"]][0])
+        row["cost_ok"] = bool(abs(row["cost"] - ref) <= 1e-9 * max(1.0, abs(ref)))
+        row["same_assignment"] = same
+    return rows
+
+
 def case_overhead(name: str, n: int, repeats: int) -> list[dict[str, Any]]:
     s = solvers()
     gm, compat, lap = s["gm"], s["compat"], s["lap"]
@@ -243,6 +274,8 @@ def grid(quick: bool) -> dict[str, Callable[[int], list[dict[str, Any]]]]:
             f"rect{p}x{q}", uniform(p, q, p + q), r, True
         )
     cases["tracking200"] = lambda r: case_tracking("tracking200", 200, frames, r)
+    n_sparse = 2000 if quick else 20000
+    cases[f"sparse{n_sparse}"] = lambda r: case_sparse(f"sparse{n_sparse}", n_sparse, r)
     for n in (10, 200):
         cases[f"overhead{n}"] = lambda r, n=n: case_overhead(f"overhead{n}", n, r)
     return cases
@@ -269,6 +302,7 @@ def table(rows: list[dict[str, Any]]) -> str:
                 "compat.linear_sum_assignment": "scipy.linear_sum_assignment",
                 "compat.lapjv": "lap.lapjv",
                 "compat.lapjv(cost_limit)": "lap.lapjv(cost_limit)",
+                "compat.lapmod": "lap.lapmod",
             }.get(solver)
             if peer in runs:
                 ratio = f"{runs[peer]['median_s'] / med:.2f}x"
