@@ -266,6 +266,7 @@ def test_lapmod_infeasible_is_infinite():
         (1, [np.inf], [0, 1], [0], "^Cost matrix values must be less than 1000000$"),
         (1, [np.nan], [0, 1], [0], "NaN"),
         (2, [1.0, 2.0], [0, 2], [0, 1], "row starts"),
+        (2, [1.0, 2.0], [0, 1, 3], [0, 1], "must start at 0 and end at len"),
     ],
 )
 def test_lapmod_errors(n, cc, ii, kk, message):

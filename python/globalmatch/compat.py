@@ -601,10 +601,11 @@ def lapmod(
     ------
     ValueError
         lap's messages: ``Cost matrix has zero rows.`` (``n == 0``), ``Cost matrix has zero
-        columns.`` (no support pair), ``Cost matrix values must be less than 1000000`` for a
-        cost at or above lap's ``LARGE`` that is not finite (NaN, inf); other bad input (an
-        index out of range, a duplicated pair, ``ii`` of the wrong length) with a message
-        that names the argument.
+        columns.`` (no support pair), ``Cost matrix values must be less than 1000000`` for an
+        infinite cost (``Cost matrix values must not be NaN.`` for NaN; finite costs of any
+        size and sign are taken); other bad input (``ii`` of the wrong length or not spanning
+        ``kk``, an index out of range, a duplicated pair) with a message that names the
+        argument.
 
     Notes
     -----
@@ -638,6 +639,12 @@ def lapmod(
         raise ValueError(f"Cost matrix values must be less than {LARGE}")
     if ii.ndim != 1 or ii.shape[0] != n + 1:
         raise ValueError(f"`ii` must have n + 1 = {n + 1} row starts, got shape {ii.shape}")
+    if ii[0] != 0 or ii[-1] != kk.shape[0] or kk.shape[0] != cc.shape[0]:
+        raise ValueError(
+            "`ii` must start at 0 and end at len(kk) == len(cc), got ii[0] = "
+            f"{int(ii[0])}, ii[-1] = {int(ii[-1])}, len(kk) = {kk.shape[0]}, len(cc) = "
+            f"{cc.shape[0]}"
+        )
     rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(ii))
     sparse = SparseCost((n, n), rows, kk, cc)
     try:
