@@ -2,7 +2,7 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_compat.py             # full grid, ~4 min on 2 cores
+    python benchmarks/bench_compat.py             # full grid, ~6 min on 2 cores
     python benchmarks/bench_compat.py --quick     # smoke run, < 1 min
     python benchmarks/bench_compat.py --only 'dense*' --repeats 7
 
@@ -18,8 +18,8 @@ Cases:
   ``linear_sum_assignment(C)`` and ``lapjv(C)``.
 - ``rect<n>x<m>``: rectangular uniform costs; ``linear_sum_assignment(C)`` and
   ``lapjv(C, extend_cost=True)``.
-- ``tracking<n>``: the gated association of multi-object trackers (SORT, ByteTrack): a loop
-  over 1000 frames of about n x n costs ``1 - IoU`` between predicted track boxes and
+- ``tracking<n>`` (n = 50, 200, 500): the gated association of multi-object trackers (SORT,
+  ByteTrack): a loop over 1000 frames of about n x n costs ``1 - IoU`` between predicted track boxes and
   detections (missed and spurious detections, boxes entering and leaving), each solved by
   ``lapjv(cost, extend_cost=True, cost_limit=0.8)``; the time is that of the whole loop.
 - ``sparse<n>``: n x n CSR with 10 pairs per row (random columns and a planted perfect
@@ -273,7 +273,8 @@ def grid(quick: bool) -> dict[str, Callable[[int], list[dict[str, Any]]]]:
         cases[f"rect{p}x{q}"] = lambda r, p=p, q=q: case_dense(
             f"rect{p}x{q}", uniform(p, q, p + q), r, True
         )
-    cases["tracking200"] = lambda r: case_tracking("tracking200", 200, frames, r)
+    for n in (50, 200, 500):  # boxes per frame
+        cases[f"tracking{n}"] = lambda r, n=n: case_tracking(f"tracking{n}", n, frames, r)
     n_sparse = 2000 if quick else 20000
     cases[f"sparse{n_sparse}"] = lambda r: case_sparse(f"sparse{n_sparse}", n_sparse, r)
     for n in (10, 200):
