@@ -546,7 +546,7 @@ def lapjv(
     x, y = _complete(pairs, n_rows, n_cols)
     if infeasible:
         x, y = _fill_infeasible(x, y)
-        pairs = (np.flatnonzero(x >= 0), x[x >= 0])
+        pairs = (np.flatnonzero(x >= 0).astype(np.int64), x[x >= 0].astype(np.int64))
     if not return_cost:
         return x, y
     # Summed in row order over the matched pairs, as lap sums (the rows of `pairs` are sorted).
