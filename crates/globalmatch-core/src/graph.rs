@@ -139,7 +139,7 @@ impl<'a, I: Index + 'static> CsrCost<'a, I>
 where
     [I]: ToOwned<Owned = Vec<I>>,
 {
-    fn validated(
+    pub(crate) fn validated(
         n_rows: usize,
         n_cols: usize,
         indptr: Cow<'a, [usize]>,

@@ -37,8 +37,13 @@ pub(crate) fn maximum_matching_size<G: CostGraph>(g: &G) -> usize {
 
 /// Size of a maximum matching of the support and the first row it leaves unmatched.
 pub(crate) fn maximum_matching<G: CostGraph>(g: &G) -> (usize, Option<usize>) {
-    let (n1, n2) = (g.n_rows(), g.n_cols());
     let adj = Adjacency::new(g);
+    let (size, row_match, _) = hopcroft_karp(&adj, g.n_rows(), g.n_cols());
+    (size, row_match.iter().position(|&j| j == NONE))
+}
+
+/// A maximum matching: its size and the partner of every row and column (`NONE` if none).
+fn hopcroft_karp(adj: &Adjacency, n1: usize, n2: usize) -> (usize, Vec<u32>, Vec<u32>) {
     let mut row_match = vec![NONE; n1];
     let mut col_match = vec![NONE; n2];
     // Greedy start: each row takes its first free column.
@@ -82,7 +87,7 @@ pub(crate) fn maximum_matching<G: CostGraph>(g: &G) -> (usize, Option<usize>) {
             }
         }
         if !found {
-            return (size, row_match.iter().position(|&j| j == NONE));
+            return (size, row_match, col_match);
         }
         // Vertex-disjoint shortest augmenting paths along the layers (iterative DFS).
         next.copy_from_slice(&adj.ptr[..n1]);
@@ -121,5 +126,62 @@ pub(crate) fn maximum_matching<G: CostGraph>(g: &G) -> (usize, Option<usize>) {
                 }
             }
         }
+    }
+}
+
+/// The Dulmage-Mendelsohn split of a support whose maximum matching leaves rows and
+/// columns over. `Z` is the set of nodes reachable from the unmatched rows of a maximum
+/// matching by alternating paths. Every maximum matching then
+///
+/// * matches every row outside `Z` to a column outside `Z` (part `B`, row-complete), and
+/// * matches every column in `Z` to a row in `Z` (part `A`, column-complete);
+///
+/// no pair runs from a row in `Z` to a column outside it, and the pairs from rows outside
+/// `Z` to columns in `Z` are in no maximum matching (both ends are in the König cover).
+/// So the least-cost maximum matching is a row-complete problem on `B` plus a
+/// column-complete one on `A`.
+pub(crate) struct Split {
+    /// Size of a maximum matching.
+    pub size: usize,
+    /// `row_in_z[i]`: row `i` is in `Z` (part `A`).
+    pub row_in_z: Vec<bool>,
+    /// `col_in_z[j]`: column `j` is in `Z` (part `A`).
+    pub col_in_z: Vec<bool>,
+}
+
+/// The split of [`Split`], from one maximum matching.
+pub(crate) fn deficiency_split<G: CostGraph>(g: &G) -> Split {
+    let (n1, n2) = (g.n_rows(), g.n_cols());
+    let adj = Adjacency::new(g);
+    let (size, row_match, col_match) = hopcroft_karp(&adj, n1, n2);
+    let mut row_in_z = vec![false; n1];
+    let mut col_in_z = vec![false; n2];
+    let mut queue: Vec<u32> = (0..n1 as u32)
+        .filter(|&i| row_match[i as usize] == NONE)
+        .collect();
+    for &i in &queue {
+        row_in_z[i as usize] = true;
+    }
+    let mut head = 0;
+    while head < queue.len() {
+        let i = queue[head] as usize;
+        head += 1;
+        for &j in adj.row(i) {
+            let ju = j as usize;
+            if col_in_z[ju] || row_match[i] == j {
+                continue;
+            }
+            col_in_z[ju] = true;
+            let r = col_match[ju];
+            if r != NONE && !row_in_z[r as usize] {
+                row_in_z[r as usize] = true;
+                queue.push(r);
+            }
+        }
+    }
+    Split {
+        size,
+        row_in_z,
+        col_in_z,
     }
 }
