@@ -8,6 +8,7 @@
 //! [`Assignment::k_dual`]) that anyone can check.
 
 mod batch;
+mod jv;
 mod murty;
 mod ssp;
 

@@ -588,6 +588,12 @@ pub(super) fn solve<G: CostGraph>(
             n1
         }
     };
+    // Dense, every row (or every column) matched, no curve: Jonker-Volgenant (jv.rs).
+    if !want_curve {
+        if let Some(a) = super::jv::try_solve(g, constraint, sign)? {
+            return Ok(a);
+        }
+    }
     // Without a curve, a problem that matches every row can take the rows one at a time.
     // (Not for `Exact(None)`: its target is only an upper bound on the size reached.)
     let sequential = !want_curve

@@ -1,0 +1,480 @@
+//! Jonker-Volgenant (LAPJV) for dense costs with every row matched.
+//!
+//! Jonker & Volgenant, *A shortest augmenting path algorithm for dense and sparse linear
+//! assignment problems*, Computing 38 (1987). Column prices `v` and the implicit row duals
+//! `u_i = min_j (c_ij - v_j)` keep every reduced cost `c_ij - u_i - v_j` non-negative, with
+//! equality on the matched pairs. Three phases:
+//!
+//! 1. (square only) column reduction: `v_j = min_i c_ij`, each column offered to its cheapest
+//!    row (ties: the smallest row; a row keeps its first such column), then reduction
+//!    transfer: a row that got exactly one column lowers that column's price by its second
+//!    best reduced cost;
+//! 2. augmenting row reduction, two passes: a free row takes its cheapest column, lowering
+//!    its price so that the second best column ties, and the row it displaces is processed
+//!    next (an auction step that keeps the duals exact);
+//! 3. one shortest augmenting path per remaining free row: an array-based Dijkstra over the
+//!    columns that settles every column at the current minimum distance at once (the "todo"
+//!    list of LAPJV), then lowers the prices of the settled columns.
+//!
+//! Prices only go down in phases 2 and 3 and only on columns that are (and stay) matched, so
+//! with `v = 0` at the start (every rectangular problem skips phase 1) the columns left
+//! unmatched keep `v_j = 0` and every `v_j <= 0`: the certificate of the rows-complete family
+//! needs nothing more. A square problem shifts `v` by its maximum into `u` instead.
+//!
+//! Floating point: a reduced cost that rounds below the current distance is treated as equal
+//! to it (Dijkstra labels never decrease), and the row duals are read off at the end as
+//! `u_i = c_{i,x(i)} - v_{x(i)}`, so matched pairs are tight to one rounding. Ties are broken
+//! by index throughout: the result is deterministic.
+
+use super::{Assignment, Constraint};
+use crate::error::{Error, Result};
+use crate::graph::CostGraph;
+
+const NONE: u32 = u32::MAX;
+
+/// Costs whose magnitude times this factor (times the number of pairs) could overflow the
+/// prices (same bound as the shortest-path solver).
+const HEADROOM: f64 = 8.0;
+
+/// Solves a dense problem with [`solve_dense_rows`] when it fits: every pair in the support
+/// (`g.dense_row` is `Some`), and every row matched (`Rows`, or `Exact(Some(n_rows))` /
+/// `Exact(None)` with `n_rows <= n_cols`) or every column matched (`Exact(Some(n_cols))` /
+/// `Exact(None)` with `n_rows > n_cols`: solved on the transposed copy). Returns `None` for
+/// any other problem. `sign` is `1` to minimise, `-1` to maximise; the result is in the
+/// signed costs, as the shortest-path solver returns it.
+pub(super) fn try_solve<G: CostGraph>(
+    g: &G,
+    constraint: Constraint,
+    sign: f64,
+) -> Result<Option<Assignment>> {
+    let (n1, n2) = (g.n_rows(), g.n_cols());
+    if n1 == 0 || n2 == 0 {
+        return Ok(None);
+    }
+    let Some(rows) = (0..n1)
+        .map(|i| g.dense_row(i).filter(|r| r.len() == n2))
+        .collect::<Option<Vec<&[f64]>>>()
+    else {
+        return Ok(None);
+    };
+    let exact = match constraint {
+        Constraint::Rows if n1 <= n2 => false,
+        Constraint::Exact(None) => true,
+        Constraint::Exact(Some(k)) if k == n1.min(n2) => true,
+        _ => return Ok(None),
+    };
+    if n1 <= n2 {
+        let mut a = solve_dense_rows(&rows, n2, sign)?;
+        if exact {
+            to_exact(&mut a.row_dual, &mut a.k_dual);
+        }
+        return Ok(Some(a));
+    }
+    // Every column matched: solve the transposed problem and swap the roles back.
+    let mut t = vec![0.0; n1 * n2];
+    for (i, row) in rows.iter().enumerate() {
+        for (j, &c) in row.iter().enumerate() {
+            t[j * n1 + i] = c;
+        }
+    }
+    let t_rows: Vec<&[f64]> = t.chunks_exact(n1).collect();
+    let b = solve_dense_rows(&t_rows, n1, sign)?;
+    let mut pairs: Vec<(usize, usize)> = b.col_ind.iter().copied().zip(b.row_ind).collect();
+    pairs.sort_unstable();
+    let mut a = Assignment {
+        row_ind: pairs.iter().map(|p| p.0).collect(),
+        col_ind: pairs.iter().map(|p| p.1).collect(),
+        cost: b.cost,
+        row_dual: b.col_dual,
+        col_dual: b.row_dual,
+        k_dual: 0.0,
+        curve: None,
+        n_searches: b.n_searches,
+    };
+    to_exact(&mut a.col_dual, &mut a.k_dual);
+    Ok(Some(a))
+}
+
+/// Moves the largest of the free-sign duals `w` (every one of them on a matched line) into
+/// the cardinality dual, so that `w <= 0`: the certificate of `Exact(Some(k))` with `k` the
+/// number of rows (or columns).
+fn to_exact(w: &mut [f64], lam: &mut f64) {
+    let top = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if top.is_finite() {
+        for x in w.iter_mut() {
+            *x = (*x - top).min(0.0) + 0.0;
+        }
+        *lam = top + 0.0;
+    }
+}
+
+/// Jonker-Volgenant on a dense problem given by its rows (`rows[i]` has the `n_cols` costs of
+/// row `i`), `rows.len() <= n_cols`, every row matched. `sign` is `1` to minimise, `-1` to
+/// maximise (costs are multiplied by it). The result carries the certificate of
+/// [`Constraint::Rows`] in the signed costs: `u_i + v_j <= sign c_ij`, tight on the matched
+/// pairs, `v <= 0`, `v_j = 0` on unmatched columns, `u` of free sign.
+///
+/// # Errors
+/// [`Error::InvalidInput`] when there are more rows than columns, a row has the wrong length,
+/// or the costs are too large for exact arithmetic.
+pub(super) fn solve_dense_rows(rows: &[&[f64]], n_cols: usize, sign: f64) -> Result<Assignment> {
+    let n1 = rows.len();
+    if n1 > n_cols {
+        return Err(Error::invalid(
+            "cost",
+            format!("has more rows than columns ({n1} > {n_cols}): every row cannot be matched"),
+        ));
+    }
+    if let Some(i) = rows.iter().position(|r| r.len() != n_cols) {
+        return Err(Error::invalid(
+            "cost",
+            format!("row {i} has {} values, expected {n_cols}", rows[i].len()),
+        ));
+    }
+    if sign < 0.0 {
+        Jv::<true>::new(rows, n_cols).run()
+    } else {
+        Jv::<false>::new(rows, n_cols).run()
+    }
+}
+
+/// The state of one run; `NEG` negates the costs (maximisation).
+struct Jv<'a, const NEG: bool> {
+    rows: &'a [&'a [f64]],
+    n_cols: usize,
+    /// Column prices.
+    v: Vec<f64>,
+    /// Column of each row (`NONE`: free).
+    x: Vec<u32>,
+    /// Row of each column (`NONE`: free).
+    y: Vec<u32>,
+    n_searches: usize,
+}
+
+impl<'a, const NEG: bool> Jv<'a, NEG> {
+    #[inline(always)]
+    fn c(c: f64) -> f64 {
+        if NEG {
+            -c
+        } else {
+            c
+        }
+    }
+
+    fn new(rows: &'a [&'a [f64]], n_cols: usize) -> Self {
+        Jv {
+            rows,
+            n_cols,
+            v: vec![0.0; n_cols],
+            x: vec![NONE; rows.len()],
+            y: vec![NONE; n_cols],
+            n_searches: 0,
+        }
+    }
+
+    fn run(mut self) -> Result<Assignment> {
+        let n1 = self.rows.len();
+        let square = n1 == self.n_cols;
+        let (mut free, max_abs) = if square {
+            self.column_reduction()
+        } else {
+            let max_abs = self
+                .rows
+                .iter()
+                .flat_map(|r| r.iter())
+                .fold(0.0f64, |m, &c| m.max(c.abs()));
+            ((0..n1 as u32).collect(), max_abs)
+        };
+        let limit = f64::MAX / (HEADROOM * (n1 as f64 + 1.0));
+        if max_abs > limit {
+            return Err(Error::invalid(
+                "cost",
+                format!(
+                    "values are too large for exact arithmetic: max |c| = {max_abs:e}, at most \
+                     {limit:e} for this size; rescale the costs"
+                ),
+            ));
+        }
+        for _ in 0..2 {
+            if free.is_empty() {
+                break;
+            }
+            self.augmenting_row_reduction(&mut free);
+        }
+        let mut scratch = Scratch::new(self.n_cols);
+        for &i in &free {
+            self.augment(i, &mut scratch);
+        }
+        Ok(self.finish(square))
+    }
+
+    /// Column reduction and reduction transfer (square problems). Returns the free rows and
+    /// the largest |c|.
+    fn column_reduction(&mut self) -> (Vec<u32>, f64) {
+        let n = self.n_cols;
+        let v = &mut self.v;
+        let y = &mut self.y;
+        v.fill(f64::INFINITY);
+        let mut max_abs = 0.0f64;
+        for (i, row) in self.rows.iter().enumerate() {
+            let mut m = 0.0f64;
+            for ((vj, yj), &c) in v.iter_mut().zip(y.iter_mut()).zip(row.iter()) {
+                m = m.max(c.abs());
+                let c = Self::c(c);
+                if c < *vj {
+                    *vj = c;
+                    *yj = i as u32;
+                }
+            }
+            max_abs = max_abs.max(m);
+        }
+        // Each column goes to its cheapest row; a row keeps the first one it gets.
+        let mut unique = vec![true; self.rows.len()];
+        for j in 0..n {
+            let i = y[j] as usize;
+            if self.x[i] == NONE {
+                self.x[i] = j as u32;
+            } else {
+                unique[i] = false;
+                y[j] = NONE;
+            }
+        }
+        let mut free = Vec::new();
+        for (i, row) in self.rows.iter().enumerate() {
+            let j = self.x[i];
+            if j == NONE {
+                free.push(i as u32);
+            } else if unique[i] {
+                // Reduction transfer: u_i becomes the second best reduced cost of row i.
+                let j = j as usize;
+                let mut best = f64::INFINITY;
+                for (k, (&c, &vk)) in row.iter().zip(v.iter()).enumerate() {
+                    let r = Self::c(c) - vk;
+                    if r < best && k != j {
+                        best = r;
+                    }
+                }
+                if best.is_finite() {
+                    v[j] -= best;
+                }
+            }
+        }
+        (free, max_abs)
+    }
+
+    /// One pass of augmenting row reduction over the free rows; leaves the rows still free
+    /// in `free`.
+    fn augmenting_row_reduction(&mut self, free: &mut Vec<u32>) {
+        let n = self.n_cols;
+        let n_free = free.len();
+        let (mut current, mut new_free, mut count) = (0usize, 0usize, 0usize);
+        while current < n_free {
+            count += 1;
+            let fi = free[current] as usize;
+            current += 1;
+            // Best and second best reduced cost of row fi.
+            let row = self.rows[fi];
+            let (mut j1, mut u1, mut j2, mut u2) = (0usize, f64::INFINITY, NONE, f64::INFINITY);
+            for (j, (&c, &vj)) in row.iter().zip(self.v.iter()).enumerate() {
+                let r = Self::c(c) - vj;
+                if r < u2 {
+                    if r >= u1 {
+                        u2 = r;
+                        j2 = j as u32;
+                    } else {
+                        u2 = u1;
+                        u1 = r;
+                        j2 = j1 as u32;
+                        j1 = j;
+                    }
+                }
+            }
+            if j2 == NONE || j2 as usize == j1 {
+                // A single column (n_cols == 1): nothing to compete with.
+                j2 = NONE;
+            }
+            let mut i0 = self.y[j1];
+            let v1_new = if j2 == NONE {
+                self.v[j1]
+            } else {
+                self.v[j1] - (u2 - u1)
+            };
+            let lowers = v1_new < self.v[j1];
+            if count < current.saturating_mul(n) {
+                if lowers {
+                    self.v[j1] = v1_new;
+                } else if i0 != NONE && j2 != NONE {
+                    j1 = j2 as usize;
+                    i0 = self.y[j1];
+                }
+                if i0 != NONE {
+                    if lowers {
+                        current -= 1;
+                        free[current] = i0;
+                    } else {
+                        free[new_free] = i0;
+                        new_free += 1;
+                    }
+                }
+            } else if i0 != NONE {
+                free[new_free] = i0;
+                new_free += 1;
+            }
+            if i0 != NONE {
+                self.x[i0 as usize] = NONE;
+            }
+            self.x[fi] = j1 as u32;
+            self.y[j1] = fi as u32;
+        }
+        free.truncate(new_free);
+    }
+
+    /// One shortest augmenting path from the free row `start` (LAPJV's `find_path` with its
+    /// todo list), then the price update and the flip of the path.
+    fn augment(&mut self, start: u32, s: &mut Scratch) {
+        self.n_searches += 1;
+        let n = self.n_cols;
+        let Scratch { cols, d, pred } = s;
+        let row = self.rows[start as usize];
+        for (j, ((dj, pj), (&c, &vj))) in d
+            .iter_mut()
+            .zip(pred.iter_mut())
+            .zip(row.iter().zip(self.v.iter()))
+            .enumerate()
+        {
+            *dj = Self::c(c) - vj;
+            *pj = start;
+            cols[j] = j as u32;
+        }
+        // cols[..lo]: settled; cols[lo..hi]: at distance `mind`, to scan; cols[hi..]: rest.
+        let (mut lo, mut hi, mut n_ready) = (0usize, 0usize, 0usize);
+        let mut mind = 0.0;
+        let end: usize = 'search: loop {
+            if lo == hi {
+                // Everything at the next smallest distance goes on the todo list at once.
+                n_ready = lo;
+                hi = lo + 1;
+                mind = d[cols[lo] as usize];
+                for k in hi..n {
+                    let j = cols[k];
+                    let dj = d[j as usize];
+                    if dj <= mind {
+                        if dj < mind {
+                            hi = lo;
+                            mind = dj;
+                        }
+                        cols[k] = cols[hi];
+                        cols[hi] = j;
+                        hi += 1;
+                    }
+                }
+                for &j in &cols[lo..hi] {
+                    if self.y[j as usize] == NONE {
+                        break 'search j as usize;
+                    }
+                }
+            }
+            // Scan the rows of the columns at distance mind.
+            while lo < hi {
+                let j = cols[lo] as usize;
+                lo += 1;
+                let i = self.y[j];
+                let r = self.rows[i as usize];
+                let h = Self::c(r[j]) - self.v[j] - mind;
+                for k in hi..n {
+                    let jk = cols[k] as usize;
+                    let red = Self::c(r[jk]) - self.v[jk] - h;
+                    if red < d[jk] {
+                        pred[jk] = i;
+                        if red <= mind {
+                            d[jk] = mind;
+                            if self.y[jk] == NONE {
+                                break 'search jk;
+                            }
+                            cols[k] = cols[hi];
+                            cols[hi] = jk as u32;
+                            hi += 1;
+                        } else {
+                            d[jk] = red;
+                        }
+                    }
+                }
+            }
+        };
+        // Settled columns move by their distance below mind.
+        for &j in &cols[..n_ready] {
+            let j = j as usize;
+            self.v[j] += d[j] - mind;
+        }
+        // Flip the path.
+        let mut j = end as u32;
+        loop {
+            let i = pred[j as usize];
+            self.y[j as usize] = i;
+            let prev = std::mem::replace(&mut self.x[i as usize], j);
+            if i == start {
+                break;
+            }
+            j = prev;
+        }
+    }
+
+    /// The matching and the certificate of [`Constraint::Rows`].
+    fn finish(mut self, square: bool) -> Assignment {
+        if square {
+            // Every column is matched: shift the prices so that v <= 0.
+            let top = self.v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if top.is_finite() {
+                for v in &mut self.v {
+                    *v -= top;
+                }
+            }
+        }
+        let n1 = self.rows.len();
+        let mut row_ind = Vec::with_capacity(n1);
+        let mut col_ind = Vec::with_capacity(n1);
+        let mut row_dual = Vec::with_capacity(n1);
+        let mut cost = 0.0;
+        for (i, (&j, row)) in self.x.iter().zip(self.rows).enumerate() {
+            let j = j as usize;
+            let c = Self::c(row[j]);
+            row_ind.push(i);
+            col_ind.push(j);
+            cost += c;
+            row_dual.push(c - self.v[j] + 0.0);
+        }
+        let col_dual = self
+            .v
+            .iter()
+            .zip(&self.y)
+            .map(|(&v, &i)| if i == NONE { 0.0 } else { v.min(0.0) + 0.0 })
+            .collect();
+        Assignment {
+            row_ind,
+            col_ind,
+            cost,
+            row_dual,
+            col_dual,
+            k_dual: 0.0,
+            curve: None,
+            n_searches: self.n_searches,
+        }
+    }
+}
+
+/// Scratch arrays of the shortest-path phase, allocated once per run.
+struct Scratch {
+    cols: Vec<u32>,
+    d: Vec<f64>,
+    pred: Vec<u32>,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Self {
+        Scratch {
+            cols: vec![0; n],
+            d: vec![0.0; n],
+            pred: vec![NONE; n],
+        }
+    }
+}
