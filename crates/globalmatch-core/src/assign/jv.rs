@@ -178,11 +178,7 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
         let (mut free, max_abs) = if square {
             self.column_reduction()
         } else {
-            let max_abs = self
-                .rows
-                .iter()
-                .flat_map(|r| r.iter())
-                .fold(0.0f64, |m, &c| m.max(c.abs()));
+            let max_abs = self.rows.iter().fold(0.0f64, |m, r| m.max(max_abs(r)));
             ((0..n1 as u32).collect(), max_abs)
         };
         let limit = f64::MAX / (HEADROOM * (n1 as f64 + 1.0));
@@ -212,31 +208,22 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
     /// the largest |c|.
     fn column_reduction(&mut self) -> (Vec<u32>, f64) {
         let n = self.n_cols;
-        let v = &mut self.v;
-        let y = &mut self.y;
-        v.fill(f64::INFINITY);
+        self.v.fill(f64::INFINITY);
+        // The cheapest row of each column (as f64 to keep the loop in one lane width).
+        let mut arg = vec![0.0f64; n];
         let mut max_abs = 0.0f64;
         for (i, row) in self.rows.iter().enumerate() {
-            let mut m = 0.0f64;
-            for ((vj, yj), &c) in v.iter_mut().zip(y.iter_mut()).zip(row.iter()) {
-                m = m.max(c.abs());
-                let c = Self::c(c);
-                if c < *vj {
-                    *vj = c;
-                    *yj = i as u32;
-                }
-            }
-            max_abs = max_abs.max(m);
+            max_abs = max_abs.max(column_minima::<NEG>(row, &mut self.v, &mut arg, i as f64));
         }
         // Each column goes to its cheapest row; a row keeps the first one it gets.
         let mut unique = vec![true; self.rows.len()];
-        for j in 0..n {
-            let i = y[j] as usize;
+        for (j, &a) in arg.iter().enumerate() {
+            let i = a as usize;
             if self.x[i] == NONE {
                 self.x[i] = j as u32;
+                self.y[j] = i as u32;
             } else {
                 unique[i] = false;
-                y[j] = NONE;
             }
         }
         let mut free = Vec::new();
@@ -247,15 +234,10 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
             } else if unique[i] {
                 // Reduction transfer: u_i becomes the second best reduced cost of row i.
                 let j = j as usize;
-                let mut best = f64::INFINITY;
-                for (k, (&c, &vk)) in row.iter().zip(v.iter()).enumerate() {
-                    let r = Self::c(c) - vk;
-                    if r < best && k != j {
-                        best = r;
-                    }
-                }
+                let best = min_reduced::<NEG>(&row[..j], &self.v[..j])
+                    .min(min_reduced::<NEG>(&row[j + 1..], &self.v[j + 1..]));
                 if best.is_finite() {
-                    v[j] -= best;
+                    self.v[j] -= best;
                 }
             }
         }
@@ -331,6 +313,10 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
 
     /// One shortest augmenting path from the free row `start` (LAPJV's `find_path` with its
     /// todo list), then the price update and the flip of the path.
+    ///
+    /// The loops over `hi..n` grow `hi` on purpose: a column moved to the todo list swaps
+    /// with `cols[hi]`, which this loop has already passed.
+    #[allow(clippy::mut_range_bound)]
     fn augment(&mut self, start: u32, s: &mut Scratch) {
         self.n_searches += 1;
         let n = self.n_cols;
@@ -477,4 +463,92 @@ impl Scratch {
             pred: vec![NONE; n],
         }
     }
+}
+
+// Kernels. Each one keeps `L` independent lanes of one width (f64, indices as f64: exact
+// below 2^53) so that the compiler vectorises it, then merges the lanes in index order.
+
+/// Lanes of the vectorisable loops.
+const L: usize = 8;
+
+#[inline(always)]
+fn sel(b: bool, x: f64, y: f64) -> f64 {
+    if b {
+        x
+    } else {
+        y
+    }
+}
+
+#[inline(always)]
+fn signed<const NEG: bool>(c: f64) -> f64 {
+    if NEG {
+        -c
+    } else {
+        c
+    }
+}
+
+/// Largest |c| of a row.
+fn max_abs(r: &[f64]) -> f64 {
+    let mut m = [0.0f64; L];
+    let mut it = r.chunks_exact(L);
+    for c in &mut it {
+        for l in 0..L {
+            let a = c[l].abs();
+            m[l] = sel(a > m[l], a, m[l]);
+        }
+    }
+    let tail = it.remainder().iter().fold(0.0f64, |a, &c| a.max(c.abs()));
+    m.iter().fold(tail, |a, &b| a.max(b))
+}
+
+/// Column minima: `v_k = min(v_k, c_k)`, `arg_k = i` where it strictly improves (so ties keep
+/// the smallest row). Returns the largest |c| of the row.
+#[inline(always)]
+fn column_minima<const NEG: bool>(r: &[f64], v: &mut [f64], arg: &mut [f64], i: f64) -> f64 {
+    let n = v.len();
+    let (r, arg) = (&r[..n], &mut arg[..n]);
+    let full = n - n % L;
+    let mut m = [0.0f64; L];
+    for ((rc, vc), ac) in r[..full]
+        .chunks_exact(L)
+        .zip(v[..full].chunks_exact_mut(L))
+        .zip(arg[..full].chunks_exact_mut(L))
+    {
+        for l in 0..L {
+            let a = rc[l].abs();
+            m[l] = sel(a > m[l], a, m[l]);
+            let c = signed::<NEG>(rc[l]);
+            let lt = c < vc[l];
+            vc[l] = sel(lt, c, vc[l]);
+            ac[l] = sel(lt, i, ac[l]);
+        }
+    }
+    let mut top = m.iter().fold(0.0f64, |a, &b| a.max(b));
+    for k in full..n {
+        top = top.max(r[k].abs());
+        let c = signed::<NEG>(r[k]);
+        if c < v[k] {
+            v[k] = c;
+            arg[k] = i;
+        }
+    }
+    top
+}
+
+/// Least reduced cost `c_k - v_k` of a (part of a) row; `+inf` when empty.
+fn min_reduced<const NEG: bool>(r: &[f64], v: &[f64]) -> f64 {
+    let n = v.len();
+    let r = &r[..n];
+    let full = n - n % L;
+    let mut m = [f64::INFINITY; L];
+    for (rc, vc) in r[..full].chunks_exact(L).zip(v[..full].chunks_exact(L)) {
+        for l in 0..L {
+            let x = signed::<NEG>(rc[l]) - vc[l];
+            m[l] = sel(x < m[l], x, m[l]);
+        }
+    }
+    let tail = (full..n).fold(f64::INFINITY, |a, k| a.min(signed::<NEG>(r[k]) - v[k]));
+    m.iter().fold(tail, |a, &b| a.min(b))
 }
