@@ -254,40 +254,26 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
             count += 1;
             let fi = free[current] as usize;
             current += 1;
-            // Best and second best reduced cost of row fi.
+            // Best and second best reduced cost of row fi (u2 = inf with one column).
             let row = self.rows[fi];
-            let (mut j1, mut u1, mut j2, mut u2) = (0usize, f64::INFINITY, NONE, f64::INFINITY);
-            for (j, (&c, &vj)) in row.iter().zip(self.v.iter()).enumerate() {
-                let r = Self::c(c) - vj;
-                if r < u2 {
-                    if r >= u1 {
-                        u2 = r;
-                        j2 = j as u32;
-                    } else {
-                        u2 = u1;
-                        u1 = r;
-                        j2 = j1 as u32;
-                        j1 = j;
-                    }
-                }
-            }
-            if j2 == NONE || j2 as usize == j1 {
-                // A single column (n_cols == 1): nothing to compete with.
-                j2 = NONE;
-            }
+            let (u1, u2) = two_least::<NEG>(row, &self.v);
+            let mut j1 = first_equal::<NEG>(row, &self.v, u1, usize::MAX).unwrap_or(0);
             let mut i0 = self.y[j1];
-            let v1_new = if j2 == NONE {
-                self.v[j1]
-            } else {
+            let v1_new = if u2 < f64::INFINITY {
                 self.v[j1] - (u2 - u1)
+            } else {
+                self.v[j1]
             };
             let lowers = v1_new < self.v[j1];
             if count < current.saturating_mul(n) {
                 if lowers {
                     self.v[j1] = v1_new;
-                } else if i0 != NONE && j2 != NONE {
-                    j1 = j2 as usize;
-                    i0 = self.y[j1];
+                } else if i0 != NONE && u2 < f64::INFINITY {
+                    // A tie: take the second column instead and displace its row (if any).
+                    if let Some(j2) = first_equal::<NEG>(row, &self.v, u2, j1) {
+                        j1 = j2;
+                        i0 = self.y[j1];
+                    }
                 }
                 if i0 != NONE {
                     if lowers {
@@ -551,4 +537,61 @@ fn min_reduced<const NEG: bool>(r: &[f64], v: &[f64]) -> f64 {
     }
     let tail = (full..n).fold(f64::INFINITY, |a, k| a.min(signed::<NEG>(r[k]) - v[k]));
     m.iter().fold(tail, |a, &b| a.min(b))
+}
+
+/// The least and second least reduced cost `c_k - v_k` of a row (`+inf` when missing), from
+/// lane-wise pairs of minima.
+#[inline(always)]
+fn two_least<const NEG: bool>(r: &[f64], v: &[f64]) -> (f64, f64) {
+    let n = v.len();
+    let r = &r[..n];
+    let full = n - n % L;
+    let inf = f64::INFINITY;
+    let (mut m1, mut m2) = ([inf; L], [inf; L]);
+    for (rc, vc) in r[..full].chunks_exact(L).zip(v[..full].chunks_exact(L)) {
+        for l in 0..L {
+            let x = signed::<NEG>(rc[l]) - vc[l];
+            let hi = sel(x > m1[l], x, m1[l]);
+            m2[l] = sel(hi < m2[l], hi, m2[l]);
+            m1[l] = sel(x < m1[l], x, m1[l]);
+        }
+    }
+    let (mut u1, mut u2) = (inf, inf);
+    let tail = (full..n).map(|k| signed::<NEG>(r[k]) - v[k]);
+    for x in m1.iter().chain(m2.iter()).copied().chain(tail) {
+        if x < u1 {
+            u2 = u1;
+            u1 = x;
+        } else if x < u2 {
+            u2 = x;
+        }
+    }
+    (u1, u2)
+}
+
+/// The first column other than `skip` whose reduced cost `c_k - v_k` equals `target` (the
+/// same expression as in [`two_least`], so equal bit for bit).
+#[inline(always)]
+fn first_equal<const NEG: bool>(r: &[f64], v: &[f64], target: f64, skip: usize) -> Option<usize> {
+    let n = v.len();
+    let r = &r[..n];
+    let full = n - n % L;
+    for (t, (rc, vc)) in r[..full]
+        .chunks_exact(L)
+        .zip(v[..full].chunks_exact(L))
+        .enumerate()
+    {
+        let mut any = false;
+        for l in 0..L {
+            any |= signed::<NEG>(rc[l]) - vc[l] == target;
+        }
+        if any {
+            if let Some(l) =
+                (0..L).find(|&l| t * L + l != skip && signed::<NEG>(rc[l]) - vc[l] == target)
+            {
+                return Some(t * L + l);
+            }
+        }
+    }
+    (full..n).find(|&k| k != skip && signed::<NEG>(r[k]) - v[k] == target)
 }
