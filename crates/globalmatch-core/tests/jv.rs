@@ -259,3 +259,61 @@ fn more_rows_than_columns_under_rows_is_rejected() {
     let e = solve(&d, &opts(Constraint::Rows, false, false)).unwrap_err();
     assert!(matches!(e, Error::InvalidInput { arg: "cost", .. }), "{e}");
 }
+
+/// Large enough (>= 256 rows) to start from the solution on candidate pairs.
+#[test]
+fn warm_start_from_candidate_pairs() {
+    let n = 300;
+    for (seed, range, div) in [(1u64, 1_000_000u64, 1e6), (2, 3, 1.0), (3, 2_000_001, -1e3)] {
+        let c = costs(n * n, seed, range, div);
+        for cons in full_constraints(n, n) {
+            for max in [false, true] {
+                solve_checked(n, n, &c, cons, max);
+            }
+        }
+        // Rectangular, both ways round.
+        let c = costs(n * (n + 57), seed, range, div);
+        for (n1, n2) in [(n, n + 57), (n + 57, n)] {
+            for cons in full_constraints(n1, n2) {
+                solve_checked(n1, n2, &c, cons, false);
+            }
+        }
+    }
+}
+
+/// Copies of one row share their candidate pairs, so the candidates' optimum cannot be the
+/// whole optimum once there are about as many copies as candidates per row: up to a quarter
+/// of the rows are repaired by dense searches (10 and 22 copies here), more make the solver
+/// start over with the dense initialisation (100 copies; rectangular problems always start
+/// over); a sum `a_i + b_j` makes every matching optimal (and every row needs repair).
+#[test]
+fn warm_start_repairs_and_fallback() {
+    let n = 300;
+    for copies in [10, 22, 100] {
+        let mut c = costs(n * n, 11 + copies as u64, 1_000_000, 1e6);
+        for i in 1..=copies {
+            let (head, tail) = c.split_at_mut(i * n);
+            tail[..n].copy_from_slice(&head[..n]);
+        }
+        for max in [false, true] {
+            solve_checked(n, n, &c, Constraint::Rows, max);
+            solve_checked(n, n, &c, Constraint::Exact(None), max);
+        }
+        // The same rows with 20 more columns (copies stay copies).
+        let r: Vec<f64> = c
+            .chunks_exact(n)
+            .flat_map(|row| {
+                row.iter()
+                    .copied()
+                    .chain((0..20).map(|t| 0.5 + t as f64 / 64.0))
+            })
+            .collect();
+        solve_checked(n, n + 20, &r, Constraint::Rows, false);
+    }
+    let a = costs(n, 5, 1000, 10.0);
+    let b = costs(n, 6, 1000, 10.0);
+    let c: Vec<f64> = (0..n * n).map(|e| a[e / n] + b[e % n]).collect();
+    let s = solve_checked(n, n, &c, Constraint::Rows, false);
+    let total: f64 = a.iter().sum::<f64>() + b.iter().sum::<f64>();
+    assert!((s.cost - total).abs() < 1e-9 * total);
+}

@@ -21,14 +21,25 @@
 //! unmatched keep `v_j = 0` and every `v_j <= 0`: the certificate of the rows-complete family
 //! needs nothing more. A square problem shifts `v` by its maximum into `u` instead.
 //!
+//! Problems with at least [`SPARSE_MIN_ROWS`] rows first try a sparse warm start: the about
+//! [`CANDIDATES`] cheapest pairs of each row (plus `(i, i)`, so that every row can be
+//! matched) are solved exactly by the shortest-path solver, and its column duals are checked
+//! against the whole matrix in one pass (`min_j (c_ij - v_j)` for every row). On costs
+//! without structure the optimum almost always lies among the cheap pairs: the answer is then
+//! certified by that pass, after about three reads of the matrix instead of dozens. Rows whose
+//! check fails (by more than `1e-12 max |c|`) are unmatched and re-matched by phase 3 with
+//! those prices (square problems); when more than a quarter of the rows fail, or a
+//! rectangular problem has any, the run starts over with phases 1-3. Either way the
+//! certificate is the one described here, checked on every pair.
+//!
 //! Floating point: a reduced cost that rounds below the current distance is treated as equal
 //! to it (Dijkstra labels never decrease), and the row duals are read off at the end as
 //! `u_i = c_{i,x(i)} - v_{x(i)}`, so matched pairs are tight to one rounding. Ties are broken
 //! by index throughout: the result is deterministic.
 
-use super::{Assignment, Constraint};
+use super::{Assignment, Constraint, Options};
 use crate::error::{Error, Result};
-use crate::graph::CostGraph;
+use crate::graph::{CostGraph, CsrCost};
 
 const NONE: u32 = u32::MAX;
 
@@ -138,6 +149,32 @@ pub(super) fn solve_dense_rows(rows: &[&[f64]], n_cols: usize, sign: f64) -> Res
     }
 }
 
+/// Problems with at least this many rows start from the solution on candidate pairs
+/// ([`Jv::warm_start`]).
+const SPARSE_MIN_ROWS: usize = 256;
+/// Candidate pairs per row, about.
+const CANDIDATES: usize = 24;
+/// Columns sampled per row to set the candidate threshold.
+const SAMPLE: usize = 512;
+/// The warm start is dropped when more than `1 / MAX_REPAIR_FRACTION` of the rows need a
+/// dense search.
+const MAX_REPAIR_FRACTION: usize = 4;
+
+/// Rejects costs whose magnitude could overflow the prices.
+fn check_magnitude(max_abs: f64, n1: usize) -> Result<()> {
+    let limit = f64::MAX / (HEADROOM * (n1 as f64 + 1.0));
+    if max_abs > limit {
+        return Err(Error::invalid(
+            "cost",
+            format!(
+                "values are too large for exact arithmetic: max |c| = {max_abs:e}, at most \
+                 {limit:e} for this size; rescale the costs"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The state of one run; `NEG` negates the costs (maximisation).
 struct Jv<'a, const NEG: bool> {
     rows: &'a [&'a [f64]],
@@ -175,22 +212,24 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
     fn run(mut self) -> Result<Assignment> {
         let n1 = self.rows.len();
         let square = n1 == self.n_cols;
+        if n1 >= SPARSE_MIN_ROWS {
+            let (pairs, max_abs) = self.candidates();
+            check_magnitude(max_abs, n1)?;
+            if self.warm_start(&pairs, max_abs)? {
+                return Ok(self.finish(square));
+            }
+            // Too many repairs: start over with the dense initialisation.
+            self.v.fill(0.0);
+            self.x.fill(NONE);
+            self.y.fill(NONE);
+        }
         let (mut free, max_abs) = if square {
             self.column_reduction()
         } else {
             let max_abs = self.rows.iter().fold(0.0f64, |m, r| m.max(max_abs(r)));
             ((0..n1 as u32).collect(), max_abs)
         };
-        let limit = f64::MAX / (HEADROOM * (n1 as f64 + 1.0));
-        if max_abs > limit {
-            return Err(Error::invalid(
-                "cost",
-                format!(
-                    "values are too large for exact arithmetic: max |c| = {max_abs:e}, at most \
-                     {limit:e} for this size; rescale the costs"
-                ),
-            ));
-        }
+        check_magnitude(max_abs, n1)?;
         for _ in 0..2 {
             if free.is_empty() {
                 break;
@@ -202,6 +241,95 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
             self.augment(i, &mut scratch);
         }
         Ok(self.finish(square))
+    }
+
+    /// The candidate pairs of the sparse warm start, in signed costs: the about
+    /// [`CANDIDATES`] cheapest pairs of each row (every pair at or below a threshold read
+    /// off a sample of the row), plus `(i, i)` so that the candidates always admit a
+    /// matching of every row. Also returns the largest |c|.
+    fn candidates(&self) -> (Vec<(usize, usize, f64)>, f64) {
+        let mut top = 0.0f64;
+        let n = self.n_cols;
+        let n_sample = n.min(SAMPLE);
+        let rank = (CANDIDATES * n_sample).div_ceil(n).clamp(1, n_sample);
+        let mut sample = vec![0.0; n_sample];
+        let mut pairs = Vec::with_capacity(self.rows.len() * (CANDIDATES + 8));
+        for (i, row) in self.rows.iter().enumerate() {
+            let row = &row[..n];
+            for (t, x) in sample.iter_mut().enumerate() {
+                *x = Self::c(row[t * n / n_sample]);
+            }
+            sample.select_nth_unstable_by(rank - 1, f64::total_cmp);
+            let threshold = sample[rank - 1];
+            let first = pairs.len();
+            collect_at_most::<NEG>(row, threshold, i, &mut pairs);
+            top = top.max(max_abs(row)); // the row is in cache now
+            let mut has_diagonal = pairs[first..].iter().any(|p| p.1 == i);
+            let found = &mut pairs[first..];
+            if found.len() > 4 * CANDIDATES {
+                // Many ties at the threshold: keep the cheapest, by cost then column.
+                found.select_nth_unstable_by(CANDIDATES, |a, b| {
+                    a.2.total_cmp(&b.2).then(a.1.cmp(&b.1))
+                });
+                has_diagonal = found[..CANDIDATES].iter().any(|p| p.1 == i);
+                pairs.truncate(first + CANDIDATES);
+            }
+            if !has_diagonal {
+                pairs.push((i, i, Self::c(row[i])));
+            }
+        }
+        (pairs, top)
+    }
+
+    /// Solves the problem restricted to the candidate pairs (every row matched) with the
+    /// shortest-path solver, takes its matching and column duals, and checks them on the
+    /// whole matrix: a row whose least reduced cost `min_j (c_ij - v_j)` is below that of its
+    /// pair by more than rounding is unmatched and re-matched by a dense shortest path (square
+    /// problems; a rectangular one starts over instead, as a freed column would keep a
+    /// non-zero dual). Returns `false`, leaving the state to be reset, when too many rows need
+    /// it.
+    fn warm_start(&mut self, pairs: &[(usize, usize, f64)], max_abs: f64) -> Result<bool> {
+        let (n1, n2) = (self.rows.len(), self.n_cols);
+        let g = CsrCost::from_triplets(n1, n2, pairs)?;
+        let opts = Options {
+            constraint: Constraint::Rows,
+            maximize: false,
+            curve: false,
+        };
+        let a = super::solve(&g, &opts)?;
+        self.n_searches += a.n_searches;
+        self.v.copy_from_slice(&a.col_dual);
+        for (&i, &j) in a.row_ind.iter().zip(&a.col_ind) {
+            self.x[i] = j as u32;
+            self.y[j] = i as u32;
+        }
+        if self.x.contains(&NONE) {
+            return Ok(false);
+        }
+        let eps = 1e-12 * max_abs;
+        let mut bad = Vec::new();
+        for (i, row) in self.rows.iter().enumerate() {
+            let j = self.x[i] as usize;
+            let u = Self::c(row[j]) - self.v[j];
+            if min_reduced::<NEG>(row, &self.v) < u - eps {
+                bad.push(i as u32);
+            }
+        }
+        if bad.is_empty() {
+            return Ok(true);
+        }
+        if n1 != n2 || bad.len() > n1 / MAX_REPAIR_FRACTION {
+            return Ok(false);
+        }
+        for &i in &bad {
+            let j = std::mem::replace(&mut self.x[i as usize], NONE);
+            self.y[j as usize] = NONE;
+        }
+        let mut scratch = Scratch::new(n2);
+        for &i in &bad {
+            self.augment(i, &mut scratch);
+        }
+        Ok(true)
     }
 
     /// Column reduction and reduction transfer (square problems). Returns the free rows and
@@ -594,4 +722,36 @@ fn first_equal<const NEG: bool>(r: &[f64], v: &[f64], target: f64, skip: usize) 
         }
     }
     (full..n).find(|&k| k != skip && signed::<NEG>(r[k]) - v[k] == target)
+}
+
+/// Appends `(i, j, c_j)` for every column with (signed) cost `c_j <= threshold`: lanes test
+/// a chunk at once, the rare chunks with a hit are read again one by one.
+fn collect_at_most<const NEG: bool>(
+    r: &[f64],
+    threshold: f64,
+    i: usize,
+    out: &mut Vec<(usize, usize, f64)>,
+) {
+    let n = r.len();
+    let full = n - n % L;
+    for (t, rc) in r[..full].chunks_exact(L).enumerate() {
+        let mut any = false;
+        for &c in rc {
+            any |= signed::<NEG>(c) <= threshold;
+        }
+        if any {
+            for (l, &c) in rc.iter().enumerate() {
+                let c = signed::<NEG>(c);
+                if c <= threshold {
+                    out.push((i, t * L + l, c));
+                }
+            }
+        }
+    }
+    for (j, &c) in r.iter().enumerate().skip(full) {
+        let c = signed::<NEG>(c);
+        if c <= threshold {
+            out.push((i, j, c));
+        }
+    }
 }
