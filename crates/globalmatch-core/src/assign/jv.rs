@@ -155,7 +155,7 @@ const SPARSE_MIN_ROWS: usize = 256;
 /// Candidate pairs per row, about.
 const CANDIDATES: usize = 24;
 /// Columns sampled per row to set the candidate threshold.
-const SAMPLE: usize = 512;
+const SAMPLE: usize = 256;
 /// The warm start is dropped when more than `1 / MAX_REPAIR_FRACTION` of the rows need a
 /// dense search.
 const MAX_REPAIR_FRACTION: usize = 4;
@@ -251,13 +251,14 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
         let mut top = 0.0f64;
         let n = self.n_cols;
         let n_sample = n.min(SAMPLE);
+        let stride = n / n_sample; // >= 1; columns 0, stride, 2 stride, ...
         let rank = (CANDIDATES * n_sample).div_ceil(n).clamp(1, n_sample);
         let mut sample = vec![0.0; n_sample];
         let mut pairs = Vec::with_capacity(self.rows.len() * (CANDIDATES + 8));
         for (i, row) in self.rows.iter().enumerate() {
             let row = &row[..n];
             for (t, x) in sample.iter_mut().enumerate() {
-                *x = Self::c(row[t * n / n_sample]);
+                *x = Self::c(row[t * stride]);
             }
             sample.select_nth_unstable_by(rank - 1, f64::total_cmp);
             let threshold = sample[rank - 1];
