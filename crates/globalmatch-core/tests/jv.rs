@@ -282,14 +282,15 @@ fn warm_start_from_candidate_pairs() {
 }
 
 /// Copies of one row share their candidate pairs, so the candidates' optimum cannot be the
-/// whole optimum once there are about as many copies as candidates per row: up to a quarter
-/// of the rows are repaired by dense searches (10 and 22 copies here), more make the solver
-/// start over with the dense initialisation (100 copies; rectangular problems always start
-/// over); a sum `a_i + b_j` makes every matching optimal (and every row needs repair).
+/// whole optimum once there are about as many copies as candidates per row: then the solver
+/// starts over with the dense initialisation (more than 1/64 of the rows fail the check;
+/// rectangular problems always start over); a sum `a_i + b_j` makes every matching optimal
+/// (and every row fails). A row whose cheap pairs are all taken by rows with a much cheaper
+/// pair needs a column outside its candidates: it is repaired by a dense search.
 #[test]
 fn warm_start_repairs_and_fallback() {
     let n = 300;
-    for copies in [10, 22, 100] {
+    for copies in [10, 40] {
         let mut c = costs(n * n, 11 + copies as u64, 1_000_000, 1e6);
         for i in 1..=copies {
             let (head, tail) = c.split_at_mut(i * n);
@@ -316,4 +317,31 @@ fn warm_start_repairs_and_fallback() {
     let s = solve_checked(n, n, &c, Constraint::Rows, false);
     let total: f64 = a.iter().sum::<f64>() + b.iter().sum::<f64>();
     assert!((s.cost - total).abs() < 1e-9 * total);
+}
+
+#[test]
+fn warm_start_repairs_a_row() {
+    let n = 300;
+    let mut c: Vec<f64> = costs(n * n, 21, 500_000, 1e6)
+        .iter()
+        .map(|x| 0.5 + x)
+        .collect();
+    // Row 0: cheap (0.1) on columns 1..=30, 0.3 elsewhere, 0.9 on its diagonal; rows
+    // 1..=30 take their own column at cost 0, so row 0 must go outside its candidates.
+    for j in 0..n {
+        c[j] = match j {
+            0 => 0.9,
+            1..=30 => 0.1,
+            _ => 0.3,
+        };
+    }
+    for r in 1..=30 {
+        c[r * n + r] = 0.0;
+    }
+    for max in [false, true] {
+        let a = solve_checked(n, n, &c, Constraint::Rows, max);
+        if !max {
+            assert!(a.col_ind[0] > 30);
+        }
+    }
 }

@@ -28,7 +28,7 @@
 //! without structure the optimum almost always lies among the cheap pairs: the answer is then
 //! certified by that pass, after about three reads of the matrix instead of dozens. Rows whose
 //! check fails (by more than `1e-12 max |c|`) are unmatched and re-matched by phase 3 with
-//! those prices (square problems); when more than a quarter of the rows fail, or a
+//! those prices (square problems); when more than 1/64 of the rows fail, or a
 //! rectangular problem has any, the run starts over with phases 1-3. Either way the
 //! certificate is the one described here, checked on every pair.
 //!
@@ -157,8 +157,10 @@ const CANDIDATES: usize = 24;
 /// Columns sampled per row to set the candidate threshold.
 const SAMPLE: usize = 256;
 /// The warm start is dropped when more than `1 / MAX_REPAIR_FRACTION` of the rows need a
-/// dense search.
-const MAX_REPAIR_FRACTION: usize = 4;
+/// dense search: a repair search starts from prices that are optimal for the candidates, and
+/// can be long (with 10 candidates per row on uniform 3000^2 costs, 656 repairs took 3 s
+/// where the dense initialisation takes 0.15 s).
+const MAX_REPAIR_FRACTION: usize = 64;
 
 /// Rejects costs whose magnitude could overflow the prices.
 fn check_magnitude(max_abs: f64, n1: usize) -> Result<()> {
