@@ -45,10 +45,34 @@ def _lapjv(lap, c):
     return c[np.arange(len(c)), x].sum()
 
 
+def _instance(family: str, n: int) -> np.ndarray:
+    c = dense_uniform(n, seed=n)
+    if family == "sum":
+        a, b = c[0], c[1]
+        return np.ascontiguousarray(a[:, None] + b[None, :])
+    if family == "ties":
+        return np.floor(c * 3.0)
+    if family == "copies":
+        c[: n // 8] = c[0]
+        return c
+    if family == "monge":
+        i = np.arange(n, dtype=np.float64)
+        return np.outer(i, i) / float(n * n)
+    return c
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 3000])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument(
+        "--family",
+        choices=["uniform", "sum", "ties", "copies", "monge"],
+        default="uniform",
+        help="uniform: dense_uniform; sum: a_i + b_j (every matching optimal); ties: integers "
+        "0..2; copies: the first n/8 rows equal; monge: i * j / n^2 (anti-diagonal optimal)",
+    )
+    ap.add_argument("--no-default", action="store_true", help="skip the default (curve) call")
     args = ap.parse_args()
     import lap
 
@@ -58,8 +82,10 @@ def main() -> None:
         "globalmatch default": lambda c: gm.solve_assignment(c).cost,
         **_peers(),
     }
+    if args.no_default:
+        del solvers["globalmatch default"]
     for n in args.sizes:
-        c = dense_uniform(n, seed=n)
+        c = _instance(args.family, n)
         ref = c[linear_sum_assignment(c)].sum()
         rows = {}
         for name, f in solvers.items():
@@ -77,6 +103,7 @@ def main() -> None:
             print(
                 json.dumps(
                     {
+                        "family": args.family,
                         "n": n,
                         "solver": name,
                         "median_s": round(med, 5),

@@ -310,19 +310,26 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
             return Ok(false);
         }
         let eps = 1e-12 * max_abs;
+        // Rectangular problems start over at the first failing row, square ones past the
+        // repair budget.
+        let budget = if n1 == n2 {
+            n1 / MAX_REPAIR_FRACTION
+        } else {
+            0
+        };
         let mut bad = Vec::new();
         for (i, row) in self.rows.iter().enumerate() {
             let j = self.x[i] as usize;
             let u = Self::c(row[j]) - self.v[j];
             if min_reduced::<NEG>(row, &self.v) < u - eps {
+                if bad.len() == budget {
+                    return Ok(false);
+                }
                 bad.push(i as u32);
             }
         }
         if bad.is_empty() {
             return Ok(true);
-        }
-        if n1 != n2 || bad.len() > n1 / MAX_REPAIR_FRACTION {
-            return Ok(false);
         }
         for &i in &bad {
             let j = std::mem::replace(&mut self.x[i as usize], NONE);
