@@ -29,8 +29,9 @@
 //! certified by that pass, after about three reads of the matrix instead of dozens. Rows whose
 //! check fails (by more than `1e-12 max |c|`) are unmatched and re-matched by phase 3 with
 //! those prices (square problems); when more than 1/64 of the rows fail, or a
-//! rectangular problem has any, the run starts over with phases 1-3. Either way the
-//! certificate is the one described here, checked on every pair.
+//! rectangular problem has any, the run starts over with phases 1-3. When the cheap pairs of
+//! all rows crowd into less than half of the columns (rows alike), the warm start is skipped.
+//! Either way the certificate is the one described here, checked on every pair.
 //!
 //! Floating point: a reduced cost that rounds below the current distance is treated as equal
 //! to it (Dijkstra labels never decrease), and the row duals are read off at the end as
@@ -42,6 +43,9 @@ use crate::error::{Error, Result};
 use crate::graph::{CostGraph, CsrCost};
 
 const NONE: u32 = u32::MAX;
+
+/// A candidate pair `(row, column, signed cost)`.
+type Pair = (usize, usize, f64);
 
 /// Costs whose magnitude times this factor (times the number of pairs) could overflow the
 /// prices (same bound as the shortest-path solver).
@@ -217,13 +221,15 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
         if n1 >= SPARSE_MIN_ROWS {
             let (pairs, max_abs) = self.candidates();
             check_magnitude(max_abs, n1)?;
-            if self.warm_start(&pairs, max_abs)? {
-                return Ok(self.finish(square));
+            if let Some(pairs) = pairs {
+                if self.warm_start(&pairs, max_abs)? {
+                    return Ok(self.finish(square));
+                }
+                // Too many repairs: start over with the dense initialisation.
+                self.v.fill(0.0);
+                self.x.fill(NONE);
+                self.y.fill(NONE);
             }
-            // Too many repairs: start over with the dense initialisation.
-            self.v.fill(0.0);
-            self.x.fill(NONE);
-            self.y.fill(NONE);
         }
         let (mut free, max_abs) = if square {
             self.column_reduction()
@@ -249,8 +255,13 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
     /// [`CANDIDATES`] cheapest pairs of each row (every pair at or below a threshold read
     /// off a sample of the row), plus `(i, i)` so that the candidates always admit a
     /// matching of every row. Also returns the largest |c|.
-    fn candidates(&self) -> (Vec<(usize, usize, f64)>, f64) {
+    ///
+    /// The pairs are `None` when the cheap pairs crowd into less than half of the columns
+    /// (rows alike, as in `a_i + b_j` or many equal costs): the candidates' optimum would
+    /// then fail the check on many rows, and the run goes straight to the dense phases.
+    fn candidates(&self) -> (Option<Vec<Pair>>, f64) {
         let mut top = 0.0f64;
+        let mut hit = vec![false; self.n_cols];
         let n = self.n_cols;
         let n_sample = n.min(SAMPLE);
         let stride = n / n_sample; // >= 1; columns 0, stride, 2 stride, ...
@@ -277,11 +288,15 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
                 has_diagonal = found[..CANDIDATES].iter().any(|p| p.1 == i);
                 pairs.truncate(first + CANDIDATES);
             }
+            for p in &pairs[first..] {
+                hit[p.1] = true;
+            }
             if !has_diagonal {
                 pairs.push((i, i, Self::c(row[i])));
             }
         }
-        (pairs, top)
+        let covered = hit.iter().filter(|&&h| h).count();
+        ((2 * covered >= self.n_cols).then_some(pairs), top)
     }
 
     /// Solves the problem restricted to the candidate pairs (every row matched) with the
@@ -291,7 +306,7 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
     /// problems; a rectangular one starts over instead, as a freed column would keep a
     /// non-zero dual). Returns `false`, leaving the state to be reset, when too many rows need
     /// it.
-    fn warm_start(&mut self, pairs: &[(usize, usize, f64)], max_abs: f64) -> Result<bool> {
+    fn warm_start(&mut self, pairs: &[Pair], max_abs: f64) -> Result<bool> {
         let (n1, n2) = (self.rows.len(), self.n_cols);
         let g = CsrCost::from_triplets(n1, n2, pairs)?;
         let opts = Options {
