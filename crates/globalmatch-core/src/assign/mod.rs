@@ -10,6 +10,7 @@
 mod auction;
 mod batch;
 mod cardinality;
+mod jv;
 mod murty;
 mod ssp;
 

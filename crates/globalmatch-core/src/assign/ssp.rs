@@ -639,6 +639,12 @@ pub(super) fn solve<G: CostGraph>(
             n1
         }
     };
+    // Dense, every row (or every column) matched, no curve: Jonker-Volgenant (jv.rs).
+    if !want_curve && warm.is_none() {
+        if let Some(a) = super::jv::try_solve(g, constraint, sign)? {
+            return Ok(a);
+        }
+    }
     // The size of a maximum matching, where it decides the path or a request may exceed it
     // (Hopcroft-Karp, O(m sqrt(n)): small beside the weighted work at that end).
     let dense = n1 > 0 && g.dense_row(0).is_some();
