@@ -1,20 +1,29 @@
-"""Benchmark globalmatch's k-cardinality assignment against peer solvers.
+"""Benchmark globalmatch's linear assignment solver against peer solvers, in every regime.
 
 Run from the repository root::
 
-    python benchmarks/bench_assignment.py            # full grid, ~25 min on 2 cores
+    python benchmarks/bench_assignment.py            # full grid, ~35 min on 2 cores
     python benchmarks/bench_assignment.py --quick    # smoke run, < 1 min
-    python benchmarks/bench_assignment.py --only stereo5k --repeats 7
+    python benchmarks/bench_assignment.py --list     # instances, peers and skip rules
+    python benchmarks/bench_assignment.py --only 'stereo5k*' --repeats 7
 
 Every peer is rerun in the same run (and, except where a time-out is needed, the
 same process) on the same arrays. Each peer is an adapter that performs the
-reduction it needs (flow network, padded square matrix, transport problem,
-explicit LP) inside the timed region and returns an :class:`Outcome`: its own
-objective and number of pairs, plus the pairs, which are checked outside the
-timed region (a valid partial matching on the support, the right number of
-pairs, and the exact objective ``sum(round(c * 1e6))`` equal to globalmatch's).
+reduction it needs (flow network, square dummy reduction, padded square matrix,
+transport problem, explicit LP) inside the timed region and returns an
+:class:`Outcome`: its own objective and number of pairs, plus the pairs, which are
+checked outside the timed region (a valid partial matching on the support, the right
+number of pairs, and the exact objective ``sum(round(c * 1e6))`` equal to
+globalmatch's).
 
-See benchmarks/README.md for the columns of the JSON lines and of the table.
+globalmatch is called as a user would: ``solve_assignment(cost)`` (k=None),
+``solve_assignment(cost, k=k)``, ``constraint="rows"`` or ``constraint="free"``, with no
+other option. On large instances it runs in a fresh subprocess (``--child``) with a
+time-out, so that a slow regime is recorded as a time-out instead of stalling the run
+(a forked child is not safe: the Rust core keeps a thread pool).
+
+See benchmarks/README.md for the grid, the reductions, the skip rules and the columns
+of the JSON lines and of the table.
 """
 
 from __future__ import annotations
@@ -23,6 +32,7 @@ import argparse
 import fnmatch
 import gc
 import importlib.util
+import inspect
 import json
 import math
 import multiprocessing as mp
@@ -43,13 +53,57 @@ HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE / "results" / "assignment.jsonl"
 SCALE = 1e6  # every cost is an integer / SCALE
 
-# Timing policy (see README): a warm-up, then `repeats` timed runs; when the warm-up
-# takes longer than LONG_RUN_S the warm-up counts as a sample and only as many more
-# runs are made as fit in LONG_RUN_BUDGET_S.
+# Timing policy (see README): a warm-up, then `repeats` timed runs. When the warm-up takes
+# longer than LONG_RUN_S it counts as a sample and only as many more runs are made as fit in
+# LONG_RUN_BUDGET_S; when it takes longer than MEDIUM_RUN_S, at most MEDIUM_RUN_BUDGET_S of
+# timed runs are made (at least 3).
 LONG_RUN_S = 10.0
 LONG_RUN_BUDGET_S = 40.0
-# Time-outs (seconds) of the peers run in a forked child; --quick shortens them.
-TIMEOUTS = {"mwfbm_band": 60.0, "padded": 180.0, "ortools_huge": 420.0, "memory_child": 900.0}
+MEDIUM_RUN_S = 2.0
+MEDIUM_RUN_BUDGET_S = 20.0
+# Time-outs (seconds) of runs in a forked child (peers) or a subprocess (globalmatch);
+# --quick shortens them.
+TIMEOUTS = {
+    "mwfbm": 60.0,  # scipy min_weight_full_bipartite_matching (hangs on band supports)
+    "padded": 180.0,  # dense padded peers above N = 5000
+    "large_peer": 240.0,  # every peer on instances with >= 1e6 support pairs
+    "globalmatch": 300.0,  # globalmatch main call on large instances (subprocess)
+    "gm_curve": 90.0,  # globalmatch curve=True on large instances (subprocess)
+    "memory_child": 300.0,  # globalmatch memory measurement (subprocess)
+}
+QUICK_TIMEOUTS = {
+    "mwfbm": 5.0,
+    "padded": 60.0,
+    "large_peer": 60.0,
+    "globalmatch": 60.0,
+    "gm_curve": 30.0,
+    "memory_child": 60.0,
+}
+LARGE_NNZ = 1_000_000  # from here on: globalmatch in a subprocess, peers in a forked child
+
+# Anchors for the skip rules: times of the peers measured on the project's 2-core machine
+# (one thread, medians, build + solve; 2026-12-13 / 2026-12-17), taken over from the
+# project's peer survey. "banded" = 10 candidates per row (columns i-4 .. i+5), "random" =
+# 9 random columns plus the diagonal, integer costs 1..1e6; every row matched.
+ANCHORS = {
+    "lapjv_padded_7000": 24.0,  # lap.lapjv on a padded 7000 x 7000 matrix (stereo 5k, k=3000)
+    "scipy_lsa_padded_7000": 93.0,  # scipy linear_sum_assignment, same matrix
+    "linprog_4M": 150.0,  # linprog highs-ds on stereo 20k (4.0 M pairs): > 150 s
+    "linprog_dense3000": 81.0,  # dense 3000, k = 1800 (2026-12-13); k = n: 166 s
+    "mwfbm_band_stereo": math.inf,  # scipy mwfbm on stereo band supports: hangs (n >= 1500)
+    "mwfbm_banded_1e5": 5.5,
+    "mwfbm_random_1e5": 30.9,
+    "mwfbm_banded_1e6": 387.0,
+    "lemon_banded_1e5": 1.25,
+    "lemon_random_1e5": 10.7,
+    "lemon_banded_1e6": 44.6,
+    "lemon_random_1e6": 400.0,  # > 400 s
+    "lapmod_random_1e5": 21.2,  # banded 1e5: wrong answer (returns inf)
+    "ortools_mcf_banded_1e5": 46.3,
+    "ortools_mcf_random_1e5": 6.8,
+    "ortools_lsa_banded_1e6": 40.0,
+    "ortools_lsa_random_1e6": 17.7,
+}
 
 
 # --------------------------------------------------------------------------------------
@@ -73,15 +127,87 @@ def _load_datasets() -> Any:
         return module
 
 
+def _integer_costs(rng: np.random.Generator, size: int) -> np.ndarray:
+    return rng.integers(1, int(SCALE) + 1, size=size).astype(np.float64) / SCALE
+
+
+def banded_assignment(
+    n: int, *, lo: int = 4, hi: int = 5, seed: int = 0
+) -> tuple[tuple[int, int], np.ndarray, np.ndarray, np.ndarray]:
+    """n x n support with the columns i - lo .. i + hi of row i (10 candidates, clipped at the
+    edges), integer costs 1..1e6 / 1e6 drawn uniformly; COO sorted by row, then column.
+
+    The diagonal is in the band, so every row can be matched (a stereo-like band).
+
+    >>> shape, r, c, v = banded_assignment(6, seed=0)
+    >>> shape, r.size, int(c[r == 0].max()), bool(np.all(np.abs(r - c) <= 5))
+    ((6, 6), 35, 5, True)
+    """
+    rng = np.random.default_rng(seed)
+    width = lo + hi + 1
+    i = np.repeat(np.arange(n, dtype=np.int64), width)
+    j = i + np.tile(np.arange(-lo, hi + 1, dtype=np.int64), n)
+    keep = (j >= 0) & (j < n)
+    rows, cols = i[keep], j[keep]
+    return (n, n), rows, cols, _integer_costs(rng, rows.size)
+
+
+def random_sparse_assignment(
+    n: int, *, degree: int = 10, seed: int = 0
+) -> tuple[tuple[int, int], np.ndarray, np.ndarray, np.ndarray]:
+    """n x n support with the diagonal plus degree - 1 distinct random other columns per row,
+    integer costs 1..1e6 / 1e6 drawn uniformly; COO sorted by row, then column.
+
+    >>> shape, r, c, v = random_sparse_assignment(50, seed=0)
+    >>> r.size, bool(np.all(np.bincount(r) == 10)), bool(np.all(c[::10] <= r[::10]))
+    (500, True, True)
+    """
+    rng = np.random.default_rng(seed)
+    if n < degree:
+        raise ValueError(f"n = {n} < degree = {degree}")
+    diag = np.arange(n, dtype=np.int64)[:, None]
+    others = rng.integers(0, n - 1, size=(n, degree - 1), dtype=np.int64)
+    others += others >= diag  # skip the diagonal: uniform over the n - 1 other columns
+    cols = np.sort(np.concatenate([diag, others], axis=1), axis=1)
+    dup = np.flatnonzero(np.any(np.diff(cols, axis=1) == 0, axis=1))
+    while dup.size:  # rows with a repeated column (rare): draw them again
+        o = rng.integers(0, n - 1, size=(dup.size, degree - 1), dtype=np.int64)
+        o += o >= diag[dup]
+        cols[dup] = np.sort(np.concatenate([diag[dup], o], axis=1), axis=1)
+        dup = dup[np.any(np.diff(cols[dup], axis=1) == 0, axis=1)]
+    rows = np.repeat(np.arange(n, dtype=np.int64), degree)
+    return (n, n), rows, cols.ravel(), _integer_costs(rng, rows.size)
+
+
+def max_cardinality(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray) -> int:
+    """Size of a maximum matching of the support (OR-tools max-flow, outside any timing)."""
+    from ortools.graph.python import max_flow
+
+    p1, p2 = shape
+    src, snk = p1 + p2, p1 + p2 + 1
+    smf = max_flow.SimpleMaxFlow()
+    tails = np.concatenate([np.full(p1, src), rows, np.arange(p1, p1 + p2)]).astype(np.int32)
+    heads = np.concatenate([np.arange(p1), cols + p1, np.full(p2, snk)]).astype(np.int32)
+    smf.add_arcs_with_capacity(tails, heads, np.ones(tails.size, np.int64))
+    if smf.solve(src, snk) != smf.OPTIMAL:
+        raise RuntimeError("OR-tools max flow failed")
+    return int(smf.optimal_flow())
+
+
 @dataclass
 class Instance:
-    """One benchmark problem: a dense matrix or a sparse COO support, a constraint and k."""
+    """One benchmark problem: a dense matrix or a sparse COO support, a constraint and k.
+
+    ``constraint == "k"`` with ``k is None`` is the default call ``solve_assignment(cost)``:
+    as many pairs as the support admits (``k_max``), at least cost.
+    """
 
     name: str
-    family: str  # "dense" | "stereo"
+    family: str  # "dense" | "stereo" | "banded" | "random"
     constraint: str  # "k" | "rows" | "free"
-    k: int | None  # number of pairs (mode "k"); None otherwise
+    k: int | None  # number of pairs (mode "k"); None = the maximum cardinality
     shape: tuple[int, int]
+    k_max: int | None = None  # maximum cardinality of the support, when known
     dense: np.ndarray | None = None
     rows: np.ndarray | None = None
     cols: np.ndarray | None = None
@@ -102,6 +228,21 @@ class Instance:
             return int(self.dense.nbytes)
         return int(self.rows.nbytes + self.cols.nbytes + self.values.nbytes)
 
+    @property
+    def is_max(self) -> bool:
+        """Mode "k" at the maximum cardinality (k=None, or k = k_max)."""
+        return self.constraint == "k" and (self.k is None or self.k == self.k_max)
+
+    @property
+    def is_perfect(self) -> bool:
+        """Square, and every row and column matched."""
+        p1, p2 = self.shape
+        if p1 != p2:
+            return False
+        if self.constraint == "rows":
+            return True
+        return self.constraint == "k" and (self.k == p1 or (self.k is None and self.k_max == p1))
+
     def coo(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rows, cols, values) of the support; for a dense matrix, all entries (row-major)."""
         if self.is_dense:
@@ -118,10 +259,15 @@ class Instance:
 
     def expected_pairs(self) -> int | None:
         if self.constraint == "k":
-            return self.k
+            return self.k if self.k is not None else self.k_max
         if self.constraint == "rows":
             return self.shape[0]
         return None
+
+    def k_label(self) -> str:
+        if self.constraint != "k":
+            return "-"
+        return f"None (k_max {self.k_max})" if self.k is None else str(self.k)
 
     def release(self) -> None:
         self.dense = self.rows = self.cols = self.values = self._key = None
@@ -130,15 +276,35 @@ class Instance:
 @dataclass
 class InstanceSpec:
     name: str
-    family: str
+    family: str  # "dense" | "stereo" | "banded" | "random"
     n: int
-    constraint: str
-    k_fraction: float | None  # k = round(k_fraction * n) for mode "k"
+    constraint: str  # "k" | "rows" | "free"
+    k_fraction: float | None  # mode "k": k = round(k_fraction * base); None = k=None
     solvers: tuple[str, ...] | None = None  # None = every applicable peer
-    curve: bool = False  # also time the curve to the maximum cardinality (k=None), spot-checked
-    memory: bool = False  # also measure the RSS high-water of the solve in a subprocess
+    curve: bool = True  # also time curve=True, checked against independent solves
+    memory: bool = False  # also measure the RSS high-water of one solve in a subprocess
+    memory_only: bool = False  # globalmatch only through the memory child (one run)
+    warm: bool = False  # also time warm_start after a 1 % cost perturbation
     seed: int = 0
     gen_kwargs: tuple[tuple[str, Any], ...] = ()  # extra generator arguments
+
+    @property
+    def k_base(self) -> str:
+        """k fractions are of n for dense instances, of the maximum cardinality otherwise."""
+        return "n" if self.family in ("dense", "banded", "random") else "k_max"
+
+
+def _stereo_variants(tag: str, n: int, **kw: Any) -> list[InstanceSpec]:
+    """k = 0.3, 0.6, 0.9, 1.0 of k_max, k=None, "free" and "rows" on one stereo data set."""
+    warm_on = kw.pop("warm_on", None)
+    out = [
+        InstanceSpec(f"{tag}-k{f}", "stereo", n, "k", f, warm=(f == warm_on), **kw)
+        for f in (0.3, 0.6, 0.9, 1.0)
+    ]
+    out.append(InstanceSpec(f"{tag}-kNone", "stereo", n, "k", None, **kw))
+    out.append(InstanceSpec(f"{tag}-free", "stereo", n, "free", None, **kw))
+    out.append(InstanceSpec(f"{tag}-rows", "stereo", n, "rows", None, **kw))
+    return out
 
 
 def full_grid() -> list[InstanceSpec]:
@@ -147,13 +313,32 @@ def full_grid() -> list[InstanceSpec]:
         InstanceSpec("dense1000-kn", "dense", 1000, "k", 1.0),
         InstanceSpec("dense3000-k0.6", "dense", 3000, "k", 0.6),
         InstanceSpec("dense3000-kn", "dense", 3000, "k", 1.0),
-        InstanceSpec("stereo5k", "stereo", 5000, "k", 0.6, curve=True),
-        InstanceSpec("stereo5k-rows", "stereo", 5000, "rows", None),
-        InstanceSpec("stereo5k-free", "stereo", 5000, "free", None),
-        # k=None on 20k takes ~50 s (the late searches are global): measured on 5k only.
-        InstanceSpec("stereo20k", "stereo", 20_000, "k", 0.6),
+        *_stereo_variants("stereo5k", 5000),
+        *_stereo_variants("stereo20k", 20_000, warm_on=0.9),
+        InstanceSpec("banded1e5-rows", "banded", 100_000, "rows", None),
+        InstanceSpec("random1e5-rows", "random", 100_000, "rows", None),
+        InstanceSpec("banded1e6-rows", "banded", 1_000_000, "rows", None, curve=False),
+        InstanceSpec("random1e6-rows", "random", 1_000_000, "rows", None, curve=False),
         InstanceSpec(
-            "stereo100k", "stereo", 100_000, "k", 0.6, solvers=("ortools_mcf",), memory=True
+            "stereo100k-k0.6n",
+            "stereo",
+            100_000,
+            "k",
+            0.6,
+            solvers=("ortools_mcf",),
+            curve=False,
+            memory=True,
+        ),
+        InstanceSpec(
+            "stereo100k-kNone",
+            "stereo",
+            100_000,
+            "k",
+            None,
+            solvers=(),
+            curve=False,
+            memory=True,
+            memory_only=True,
         ),
     ]
 
@@ -162,13 +347,26 @@ def quick_grid() -> list[InstanceSpec]:
     return [
         InstanceSpec("dense200-k0.6", "dense", 200, "k", 0.6),
         InstanceSpec("dense200-kn", "dense", 200, "k", 1.0),
-        InstanceSpec("stereo1k", "stereo", 1000, "k", 0.6, curve=True),
+        InstanceSpec("stereo1k-k0.6", "stereo", 1000, "k", 0.6),
+        InstanceSpec("stereo1k-k0.9", "stereo", 1000, "k", 0.9, warm=True),
+        InstanceSpec("stereo1k-kNone", "stereo", 1000, "k", None),
         # At n = 1000 the default band cannot match every row (966 at most): widen it.
         InstanceSpec(
             "stereo1.5k-dy15-rows", "stereo", 1500, "rows", None, gen_kwargs=(("band_dy", 15),)
         ),
         InstanceSpec("stereo1k-free", "stereo", 1000, "free", None),
-        InstanceSpec("stereo3k", "stereo", 3000, "k", 0.6, solvers=("ortools_mcf",), memory=True),
+        InstanceSpec("banded2k-rows", "banded", 2000, "rows", None),
+        InstanceSpec("random2k-rows", "random", 2000, "rows", None),
+        InstanceSpec(
+            "stereo3k-kNone",
+            "stereo",
+            3000,
+            "k",
+            None,
+            solvers=("ortools_mcf",),
+            curve=False,
+            memory=True,
+        ),
     ]
 
 
@@ -176,31 +374,52 @@ _DATA_CACHE: dict[tuple[Any, ...], Any] = {}
 
 
 def build_instance(spec: InstanceSpec) -> Instance:
-    """Build the arrays (outside every timed region); dense/stereo data shared between variants."""
+    """Build the arrays (outside every timed region); data shared between variants.
+
+    The maximum cardinality k_max of sparse supports is computed once per data set by
+    OR-tools max-flow (not for stereo 100k, where only k=None and k = 0.6 n are run).
+    """
     ds = _load_datasets()
     cache_key = (spec.family, spec.n, spec.seed, spec.gen_kwargs)
     if cache_key not in _DATA_CACHE:
         _DATA_CACHE.clear()  # keep one data set alive at a time
         gc.collect()
         if spec.family == "dense":
-            _DATA_CACHE[cache_key] = ds.dense_uniform(spec.n, seed=spec.seed, integer_scale=SCALE)
-        else:
-            _DATA_CACHE[cache_key] = ds.stereo_assignment(
+            data: Any = ds.dense_uniform(spec.n, seed=spec.seed, integer_scale=SCALE)
+            kmax: int | None = spec.n
+        elif spec.family == "stereo":
+            s = ds.stereo_assignment(
                 spec.n, seed=spec.seed, integer_scale=SCALE, **dict(spec.gen_kwargs)
             )
-    data = _DATA_CACHE[cache_key]
-    k = round(spec.k_fraction * spec.n) if spec.constraint == "k" else None
+            data = (tuple(s.shape), s.rows, s.cols, s.values)
+            kmax = None if spec.n > 50_000 else max_cardinality(data[0], s.rows, s.cols)
+        elif spec.family == "banded":
+            data = banded_assignment(spec.n, seed=spec.seed, **dict(spec.gen_kwargs))
+            kmax = spec.n
+        elif spec.family == "random":
+            data = random_sparse_assignment(spec.n, seed=spec.seed, **dict(spec.gen_kwargs))
+            kmax = spec.n
+        else:
+            raise ValueError(f"unknown family {spec.family!r}")
+        _DATA_CACHE[cache_key] = (data, kmax)
+    data, kmax = _DATA_CACHE[cache_key]
+    k = None
+    if spec.constraint == "k" and spec.k_fraction is not None:
+        base = spec.n if spec.k_base == "n" or kmax is None else kmax
+        k = round(spec.k_fraction * base)
     if spec.family == "dense":
-        return Instance(spec.name, "dense", spec.constraint, k, data.shape, dense=data)
+        return Instance(spec.name, "dense", spec.constraint, k, data.shape, kmax, dense=data)
+    shape, rows, cols, values = data
     return Instance(
         spec.name,
-        "stereo",
+        spec.family,
         spec.constraint,
         k,
-        tuple(data.shape),
-        rows=data.rows,
-        cols=data.cols,
-        values=data.values,
+        tuple(shape),
+        kmax,
+        rows=rows,
+        cols=cols,
+        values=values,
     )
 
 
@@ -239,23 +458,40 @@ def globalmatch_available() -> bool:
         return False
 
 
-def run_globalmatch(inst: Instance, *, k: Any = "inst", curve: bool = True) -> Outcome:
-    """globalmatch end to end from numpy arrays (``k="inst"``: the instance's k).
-
-    ``curve=False`` is the single solve: the same run as with the curve when ``k`` is below
-    the number of rows, the one-row-at-a-time method when every row is matched.
-    """
+def has_warm_start() -> bool:
     import globalmatch as gm
 
-    cost = (
-        inst.dense
-        if inst.is_dense
-        else gm.SparseCost(inst.shape, inst.rows, inst.cols, inst.values)
-    )
-    kwargs: dict[str, Any] = {"constraint": inst.constraint}
-    if inst.constraint == "k":
-        kwargs["k"] = inst.k if k == "inst" else k
-    res = gm.solve_assignment(cost, curve=curve, **kwargs)
+    return "warm_start" in inspect.signature(gm.solve_assignment).parameters
+
+
+def gm_call_kwargs(inst: Instance) -> dict[str, Any]:
+    """The default call: no option but the constraint or k."""
+    if inst.constraint != "k":
+        return {"constraint": inst.constraint}
+    return {} if inst.k is None else {"k": inst.k}
+
+
+def gm_call_text(inst: Instance, extra: dict[str, Any] | None = None) -> str:
+    kw = {**gm_call_kwargs(inst), **(extra or {})}
+    return "solve_assignment(cost" + "".join(f", {a}={b!r}" for a, b in kw.items()) + ")"
+
+
+def gm_cost(inst: Instance, values: np.ndarray | None = None) -> Any:
+    import globalmatch as gm
+
+    if inst.is_dense:
+        return inst.dense
+    v = inst.values if values is None else values
+    return gm.SparseCost(inst.shape, inst.rows, inst.cols, v)
+
+
+def run_globalmatch(
+    inst: Instance, extra: dict[str, Any] | None = None, values: np.ndarray | None = None
+) -> Outcome:
+    """globalmatch end to end from numpy arrays: the default call plus ``extra`` options."""
+    import globalmatch as gm
+
+    res = gm.solve_assignment(gm_cost(inst, values), **gm_call_kwargs(inst), **(extra or {}))
     return Outcome(
         float(res.cost),
         int(res.k),
@@ -263,69 +499,273 @@ def run_globalmatch(inst: Instance, *, k: Any = "inst", curve: bool = True) -> O
         np.asarray(res.col_ind),
         {
             "nit": int(res.nit),
-            "curve": None if res.curve is None else np.asarray(res.curve),
+            "curve": None if getattr(res, "curve", None) is None else np.asarray(res.curve),
             "status": res.status,
+            "_result": res,
         },
     )
+
+
+def _flow_network(
+    inst: Instance, bypass_cost: int | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """source -> rows -> columns -> sink with unit capacities, costs x 1e6 as int64.
+
+    Nodes: source 0, rows 1..p1, columns p1+1..p1+p2, sink p1+p2+1, so that the arcs are
+    sorted by (tail, head). With ``bypass_cost``: a source -> sink arc of capacity
+    min(p1, p2) and that unit cost (placed after the source arcs). Returns tails, heads,
+    capacities, costs, the number of source arcs before the support arcs, the sink.
+    """
+    p1, p2 = inst.shape
+    r, c, v = inst.coo()
+    snk = p1 + p2 + 1
+    tails = [np.zeros(p1, np.int64), r + 1, np.arange(p1 + 1, p1 + p2 + 1, dtype=np.int64)]
+    heads = [np.arange(1, p1 + 1, dtype=np.int64), c + (p1 + 1), np.full(p2, snk, np.int64)]
+    costs = [np.zeros(p1, np.int64), _scaled_int64(v), np.zeros(p2, np.int64)]
+    caps = [np.ones(p1, np.int64), np.ones(r.size, np.int64), np.ones(p2, np.int64)]
+    first = p1
+    if bypass_cost is not None:
+        tails.insert(1, np.zeros(1, np.int64))
+        heads.insert(1, np.full(1, snk, np.int64))
+        costs.insert(1, np.full(1, bypass_cost, np.int64))
+        caps.insert(1, np.full(1, min(p1, p2), np.int64))
+        first += 1
+    return (
+        np.concatenate(tails),
+        np.concatenate(heads),
+        np.concatenate(caps),
+        np.concatenate(costs),
+        first,
+        snk,
+    )
+
+
+def _big_m(inst: Instance, factor: int) -> int:
+    """A cost per unmatched row/column that makes cardinality come first, exactly.
+
+    Two matchings of sizes a < b differ in real cost by at most (a + b) R <= 2 n R
+    (R = max |scaled cost|, n = min(p1, p2)); a penalty of M per lost pair with
+    M > 2 n R makes every larger matching cheaper. ``factor`` = 2 when one arc per lost
+    pair carries M (flow bypass), 1 when two dummy arcs do (square dummy reduction). This
+    is tighter than sum |c| + 1 (also exact) and keeps the totals far from int64 overflow
+    after OR-tools' internal scaling by ~ the number of nodes.
+    """
+    v = inst.coo()[2]
+    big_r = int(np.abs(_scaled_int64(v)).max(initial=0))
+    return factor * min(inst.shape) * big_r + 1
 
 
 def run_ortools_mcf(inst: Instance, *, k: int | None = None) -> Outcome:
     """OR-tools SimpleMinCostFlow: source -> rows -> cols -> sink, unit capacities.
 
-    Mode "k": supply k. Mode "rows": supply p1 (every source arc saturated).
-    Mode "free": supply min(p1, p2) plus a zero-cost source -> sink bypass.
+    Mode "k": supply k. k=None: supply min(p1, p2) and ``solve_max_flow_with_min_cost()``.
+    Mode "rows": supply p1 (every source arc saturated). Mode "free": supply min(p1, p2)
+    plus a zero-cost source -> sink bypass.
     """
     from ortools.graph.python import min_cost_flow
 
     p1, p2 = inst.shape
-    r, c, v = inst.coo()
-    m = r.shape[0]
-    src, snk = p1 + p2, p1 + p2 + 1
-    tails = [np.full(p1, src, np.int32), _int32(r), np.arange(p1, p1 + p2, dtype=np.int32)]
-    heads = [np.arange(p1, dtype=np.int32), _int32(c + p1), np.full(p2, snk, np.int32)]
-    costs = [np.zeros(p1, np.int64), _scaled_int64(v), np.zeros(p2, np.int64)]
+    kk = inst.k if k is None else k
+    free = inst.constraint == "free"
+    tails, heads, caps, costs, first, snk = _flow_network(inst, 0 if free else None)
     if inst.constraint == "k":
-        supply = inst.k if k is None else k
+        supply = min(p1, p2) if kk is None else kk
     elif inst.constraint == "rows":
         supply = p1
     else:
         supply = min(p1, p2)
-        tails.append(np.array([src], np.int32))
-        heads.append(np.array([snk], np.int32))
-        costs.append(np.zeros(1, np.int64))
-    tails_a, heads_a, costs_a = np.concatenate(tails), np.concatenate(heads), np.concatenate(costs)
-    del tails, heads, costs
-    caps = np.ones(tails_a.shape[0], np.int64)
-    if inst.constraint == "free":
-        caps[-1] = supply
+    m = inst.nnz
     smcf = min_cost_flow.SimpleMinCostFlow()
-    smcf.add_arcs_with_capacity_and_unit_cost(tails_a, heads_a, caps, costs_a)
-    del tails_a, heads_a, caps, costs_a
-    smcf.set_nodes_supplies(np.array([src, snk], np.int32), np.array([supply, -supply], np.int64))
-    status = smcf.solve()
+    smcf.add_arcs_with_capacity_and_unit_cost(_int32(tails), _int32(heads), caps, costs)
+    del tails, heads, caps, costs
+    smcf.set_nodes_supplies(np.array([0, snk], np.int32), np.array([supply, -supply], np.int64))
+    if inst.constraint == "k" and kk is None:
+        status = smcf.solve_max_flow_with_min_cost()
+    else:
+        status = smcf.solve()
     if status != smcf.OPTIMAL:
         raise RuntimeError(f"OR-tools min cost flow status {status}")
-    flows = smcf.flows(np.arange(p1, p1 + m, dtype=np.int32))
+    flows = smcf.flows(np.arange(first, first + m, dtype=np.int32))
     sel = np.flatnonzero(flows > 0)
-    return Outcome(smcf.optimal_cost() / SCALE, int(sel.shape[0]), r[sel], c[sel])
+    r, c, _ = inst.coo()
+    return Outcome(smcf.optimal_cost() / SCALE, int(sel.size), r[sel], c[sel])
+
+
+def _dummy_square(
+    inst: Instance,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """Exact sparse reduction to a square perfect matching (N = p1 + p2 per side).
+
+    Left nodes: rows 0..p1-1, then a private dummy row p1 + j per column j. Right nodes:
+    columns 0..p2-1, then a private dummy column p2 + i per row i. Arcs: the support
+    (i, j, c); row i -> its dummy column (i leaves unmatched) and dummy row j -> column j
+    (j unmatched), both of cost M (k=None: cardinality first), 0 ("free"), row arcs
+    absent for "rows"; a zero-cost dummy-dummy arc (p1 + j, p2 + i) for each support pair,
+    which pairs the dummies of a matched (i, j). Every perfect matching is a matching of
+    the support plus a penalty of M per unmatched row and per unmatched column; the
+    optimum is the optimum of the original problem. Returns tails, heads, int64 costs
+    (x 1e6), N and M.
+    """
+    p1, p2 = inst.shape
+    r, c, v = inst.coo()
+    M = _big_m(inst, 1) if inst.is_max else 0
+    tails = [r, p1 + c]
+    heads = [c, p2 + r]
+    costs = [_scaled_int64(v), np.zeros(r.size, np.int64)]
+    if inst.constraint != "rows":
+        tails.append(np.arange(p1, dtype=np.int64))
+        heads.append(p2 + np.arange(p1, dtype=np.int64))
+        costs.append(np.full(p1, M, np.int64))
+    tails.append(p1 + np.arange(p2, dtype=np.int64))
+    heads.append(np.arange(p2, dtype=np.int64))
+    costs.append(np.full(p2, M, np.int64))
+    return np.concatenate(tails), np.concatenate(heads), np.concatenate(costs), p1 + p2, M
+
+
+def _lsa_applicable(inst: Instance) -> None:
+    if inst.constraint == "k" and not (inst.is_perfect or inst.is_max):
+        raise Skip("needs every row matched, k = k_max, k=None or 'free' (no fixed-k form)")
 
 
 def run_ortools_lsa(inst: Instance) -> Outcome:
-    """OR-tools SimpleLinearSumAssignment (perfect matching of a square support)."""
+    """OR-tools SimpleLinearSumAssignment: direct on square perfect problems, else the
+    dummy reduction of :func:`_dummy_square` (rows not square, free, k=None, k = k_max)."""
     from ortools.graph.python import linear_sum_assignment
 
+    _lsa_applicable(inst)
     p1, p2 = inst.shape
-    perfect = inst.constraint == "rows" or (inst.constraint == "k" and inst.k == p1)
-    if p1 != p2 or not perfect:
-        raise Skip("needs a square problem with every row matched")
-    r, c, v = inst.coo()
     lsa = linear_sum_assignment.SimpleLinearSumAssignment()
-    lsa.add_arcs_with_cost(_int32(r), _int32(c), _scaled_int64(v))
+    if inst.is_perfect:
+        r, c, v = inst.coo()
+        lsa.add_arcs_with_cost(_int32(r), _int32(c), _scaled_int64(v))
+        n_left, M, form = p1, 0, "direct"
+    else:
+        t, h, cst, n_left, M = _dummy_square(inst)
+        lsa.add_arcs_with_cost(_int32(t), _int32(h), cst)
+        del t, h, cst
+        form = "dummy reduction"
     status = lsa.solve()
     if status != lsa.OPTIMAL:
-        raise RuntimeError(f"OR-tools linear sum assignment status {status}")
+        names = {lsa.INFEASIBLE: "INFEASIBLE", lsa.POSSIBLE_OVERFLOW: "POSSIBLE_OVERFLOW"}
+        raise RuntimeError(f"OR-tools linear sum assignment status {names.get(status, status)}")
     mates = np.fromiter((lsa.right_mate(i) for i in range(p1)), np.int64, p1)
-    return Outcome(lsa.optimal_cost() / SCALE, p1, np.arange(p1, dtype=np.int64), mates)
+    real = mates < p2
+    ri = np.flatnonzero(real).astype(np.int64)
+    ci = mates[real]
+    n_dummy = (p1 - ri.size) + (p2 - ri.size) if inst.constraint != "rows" else p2 - ri.size
+    obj = (lsa.optimal_cost() - M * n_dummy) / SCALE
+    return Outcome(obj, int(ri.size), ri, ci, {"form": form, "nodes_per_side": n_left})
+
+
+def run_lapmod(inst: Instance) -> Outcome:
+    """``lap.lapmod`` (sparse JV, CSR input, square perfect only), on the same direct or
+    dummy reduction as OR-tools LSA. It rejects negative costs and costs >= 1e6
+    (``lap.LARGE``): every arc is shifted by -min(c) (exact: every perfect matching has N
+    arcs) and the costs are passed in original units (float64)."""
+    import lap
+
+    _lsa_applicable(inst)
+    p1, p2 = inst.shape
+    if inst.is_perfect:
+        r, c, v = inst.coo()
+        t, h, cst, N, M = r, c, _scaled_int64(v), p1, 0
+    else:
+        t, h, cst, N, M = _dummy_square(inst)
+    order = np.lexsort((h, t))
+    t, h = t[order], h[order]
+    cc = cst[order].astype(np.float64)
+    shift = -min(0.0, float(cc.min(initial=0.0)))
+    cc += shift
+    cc /= SCALE
+    if cc.size and cc.max() >= lap.LARGE:
+        raise Skip(f"costs up to {cc.max():.3g} after the shift: lapmod needs < {lap.LARGE:g}")
+    ii = np.searchsorted(t, np.arange(N + 1)).astype(np.int64)
+    total, x, _ = lap.lapmod(N, cc, ii, h.astype(np.int64))
+    if not np.isfinite(total):
+        raise RuntimeError(f"lapmod returned a non-finite cost ({total}): wrong answer")
+    x = np.asarray(x, np.int64)
+    ri = np.arange(p1, dtype=np.int64)
+    ci = x[:p1]
+    real = ci < p2
+    ri, ci = ri[real], ci[real]
+    n_dummy = (p1 - ri.size) + (p2 - ri.size) if inst.constraint != "rows" else p2 - ri.size
+    obj = (total * SCALE - shift * N - M * n_dummy) / SCALE
+    return Outcome(float(obj), int(ri.size), ri, ci, {"n": N})
+
+
+def _lemon_network(inst: Instance) -> tuple[Any, ...]:
+    """Flow network for LEMON: supply k (mode "k"), p1 ("rows"), min(p1, p2) with a zero-cost
+    bypass ("free") or with a bypass of cost 2 n R + 1 per unit (k=None, see _big_m).
+
+    ``pylmcf.Graph`` rejects negative costs: every support arc and the bypass get
+    s = -min(c) added. Each unit of flow takes exactly one of them, so the total grows by
+    s * supply, exactly. Returns tails, heads, capacities, costs, supplies, the bypass cost
+    (before the shift), s, the supply and the index of the first support arc.
+    """
+    p1, p2 = inst.shape
+    if inst.constraint == "free":
+        bypass: int | None = 0
+    elif inst.constraint == "k" and inst.k is None:
+        bypass = _big_m(inst, 2)
+    else:
+        bypass = None
+    t, h, cap, cst, first, snk = _flow_network(inst, bypass)
+    m = inst.nnz
+    shift = max(0, -int(cst[first : first + m].min(initial=0)))
+    if shift:
+        cst[first : first + m] += shift
+        if bypass is not None:
+            cst[first - 1] += shift
+    if inst.constraint == "k" and inst.k is not None:
+        supply = inst.k
+    elif inst.constraint == "rows":
+        supply = p1
+    else:
+        supply = min(p1, p2)
+    sup = np.zeros(snk + 1, np.int64)
+    sup[0], sup[snk] = supply, -supply
+    return t, h, cap, cst, sup, int(bypass or 0), shift, supply, first
+
+
+def _lemon_outcome(
+    inst: Instance, starts, ends, flows, total: int, bypass: int, shift: int, supply: int
+) -> Outcome:
+    p1, p2 = inst.shape
+    starts = np.asarray(starts, np.int64)
+    ends = np.asarray(ends, np.int64)
+    flows = np.asarray(flows, np.int64)
+    snk = p1 + p2 + 1
+    real = (starts >= 1) & (starts <= p1) & (flows > 0) & (ends <= p1 + p2)
+    ri, ci = starts[real] - 1, ends[real] - (p1 + 1)
+    by = (starts == 0) & (ends == snk)
+    obj = int(total) - shift * supply - bypass * int(flows[by].sum())
+    return Outcome(obj / SCALE, int(ri.size), ri, ci)
+
+
+def run_lemon(inst: Instance) -> Outcome:
+    """LEMON network simplex through ``pylmcf.Graph`` (block-search pivots; the graph object
+    keeps its basis for warm restarts)."""
+    import pylmcf
+
+    t, h, cap, cst, sup, bypass, shift, supply, _ = _lemon_network(inst)
+    g = pylmcf.Graph(int(sup.size), t, h)
+    g.set_node_supply(sup)
+    g.set_edge_capacities(cap)
+    g.set_edge_costs(cst)
+    g.solve()
+    return _lemon_outcome(
+        inst, g.edge_starts(), g.edge_ends(), g.result(), g.total_cost(), bypass, shift, supply
+    )
+
+
+def run_lemon_cs(inst: Instance) -> Outcome:
+    """LEMON cost scaling through ``pylmcf.pylmcf_cpp.lmcf_cost_scaling``."""
+    from pylmcf import pylmcf_cpp
+
+    t, h, cap, cst, sup, bypass, shift, supply, _ = _lemon_network(inst)
+    flows = np.asarray(pylmcf_cpp.lmcf_cost_scaling(sup, t, h, cap, cst), np.int64)
+    total = int(np.dot(flows, cst))
+    return _lemon_outcome(inst, t, h, flows, total, bypass, shift, supply)
 
 
 def run_pot_emd(inst: Instance) -> Outcome:
@@ -437,14 +877,14 @@ def _padded_matrix(inst: Instance, forbidden: float) -> np.ndarray:
     return big
 
 
-def _padded_check(N: int, name: str, seconds_at_7000: float, limit_s: float = 120.0) -> None:
+def _padded_check(N: int, name: str, seconds_at_7000: float, limit_s: float) -> None:
     if N * N * 8 > 3e9:
         raise Skip(f"padded matrix {N}x{N} needs {N * N * 8 / 1e9:.1f} GB")
     predicted = seconds_at_7000 * (N / 7000) ** 3
     if predicted > limit_s:
         raise Skip(
             f"padded N={N}: predicted ~{predicted:.0f} s > {limit_s:.0f} s "
-            f"({name} took {seconds_at_7000:.0f} s at N=7000 in PEERS.md, ~N^3)"
+            f"({name}: {seconds_at_7000:.0f} s at N=7000 (anchor), ~N^3)"
         )
 
 
@@ -513,8 +953,6 @@ def run_linprog(inst: Instance, *, time_limit: float = 180.0) -> Outcome:
     p1, p2 = inst.shape
     r, c, v = inst.coo()
     m = r.shape[0]
-    if not inst.is_dense and m > 1_000_000:
-        raise Skip(f"{m} variables: > 150 s in PEERS.md at 4.0M pairs")
     j = np.arange(m)
     ones = np.ones(m)
     A_rows = coo_array((ones, (r, j)), shape=(p1, m)).tocsr()
@@ -543,27 +981,117 @@ def run_linprog(inst: Instance, *, time_limit: float = 180.0) -> Outcome:
     return Outcome(float(res.fun), int(sel.sum()), r[sel], c[sel], {"max_fractional_part": frac})
 
 
-# name -> (adapter, formulation, guard) ; guard(inst) -> timeout seconds for a forked run or None
+def run_lapjvx(inst: Instance) -> Outcome:
+    """lapx's own JV (``lap._lapjvx.lapjvx``), dense square k = n only.
+
+    lapx 0.11.1 and lap 0.5.13 both install the package ``lap``; in this environment lap's
+    ``__init__`` and ``_lapjv`` extension were installed last, so ``lap.lapjv`` and
+    ``lap.lapmod`` are lap 0.5.13's, and lapx's solver is reached through its own
+    extension module ``lap._lapjvx`` (``import lapx`` does not exist).
+    """
+    from lap._lapjvx import lapjvx
+
+    p1, p2 = inst.shape
+    if not (inst.is_dense and inst.constraint == "k" and inst.k == p1 == p2):
+        raise Skip("dense square k = n only")
+    total, ri, ci = lapjvx(inst.dense)
+    ri, ci = np.asarray(ri, np.int64), np.asarray(ci, np.int64)
+    return Outcome(float(total), int(ri.size), ri, ci)
+
+
 @dataclass(frozen=True)
 class Peer:
     name: str
     run: Callable[[Instance], Outcome]
     formulation: str
-    guard: Callable[[Instance], float | None] = lambda inst: None
-    precheck: Callable[[Instance], None] = lambda inst: None
+    guard: Callable[[Instance], float | None] = lambda inst: None  # time-out of a forked run
+    precheck: Callable[[Instance], None] = lambda inst: None  # raises Skip with a reason
+
+
+def _size_tag(inst: Instance) -> str:
+    return f"{inst.family}_{inst.shape[0]:.0e}".replace("e+0", "e")
+
+
+def _no_kmax(inst: Instance, name: str) -> None:
+    if inst.constraint == "k" and inst.k is None:
+        raise Skip(f"{name} has no maximum-cardinality form (see the k = k_max instance)")
+
+
+def _anchor_skip(inst: Instance, name: str, limit_s: float = 60.0) -> None:
+    """Skip the banded/random families where the anchor says the peer takes > limit_s."""
+    if inst.family not in ("banded", "random"):
+        return
+    key = f"{name}_{_size_tag(inst)}"
+    if key in ANCHORS and ANCHORS[key] > limit_s:
+        raise Skip(f"anchor: {name} took {ANCHORS[key]:g} s here ({key}); > {limit_s:g} s")
+    if inst.shape[0] >= 1_000_000 and key not in ANCHORS:
+        small = f"{name}_{inst.family}_1e5"
+        t = ANCHORS.get(small)
+        why = f"{t:g} s at 1e5" if t is not None else "not measured at 1e6"
+        raise Skip(f"not run at 1e6 rows ({why}; time budget)")
+
+
+def _large_guard(inst: Instance) -> float | None:
+    return TIMEOUTS["large_peer"] if inst.nnz >= LARGE_NNZ else None
+
+
+def _ortools_mcf_pre(inst: Instance) -> None:
+    _anchor_skip(inst, "ortools_mcf")
+
+
+def _ortools_lsa_pre(inst: Instance) -> None:
+    _lsa_applicable(inst)
+
+
+def _lemon_pre(inst: Instance) -> None:
+    _anchor_skip(inst, "lemon")
+
+
+def _lemon_cs_pre(inst: Instance) -> None:
+    _anchor_skip(inst, "lemon_cs")
+
+
+def _lapmod_pre(inst: Instance) -> None:
+    if inst.is_dense:
+        raise Skip("sparse solver (dense k = n: lapjv, lapjvx)")
+    _lsa_applicable(inst)
+    _anchor_skip(inst, "lapmod")
+
+
+def _pot_emd_pre(inst: Instance) -> None:
+    _no_kmax(inst, "ot.emd")
+    _anchor_skip(inst, "pot_emd")
+
+
+def _pot_partial_pre(inst: Instance) -> None:
+    if not inst.is_dense or inst.constraint != "k":
+        raise Skip("dense cost and a fixed k only")
+
+
+# Padded dense peers: only where one run is predicted to take <= PADDED_LIMIT_S (time budget).
+PADDED_LIMIT_S = 40.0
 
 
 def _lapjv_pre(inst: Instance) -> None:
+    _no_kmax(inst, "lapjv (padded)")
     if not (inst.is_dense and inst.constraint == "k" and inst.k == inst.shape[0] == inst.shape[1]):
-        _padded_check(padded_size(inst), "lapjv", 24.0, limit_s=120.0)
+        _padded_check(padded_size(inst), "lapjv", ANCHORS["lapjv_padded_7000"], PADDED_LIMIT_S)
 
 
-def _lsa_pre(inst: Instance) -> None:
+def _scipy_lsa_pre(inst: Instance) -> None:
+    _no_kmax(inst, "linear_sum_assignment (padded)")
     if not (inst.is_dense and inst.constraint == "k" and inst.k == min(inst.shape)):
-        _padded_check(padded_size(inst), "scipy linear_sum_assignment", 93.0, limit_s=120.0)
+        _padded_check(
+            padded_size(inst),
+            "scipy linear_sum_assignment",
+            ANCHORS["scipy_lsa_padded_7000"],
+            PADDED_LIMIT_S,
+        )
 
 
 def _big_padded_guard(inst: Instance) -> float | None:
+    if inst.constraint == "k" and inst.k is None:
+        return None
     return TIMEOUTS["padded"] if padded_size(inst) > 5000 else None
 
 
@@ -572,40 +1100,119 @@ def _mwfbm_pre(inst: Instance) -> None:
     full = inst.constraint == "rows" or (inst.constraint == "k" and inst.k == min(p1, p2))
     if not full or p1 > p2:
         raise Skip("full matchings only (every row matched, p1 <= p2)")
+    if inst.family == "stereo" and not (inst.constraint == "rows" and p1 <= 5000):
+        raise Skip("hangs on stereo band supports (scipy #26147): run on stereo5k-rows only")
+    _anchor_skip(inst, "mwfbm", limit_s=100.0)
 
 
-def _ortools_guard(inst: Instance) -> float | None:
-    return TIMEOUTS["ortools_huge"] if inst.nnz > 20_000_000 else None
+def _mwfbm_guard(inst: Instance) -> float | None:
+    if inst.is_dense:
+        return None
+    return TIMEOUTS["mwfbm"] if inst.family == "stereo" else TIMEOUTS["large_peer"]
+
+
+def _linprog_pre(inst: Instance) -> None:
+    _no_kmax(inst, "linprog")
+    if inst.is_dense and inst.shape[0] > 1000:
+        raise Skip(
+            f"anchor: {ANCHORS['linprog_dense3000']:g} s on dense 3000 (k=1800); time budget"
+        )
+    if inst.family in ("banded", "random"):
+        raise Skip("not run on the 1e5-1e6 row families (time budget)")
+    if inst.nnz > 1_000_000:
+        raise Skip(f"{inst.nnz} variables: > {ANCHORS['linprog_4M']:g} s at 4.0 M pairs (anchor)")
+    if inst.family == "stereo" and inst.shape[0] >= 5000:
+        ok = inst.constraint in ("rows", "free") or (inst.k == round(0.6 * (inst.k_max or 0)))
+        if not ok:
+            raise Skip("run on the k0.6, rows and free stereo variants only (time budget)")
 
 
 PEERS: dict[str, Peer] = {
     p.name: p
     for p in [
-        Peer("ortools_mcf", run_ortools_mcf, "min-cost flow, int64 costs x1e6", _ortools_guard),
-        Peer("ortools_lsa", run_ortools_lsa, "linear sum assignment (square, all rows)"),
-        Peer("pot_emd", run_pot_emd, "transport, sparse COO + 1 dummy row/col"),
-        Peer("pot_partial", run_pot_partial, "partial_wasserstein, dense, costs >= 0"),
+        Peer(
+            "ortools_mcf",
+            run_ortools_mcf,
+            "min-cost flow, int64 costs x1e6; k=None: solve_max_flow_with_min_cost",
+            _large_guard,
+            _ortools_mcf_pre,
+        ),
+        Peer(
+            "ortools_lsa",
+            run_ortools_lsa,
+            "linear sum assignment: square perfect direct, else private-dummy reduction",
+            _large_guard,
+            _ortools_lsa_pre,
+        ),
+        Peer(
+            "lemon",
+            run_lemon,
+            "LEMON network simplex (pylmcf.Graph), flow network",
+            _large_guard,
+            _lemon_pre,
+        ),
+        Peer(
+            "lemon_cs",
+            run_lemon_cs,
+            "LEMON cost scaling (pylmcf lmcf_cost_scaling), flow network",
+            _large_guard,
+            _lemon_cs_pre,
+        ),
+        Peer(
+            "lapmod",
+            run_lapmod,
+            "lap.lapmod (sparse JV), same reduction as ortools_lsa, costs shifted >= 0",
+            _large_guard,
+            _lapmod_pre,
+        ),
+        Peer(
+            "pot_emd",
+            run_pot_emd,
+            "transport, sparse COO + 1 dummy row/col",
+            _large_guard,
+            _pot_emd_pre,
+        ),
+        Peer(
+            "pot_partial",
+            run_pot_partial,
+            "partial_wasserstein, dense, costs >= 0",
+            precheck=_pot_partial_pre,
+        ),
         Peer("lapjv", run_lapjv, "dense padded to p1+p2-k", _big_padded_guard, _lapjv_pre),
+        Peer("lapjvx", run_lapjvx, "lapx lapjvx, dense k = n"),
         Peer(
             "scipy_lsa",
             run_scipy_lsa,
             "dense padded to p1+p2-k, inf = forbidden",
             _big_padded_guard,
-            _lsa_pre,
+            _scipy_lsa_pre,
         ),
         Peer(
             "scipy_mwfbm",
             run_scipy_mwfbm,
             "sparse full matching, weights shifted > 0",
             # Hopcroft-Karp can hang on band supports (scipy #26147): time-out there.
-            lambda inst: None if inst.is_dense else TIMEOUTS["mwfbm_band"],
+            _mwfbm_guard,
             _mwfbm_pre,
         ),
-        Peer("linprog_highs_ds", run_linprog, "explicit LP, HiGHS dual simplex"),
+        Peer(
+            "linprog_highs_ds",
+            run_linprog,
+            "explicit LP, HiGHS dual simplex",
+            precheck=_linprog_pre,
+        ),
     ]
 }
-# Reference when globalmatch is not available (stub mode): the first that succeeds.
-REFERENCE_ORDER = ("scipy_lsa", "ortools_mcf", "pot_emd", "lapjv", "linprog_highs_ds")
+# Reference when globalmatch did not answer: the first peer that succeeds.
+REFERENCE_ORDER = (
+    "ortools_mcf",
+    "ortools_lsa",
+    "lemon",
+    "scipy_lsa",
+    "pot_emd",
+    "lapjv",
+    "linprog_highs_ds",
+)
 
 
 # --------------------------------------------------------------------------------------
@@ -614,7 +1221,7 @@ REFERENCE_ORDER = ("scipy_lsa", "ortools_mcf", "pot_emd", "lapjv", "linprog_high
 
 
 def time_runs(fn: Callable[[], Outcome], repeats: int) -> tuple[Outcome, dict[str, Any]]:
-    """Warm-up, then `repeats` timed runs (fewer, stated, when a run takes > LONG_RUN_S)."""
+    """Warm-up, then `repeats` timed runs (fewer, stated, when a run takes > MEDIUM_RUN_S)."""
     gc.collect()
     t0 = time.perf_counter()
     out = fn()
@@ -624,6 +1231,8 @@ def time_runs(fn: Callable[[], Outcome], repeats: int) -> tuple[Outcome, dict[st
     if warm_included:
         samples.append(warm)
         n_more = max(0, min(repeats, int(LONG_RUN_BUDGET_S // warm) - 1))
+    elif warm > MEDIUM_RUN_S:
+        n_more = min(repeats, max(3, int(MEDIUM_RUN_BUDGET_S // warm)))
     else:
         n_more = repeats
     for _ in range(n_more):
@@ -722,6 +1331,7 @@ def base_record(inst: Instance, solver: str, formulation: str) -> dict[str, Any]
         "nnz": inst.nnz,
         "constraint": inst.constraint,
         "k": inst.k,
+        "k_max": inst.k_max,
         "solver": solver,
         "formulation": formulation,
     }
@@ -734,7 +1344,7 @@ def env_info() -> dict[str, Any]:
         "cpus": os.cpu_count(),
         "numpy": np.__version__,
     }
-    for mod in ("scipy", "ortools", "ot", "lap", "globalmatch"):
+    for mod in ("scipy", "ortools", "ot", "lap", "pylmcf", "highspy", "globalmatch"):
         try:
             info[mod] = getattr(__import__(mod), "__version__", "?")
         except Exception:
@@ -782,149 +1392,381 @@ def solve_record(
         rec["pairs_valid"] = check["valid"]
         rec["problems"] = check["problems"]
         rec["objective_scaled"] = check.get("objective_scaled")
-        rec["info"] = {k: v for k, v in out.info.items() if k != "curve"}
+        rec["info"] = {k: v for k, v in out.info.items() if k != "curve" and k[0] != "_"}
     return rec, out
 
 
-def run_same_k_curve(
-    inst: Instance, single: dict[str, Any], repeats: int
-) -> tuple[dict[str, Any], Outcome | None]:
-    """globalmatch with the cost curve 0..k at the instance's k vs the single solve."""
-    rec = base_record(inst, "globalmatch/curve", "curve=True: optimum for every t <= k")
+# --------------------------------------------------------------------------------------
+# globalmatch in a fresh subprocess (time-outs, memory) and the extra measurements
+# --------------------------------------------------------------------------------------
+
+
+def _vm_status(field_name: str) -> int | None:
     try:
-        out, timing = time_runs(lambda: run_globalmatch(inst, curve=True), repeats)
-    except Exception as e:
-        rec.update(status="error", reason=f"{type(e).__name__}: {e}")
-        return rec, None
-    rec.update(timing)
-    rec["status"] = "ok"
-    rec["ratio_to_single_solve"] = timing["median_s"] / single["median_s"]
-    curve = np.asarray(out.info["curve"])
-    d = np.diff(curve)
-    rec["objective_ok"] = bool(
-        round(out.objective * SCALE) == single["objective_scaled"]
-        and abs(curve[-1] - out.objective) * SCALE <= 0.5
-        and (np.all(np.diff(d) >= -1e-6) if d.size > 1 else True)
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(field_name + ":"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def measure_memory(inst: Instance, extra: dict[str, Any] | None = None) -> tuple[Outcome, dict]:
+    """One solve; RSS high-water of the solve over the RSS after building the cost.
+
+    VmHWM is reset to the current RSS through /proc/self/clear_refs (Linux >= 4.0).
+    ``resource.getrusage(...).ru_maxrss`` is not used: on Linux it survives ``exec``, so a
+    child of the large benchmark process would start with its parent's high-water mark.
+    """
+    import resource
+
+    import globalmatch as gm
+
+    cost = gm_cost(inst)
+    rss0, hwm0 = _vm_status("VmRSS"), _vm_status("VmHWM")
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        reset = True
+    except OSError:
+        reset = False
+    t = time.perf_counter()
+    res = gm.solve_assignment(cost, **gm_call_kwargs(inst), **(extra or {}))
+    t = time.perf_counter() - t
+    hwm = _vm_status("VmHWM") or 0
+    base = rss0 if reset else max(rss0 or 0, hwm0 or 0)
+    mem = {
+        "baseline_rss_bytes": rss0,
+        "highwater_reset": reset,
+        "peak_rss_bytes": hwm,
+        "solve_extra_bytes": hwm - (base or 0),
+        "ru_maxrss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+    }
+    out = Outcome(
+        float(res.cost),
+        int(res.k),
+        np.asarray(res.row_ind),
+        np.asarray(res.col_ind),
+        {"nit": int(res.nit), "status": res.status},
     )
-    return rec, out
+    timing = {"median_s": t, "min_s": t, "max_s": t, "n_runs": 1, "warmup_s": t}
+    timing["warmup_included"] = True
+    return out, {**timing, "memory": mem}
 
 
-def run_curve(inst: Instance, single: dict[str, Any], single_out: Outcome, repeats: int) -> dict:
-    """globalmatch with k=None (the full cost curve up to the maximum cardinality) vs one k."""
-    rec = base_record(inst, "globalmatch/k=max", "k=None: curve to the maximum, one run")
-    try:
-        out, timing = time_runs(lambda: run_globalmatch(inst, k=None), repeats)
-    except Exception as e:
-        rec.update(status="error", reason=f"{type(e).__name__}: {e}")
-        return rec
-    rec.update(timing)
-    rec["status"] = "ok"
-    rec["k_max"] = out.n_pairs
-    rec["ratio_to_single_solve"] = timing["median_s"] / single["median_s"]
-    curve = np.asarray(out.info["curve"])
-    rec["curve_len"] = int(curve.shape[0])
-    # Quality: curve[t] against independent OR-tools solves at a few t; the single solve's
-    # curve must be the prefix of the full one; convexity.
-    k_max = out.n_pairs
-    ts = sorted({0, 1, inst.k // 4, inst.k // 2, inst.k, (inst.k + k_max) // 2, k_max})
-    checks = []
-    for t in ts:
+WARM_FRACTION = 0.01  # share of the support costs that change
+WARM_AMPLITUDE = 0.05  # relative change, uniform in [-5 %, +5 %]
+WARM_SEED = 1
+
+
+def perturbed_values(values: np.ndarray, seed: int = WARM_SEED) -> np.ndarray:
+    """1 % of the costs changed by a uniform factor in [-5 %, +5 %], kept integer / 1e6."""
+    rng = np.random.default_rng(seed)
+    idx = rng.choice(values.size, size=max(1, round(WARM_FRACTION * values.size)), replace=False)
+    out = values.copy()
+    factor = 1.0 + rng.uniform(-WARM_AMPLITUDE, WARM_AMPLITUDE, size=idx.size)
+    out[idx] = np.rint(values[idx] * factor * SCALE) / SCALE
+    return out
+
+
+def _with_values(inst: Instance, values: np.ndarray) -> Instance:
+    return Instance(
+        inst.name,
+        inst.family,
+        inst.constraint,
+        inst.k,
+        inst.shape,
+        inst.k_max,
+        rows=inst.rows,
+        cols=inst.cols,
+        values=values,
+        _key=inst._key,
+    )
+
+
+def measure_warm(inst: Instance, repeats: int) -> dict[str, Any]:
+    """globalmatch cold vs warm_start on the perturbed costs, same k (one process)."""
+    pert = perturbed_values(inst.values)
+    pinst = _with_values(inst, pert)
+    prev = run_globalmatch(inst).info["_result"]  # the original costs, untimed
+    cold, cold_t = time_runs(lambda: run_globalmatch(inst, values=pert), repeats)
+    warm, warm_t = time_runs(
+        lambda: run_globalmatch(inst, {"warm_start": prev}, values=pert), repeats
+    )
+    cc, cw = check_outcome(pinst, cold), check_outcome(pinst, warm)
+    return {
+        **warm_t,
+        "cold_median_s": cold_t["median_s"],
+        "cold_min_s": cold_t["min_s"],
+        "cold_max_s": cold_t["max_s"],
+        "cold_n_runs": cold_t["n_runs"],
+        "speedup": cold_t["median_s"] / warm_t["median_s"],
+        "objective": warm.objective,
+        "n_pairs": warm.n_pairs,
+        "objective_scaled": cw.get("objective_scaled"),
+        "cold_objective_scaled": cc.get("objective_scaled"),
+        "pairs_valid": bool(cc["valid"] and cw["valid"]),
+        "problems": cc["problems"] + cw["problems"],
+        "objective_ok": bool(
+            cc["valid"] and cw["valid"] and cc["objective_scaled"] == cw["objective_scaled"]
+        ),
+        "changed_costs": int(np.count_nonzero(pert != inst.values)),
+    }
+
+
+def lemon_warm(inst: Instance, repeats: int) -> Outcome:
+    """LEMON network simplex: cold (build + solve) vs a warm restart of the solved graph
+    after ``set_edge_costs`` with the perturbed costs (same supply)."""
+    import pylmcf
+
+    pert = perturbed_values(inst.values)
+    t, h, cap, cst, sup, bypass, shift, supply, first = _lemon_network(inst)
+    cst2 = cst.copy()
+    cst2[first : first + inst.nnz] = _scaled_int64(pert) + shift
+    if cst2[first : first + inst.nnz].min(initial=0) < 0:
+        raise RuntimeError("perturbed costs below the shift (not expected at +-5 %)")
+
+    def build(costs: np.ndarray) -> Any:
+        g = pylmcf.Graph(int(sup.size), t, h)
+        g.set_node_supply(sup)
+        g.set_edge_capacities(cap)
+        g.set_edge_costs(costs)
+        return g
+
+    cold_s = []
+    for _ in range(repeats):
         t0 = time.perf_counter()
-        ref = run_ortools_mcf(inst, k=t).objective if t > 0 else 0.0
-        checks.append(
-            {
-                "t": t,
-                "curve": float(curve[t]),
-                "ortools": ref,
-                "ortools_s": time.perf_counter() - t0,
-                "ok": bool(abs(curve[t] - ref) * SCALE <= 0.5),
-            }
-        )
-    single_curve = np.asarray(single_out.info["curve"])  # the same-k curve run
-    prefix_ok = bool(np.allclose(single_curve, curve[: single_curve.shape[0]], atol=1e-6))
-    d = np.diff(curve)
-    convex_ok = bool(np.all(np.diff(d) >= -1e-6)) if d.size > 1 else True
-    rec["curve_checks"] = checks
-    rec["prefix_of_single_ok"] = prefix_ok
-    rec["convex_ok"] = convex_ok
-    rec["objective_ok"] = all(c["ok"] for c in checks) and prefix_ok and convex_ok
-    return rec
+        gc_ = build(cst2)
+        gc_.solve()
+        cold_s.append(time.perf_counter() - t0)
+    cold_total = gc_.total_cost()
+    del gc_
+    g = build(cst)
+    g.solve()
+    warm_s = []
+    for _ in range(repeats):
+        g.set_edge_costs(cst)
+        g.solve()  # back to the original optimum (untimed)
+        t0 = time.perf_counter()
+        g.set_edge_costs(cst2)
+        g.solve()
+        warm_s.append(time.perf_counter() - t0)
+    out = _lemon_outcome(
+        inst, g.edge_starts(), g.edge_ends(), g.result(), g.total_cost(), bypass, shift, supply
+    )
+    out.info.update(
+        cold_s=cold_s,
+        warm_s=warm_s,
+        cold_total=cold_total,
+        warm_total=g.total_cost(),
+        warm_start_count=g.warm_start_count(),
+    )
+    return out
 
 
-MEMORY_CHILD = r"""
-import json, resource, sys, time
-import numpy as np
-d = sys.argv[1]
-meta = json.load(open(d + "/meta.json"))
-rows = np.load(d + "/rows.npy"); cols = np.load(d + "/cols.npy"); values = np.load(d + "/values.npy")
-import globalmatch as gm
-
-def status(field):
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith(field + ":"):
-                return int(line.split()[1]) * 1024
-
-cost = gm.SparseCost(tuple(meta["shape"]), rows, cols, values)
-rss0, hwm0 = status("VmRSS"), status("VmHWM")
-try:  # reset the high-water mark to the current RSS (Linux >= 4.0)
-    with open("/proc/self/clear_refs", "w") as f:
-        f.write("5")
-    reset = True
-except OSError:
-    reset = False
-hwm_reset = status("VmHWM")
-t = time.perf_counter()
-res = gm.solve_assignment(cost, k=meta["k"])
-t = time.perf_counter() - t
-print(json.dumps({"rss_before": rss0, "hwm_before": hwm0, "hwm_reset": reset,
-                  "hwm_after_reset": hwm_reset, "hwm_after": status("VmHWM"),
-                  "ru_maxrss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-                  "solve_s": t, "cost": float(res.cost), "k": int(res.k)}))
-"""
-
-
-def run_memory(inst: Instance, timeout: float) -> dict[str, Any]:
-    """RSS high-water of one globalmatch solve in a fresh subprocess, minus the baseline."""
-    rec = base_record(inst, "globalmatch/memory", "RSS high-water of one solve, fresh process")
-    rec["input_bytes"] = inst.input_bytes
-    with tempfile.TemporaryDirectory(prefix="gm_bench_mem_") as d:
+def _save_instance(inst: Instance, d: str) -> None:
+    if inst.is_dense:
+        np.save(f"{d}/dense.npy", inst.dense)
+    else:
         np.save(f"{d}/rows.npy", inst.rows)
         np.save(f"{d}/cols.npy", inst.cols)
         np.save(f"{d}/values.npy", inst.values)
-        Path(f"{d}/meta.json").write_text(json.dumps({"shape": list(inst.shape), "k": inst.k}))
-        try:
-            proc = subprocess.run(
-                [sys.executable, "-c", MEMORY_CHILD, d],
-                capture_output=True,
-                text=True,
-                timeout=timeout,
+    meta = {
+        "name": inst.name,
+        "family": inst.family,
+        "constraint": inst.constraint,
+        "k": inst.k,
+        "shape": list(inst.shape),
+        "k_max": inst.k_max,
+    }
+    Path(f"{d}/instance.json").write_text(json.dumps(meta))
+
+
+def _load_instance(d: str) -> Instance:
+    meta = json.loads(Path(f"{d}/instance.json").read_text())
+    inst = Instance(
+        meta["name"],
+        meta["family"],
+        meta["constraint"],
+        meta["k"],
+        tuple(meta["shape"]),
+        meta["k_max"],
+    )
+    if Path(f"{d}/dense.npy").exists():
+        inst.dense = np.load(f"{d}/dense.npy")
+    else:
+        inst.rows = np.load(f"{d}/rows.npy")
+        inst.cols = np.load(f"{d}/cols.npy")
+        inst.values = np.load(f"{d}/values.npy")
+    return inst
+
+
+def child_main(d: str, task_file: str) -> int:
+    """``--child DIR TASK``: run one globalmatch task on the saved instance, write results."""
+    task = json.loads(Path(task_file).read_text())
+    inst = _load_instance(d)
+    extra = task.get("extra") or {}
+    out_dir = Path(task["out"])
+    if task["kind"] == "warm":
+        rec = measure_warm(inst, task["repeats"])
+        (out_dir / "result.json").write_text(json.dumps(rec, default=_json_default))
+        return 0
+    if task["kind"] == "memory":
+        out, timing = measure_memory(inst, extra)
+    else:
+        out, timing = time_runs(lambda: run_globalmatch(inst, extra), task["repeats"])
+    np.save(out_dir / "row_ind.npy", np.asarray(out.row_ind, np.int64))
+    np.save(out_dir / "col_ind.npy", np.asarray(out.col_ind, np.int64))
+    if out.info.get("curve") is not None:
+        np.save(out_dir / "curve.npy", np.asarray(out.info["curve"]))
+    info = {k: v for k, v in out.info.items() if k != "curve" and k[0] != "_"}
+    res = {"objective": out.objective, "n_pairs": out.n_pairs, "info": info, "timing": timing}
+    (out_dir / "result.json").write_text(json.dumps(res, default=_json_default))
+    return 0
+
+
+class GmProcess:
+    """globalmatch tasks in a fresh Python process on the instance saved once to a temp dir."""
+
+    def __init__(self, inst: Instance) -> None:
+        self.inst = inst
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+
+    def _dir(self) -> str:
+        if self._tmp is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="gm_bench_")
+            _save_instance(self.inst, self._tmp.name)
+        return self._tmp.name
+
+    def close(self) -> None:
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    def run(
+        self, kind: str, extra: dict[str, Any] | None, repeats: int, timeout: float
+    ) -> tuple[str, Any, Any]:
+        """("ok", Outcome or dict, timing) | ("timeout"|"error", reason, None)."""
+        d = self._dir()
+        with tempfile.TemporaryDirectory(prefix="gm_task_", dir=d) as out_dir:
+            task = {"kind": kind, "extra": extra, "repeats": repeats, "out": out_dir}
+            task_file = f"{out_dir}/task.json"
+            Path(task_file).write_text(json.dumps(task))
+            cmd = [sys.executable, str(Path(__file__).resolve()), "--child", d, task_file]
+            try:
+                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+            except subprocess.TimeoutExpired:
+                return "timeout", f"no answer within {timeout:.0f} s (time-out, killed)", None
+            if proc.returncode != 0:
+                lines = proc.stderr.strip().splitlines()
+                return "error", f"child exit {proc.returncode}: {' | '.join(lines[-2:])}", None
+            res = json.loads((Path(out_dir) / "result.json").read_text())
+            if kind == "warm":
+                return "ok", res, None
+            info = res["info"]
+            curve_file = Path(out_dir) / "curve.npy"
+            info["curve"] = np.load(curve_file) if curve_file.exists() else None
+            out = Outcome(
+                res["objective"],
+                res["n_pairs"],
+                np.load(Path(out_dir) / "row_ind.npy"),
+                np.load(Path(out_dir) / "col_ind.npy"),
+                info,
             )
-        except subprocess.TimeoutExpired:
-            rec.update(status="timeout", reason=f"no answer within {timeout:.0f} s")
-            return rec
-    if proc.returncode != 0:
-        rec.update(status="error", reason=proc.stderr.strip().splitlines()[-1:])
+            return "ok", out, res["timing"]
+
+
+def gm_record(
+    inst: Instance,
+    solver: str,
+    formulation: str,
+    runner: GmProcess | None,
+    kind: str,
+    extra: dict[str, Any] | None,
+    repeats: int,
+    timeout: float,
+) -> tuple[dict[str, Any], Outcome | None]:
+    """A globalmatch task in process (runner None) or in a subprocess, as a checked record."""
+    rec = base_record(inst, solver, formulation)
+    out = None
+    try:
+        if runner is None:
+            rec["process"] = "main"
+            if kind == "memory":
+                out, timing = measure_memory(inst, extra)
+            else:
+                out, timing = time_runs(lambda: run_globalmatch(inst, extra), repeats)
+            status = "ok"
+        else:
+            rec["process"] = f"subprocess, time-out {timeout:.0f} s"
+            status, payload, timing = runner.run(kind, extra, repeats, timeout)
+            if status == "ok":
+                out = payload
+            else:
+                rec["reason"] = payload
+    except Exception as e:
+        status, rec["reason"] = "error", f"{type(e).__name__}: {e}"
+        rec["traceback"] = traceback.format_exc(limit=3)
+    rec["status"] = status
+    if out is not None:
+        mem = timing.pop("memory", None)
+        rec.update(timing)
+        if mem is not None:
+            rec.update(mem, input_bytes=inst.input_bytes)
+            rec["extra_over_input"] = mem["solve_extra_bytes"] / inst.input_bytes
+        rec["objective"] = out.objective
+        rec["n_pairs"] = out.n_pairs
+        check = check_outcome(inst, out)
+        rec["pairs_valid"] = check["valid"]
+        rec["problems"] = check["problems"]
+        rec["objective_scaled"] = check.get("objective_scaled")
+        rec["info"] = {k: v for k, v in out.info.items() if k != "curve" and k[0] != "_"}
+    return rec, out
+
+
+def check_curve(
+    inst: Instance, rec: dict[str, Any], out: Outcome, main: dict[str, Any]
+) -> dict[str, Any]:
+    """The curve=True run against the main call and against independent OR-tools solves."""
+    rec["ratio_to_single_solve"] = rec["median_s"] / main["median_s"]
+    curve = out.info.get("curve")
+    if curve is None:
+        rec.update(objective_ok=False, reason="curve=True returned no curve")
         return rec
-    m = json.loads(proc.stdout.strip().splitlines()[-1])
-    # VmHWM, not getrusage's ru_maxrss: on Linux ru_maxrss survives exec, so a child of a big
-    # process starts with its parent's high-water mark and would hide the solve's peak.
-    base = m["rss_before"] if m["hwm_reset"] else max(m["rss_before"], m["hwm_before"])
-    delta = m["hwm_after"] - base
-    rec.update(
-        status="ok",
-        baseline_rss_bytes=m["rss_before"],
-        highwater_reset=m["hwm_reset"],
-        peak_rss_bytes=m["hwm_after"],
-        solve_extra_bytes=delta,
-        extra_over_input=delta / inst.input_bytes,
-        ru_maxrss_bytes=m["ru_maxrss"],
-        median_s=m["solve_s"],
-        n_runs=1,
-        objective=m["cost"],
-        n_pairs=m["k"],
+    curve = np.asarray(curve, dtype=np.float64)
+    rec["curve_len"] = int(curve.size)
+    same = rec.get("objective_scaled") == main.get("objective_scaled")
+    last_ok = bool(abs(curve[-1] - out.objective) * SCALE <= 0.5)
+    d = np.diff(curve)
+    convex_ok = bool(np.all(np.diff(d) >= -1e-6)) if d.size > 1 else True
+    checks = []
+    if inst.constraint == "k":
+        K = curve.size - 1
+        for t in sorted({0, 1, K // 4, K // 2, (3 * K) // 4, K}):
+            t0 = time.perf_counter()
+            ref = run_ortools_mcf(inst, k=t).objective if t > 0 else 0.0
+            checks.append(
+                {
+                    "t": t,
+                    "curve": float(curve[t]),
+                    "ortools": ref,
+                    "ortools_s": time.perf_counter() - t0,
+                    "ok": bool(abs(curve[t] - ref) * SCALE <= 0.5),
+                }
+            )
+    rec["curve_checks"] = checks
+    rec["same_objective_as_main"] = bool(same)
+    rec["last_point_ok"] = last_ok
+    rec["convex_ok"] = convex_ok
+    rec["objective_ok"] = bool(
+        same and last_ok and convex_ok and rec.get("pairs_valid") and all(c["ok"] for c in checks)
     )
     return rec
+
+
+def _gm_runner_needed(inst: Instance) -> bool:
+    return inst.nnz >= LARGE_NNZ
 
 
 def run_instance(
@@ -938,37 +1780,74 @@ def run_instance(
     t_build = time.perf_counter() - t_build
     print(
         f"\n== {inst.name}: shape {inst.shape}, nnz {inst.nnz:,}, constraint {inst.constraint}, "
-        f"k {inst.k} (built in {t_build:.1f} s)",
+        f"k {inst.k_label()} (built in {t_build:.1f} s)",
         flush=True,
     )
     have_gm = globalmatch_available()
     records: list[dict[str, Any]] = []
+    runner = GmProcess(inst) if (spec.memory or _gm_runner_needed(inst)) else None
+    try:
+        _run_instance(spec, inst, repeats, solver_filter, records, have_gm, runner)
+    finally:
+        if runner is not None:
+            runner.close()
+    for r in records:
+        r["build_s"] = t_build
+        emit(r)
+    inst.release()
 
-    # globalmatch first (it is the reference); memory child before the in-process runs so that
-    # a pathologically slow solve is caught by the child's time-out.
+
+def _run_instance(
+    spec: InstanceSpec,
+    inst: Instance,
+    repeats: int,
+    solver_filter: Callable[[str], bool],
+    records: list[dict[str, Any]],
+    have_gm: bool,
+    runner: GmProcess | None,
+) -> None:
+    call = gm_call_text(inst)
+    if inst.constraint == "rows" and inst.k_max is not None and inst.k_max < inst.shape[0]:
+        for name in ("globalmatch", *PEERS):
+            rec = base_record(
+                inst, name, call if name == "globalmatch" else PEERS[name].formulation
+            )
+            rec.update(status="skipped", reason=f"infeasible: k_max {inst.k_max} < rows")
+            records.append(rec)
+        _progress(records[0])
+        return
+
+    # globalmatch first (it is the reference); the memory child before the in-process runs
+    # so that a pathologically slow solve is caught by the child's time-out.
     gm_rec: dict[str, Any] | None = None
     gm_out: Outcome | None = None
+    big = runner if _gm_runner_needed(inst) else None
     if spec.memory and have_gm and not inst.is_dense:
-        mem = run_memory(inst, timeout=TIMEOUTS["memory_child"])
-        print(f"  globalmatch/memory: {mem.get('status')} {mem.get('reason', '')}", flush=True)
+        mem, mem_out = gm_record(
+            inst,
+            "globalmatch/memory",
+            f"{call}: RSS high-water of one solve, fresh process",
+            runner,
+            "memory",
+            None,
+            1,
+            TIMEOUTS["memory_child"],
+        )
+        _progress(mem)
         records.append(mem)
         if mem["status"] != "ok":
-            gm_rec = base_record(inst, "globalmatch", "solve_assignment")
+            gm_rec = base_record(inst, "globalmatch", call)
             gm_rec.update(status="skipped", reason=f"memory child: {mem.get('reason')}")
+        elif spec.memory_only:
+            gm_rec = {**mem, "solver": "globalmatch", "formulation": f"{call} (the memory run)"}
+            gm_out = mem_out
     if gm_rec is None:
         if have_gm:
-            gm_rec, gm_out = solve_record(
-                inst,
-                "globalmatch",
-                "solve_assignment (SSP, Rust), curve=False",
-                lambda: run_globalmatch(inst, curve=False),
-                repeats,
-                None,
+            gm_rec, gm_out = gm_record(
+                inst, "globalmatch", call, big, "solve", None, repeats, TIMEOUTS["globalmatch"]
             )
-            if gm_out is not None:
-                gm_rec["info"]["nit"] = gm_out.info.get("nit")
         else:
-            gm_rec = base_record(inst, "globalmatch", "solve_assignment")
+            gm_rec = base_record(inst, "globalmatch", call)
             gm_rec.update(status="unavailable", reason="import globalmatch failed (not built)")
     records.insert(0, gm_rec)
     _progress(gm_rec)
@@ -983,14 +1862,17 @@ def run_instance(
             rec.update(status="skipped", reason="not in this instance's solver list (size)")
             records.append(rec)
             continue
+        try:
+            peer.precheck(inst)
+            timeout = peer.guard(inst)
+        except Skip as e:
+            rec = base_record(inst, name, peer.formulation)
+            rec.update(status="skipped", reason=str(e))
+            records.append(rec)
+            _progress(rec)
+            continue
         rec, _ = solve_record(
-            inst,
-            name,
-            peer.formulation,
-            (lambda p=peer: p.run(inst)),
-            repeats,
-            peer.guard(inst),
-            peer.precheck,
+            inst, name, peer.formulation, (lambda p=peer: p.run(inst)), repeats, timeout
         )
         records.append(rec)
         _progress(rec)
@@ -1007,7 +1889,7 @@ def run_instance(
                 break
     gm_time = gm_rec.get("median_s") if gm_rec.get("status") == "ok" else None
     for r in records:
-        if r["solver"].startswith("globalmatch/"):
+        if r["solver"].startswith("globalmatch"):
             continue
         r["reference"] = ref_name
         if r.get("status") == "ok":
@@ -1017,18 +1899,105 @@ def run_instance(
                 r["objective_diff"] = (r["objective_scaled"] - ref_val) / SCALE
             if gm_time:
                 r["ratio_to_globalmatch"] = r["median_s"] / gm_time
-    if gm_out is not None:
-        same_k, same_k_out = run_same_k_curve(inst, gm_rec, repeats)
-        _progress(same_k)
-        records.append(same_k)
-        if spec.curve and same_k_out is not None and inst.constraint == "k":
-            curve = run_curve(inst, gm_rec, same_k_out, repeats)
-            _progress(curve)
-            records.append(curve)
-    for r in records:
-        r["build_s"] = t_build
-        emit(r)
-    inst.release()
+    if gm_rec.get("status") == "ok" and ref_name not in (None, "globalmatch"):
+        gm_rec["reference"] = ref_name
+    elif gm_rec.get("status") == "ok":
+        # globalmatch is the reference: it must agree with every peer that answered.
+        peers_ok = [r for r in records if r.get("status") == "ok" and "objective_ok" in r]
+        gm_rec["peers_agree"] = all(r["objective_ok"] for r in peers_ok) if peers_ok else None
+
+    if gm_out is not None and have_gm:
+        want_curve = spec.curve and (inst.constraint == "k" or inst.nnz < LARGE_NNZ)
+        if want_curve and solver_filter("globalmatch/curve"):
+            crec, cout = gm_record(
+                inst,
+                "globalmatch/curve",
+                gm_call_text(inst, {"curve": True}),
+                big,
+                "solve",
+                {"curve": True},
+                repeats,
+                TIMEOUTS["gm_curve"],
+            )
+            if cout is not None:
+                check_curve(inst, crec, cout, gm_rec)
+            _progress(crec)
+            records.append(crec)
+        if spec.warm and solver_filter("globalmatch/warm"):
+            records.extend(run_warm(inst, big, repeats, gm_time))
+
+
+def run_warm(
+    inst: Instance, runner: GmProcess | None, repeats: int, gm_time: float | None
+) -> list[dict[str, Any]]:
+    """globalmatch/warm (warm_start after a 1 % perturbation) and LEMON's warm restart."""
+    out: list[dict[str, Any]] = []
+    form = (
+        f"{gm_call_text(inst, {'warm_start': 'previous'})} after changing "
+        f"{WARM_FRACTION:.0%} of the costs by up to +-{WARM_AMPLITUDE:.0%} (seed {WARM_SEED})"
+    )
+    rec = base_record(inst, "globalmatch/warm", form)
+    if not has_warm_start():
+        rec.update(status="skipped", reason="solve_assignment has no warm_start parameter yet")
+    else:
+        try:
+            if runner is None:
+                payload, status = measure_warm(inst, repeats), "ok"
+            else:
+                status, payload, _ = runner.run("warm", None, repeats, 3 * TIMEOUTS["globalmatch"])
+            if status == "ok":
+                rec.update(payload, status="ok")
+            else:
+                rec.update(status=status, reason=payload)
+        except Exception as e:
+            rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+    out.append(rec)
+    _progress(rec)
+
+    lrec = base_record(inst, "lemon/warm", "pylmcf.Graph: set_edge_costs(perturbed) + solve()")
+    timeout = _large_guard(inst)
+    n = max(3, repeats)
+    if timeout is None:
+        try:
+            lo = lemon_warm(inst, n)
+            status, payload = "ok", lo
+        except Exception as e:
+            status, payload = "error", f"{type(e).__name__}: {e}"
+    else:
+        status, payload, _ = run_forked(lambda: lemon_warm(inst, n), 0, timeout)
+    if status == "ok":
+        info = payload.info
+        pinst = _with_values(inst, perturbed_values(inst.values))
+        chk = check_outcome(pinst, payload)
+        warm_med = float(np.median(info["warm_s"]))
+        cold_med = float(np.median(info["cold_s"]))
+        lrec.update(
+            status="ok",
+            median_s=warm_med,
+            min_s=float(np.min(info["warm_s"])),
+            max_s=float(np.max(info["warm_s"])),
+            n_runs=len(info["warm_s"]),
+            cold_median_s=cold_med,
+            speedup=cold_med / warm_med,
+            objective=payload.objective,
+            n_pairs=payload.n_pairs,
+            objective_scaled=chk.get("objective_scaled"),
+            pairs_valid=chk["valid"],
+            problems=chk["problems"],
+            warm_start_count=info["warm_start_count"],
+            objective_ok=bool(
+                chk["valid"]
+                and info["cold_total"] == info["warm_total"]
+                and (rec.get("objective_scaled") in (None, chk.get("objective_scaled")))
+            ),
+        )
+        if rec.get("status") == "ok":
+            lrec["ratio_to_globalmatch"] = warm_med / rec["median_s"]
+    else:
+        lrec.update(status=status, reason=payload)
+    out.append(lrec)
+    _progress(lrec)
+    return out
 
 
 def _progress(rec: dict[str, Any]) -> None:
@@ -1053,67 +2022,109 @@ def _fmt_s(x: float | None) -> str:
     return f"{x:.4f}" if x < 1 else f"{x:.3g}" if x < 100 else f"{x:.0f}"
 
 
+def _note(r: dict[str, Any]) -> tuple[str, str]:
+    """(objective ok, note) of a successful record."""
+    s = r["solver"]
+    if s == "globalmatch":
+        ok = "yes" if r.get("pairs_valid") else "**NO: " + "; ".join(r["problems"]) + "**"
+        note = f"nit {r.get('info', {}).get('nit')}; {r['n_pairs']} pairs"
+        if r.get("reference") not in (None, "globalmatch"):
+            note += f"; ref {r['reference']}"
+        if "solve_extra_bytes" in r:
+            note += f"; extra RSS {r['extra_over_input']:.2f}x input"
+        return ok, note
+    if s == "globalmatch/curve":
+        ok = "yes" if r.get("objective_ok") else "**NO**"
+        ts = [c["t"] for c in r.get("curve_checks", [])]
+        note = f"{r['ratio_to_single_solve']:.2f}x the main call"
+        note += f"; curve checked at t={ts}" if ts else "; last point and convexity checked"
+        return ok, note
+    if s in ("globalmatch/warm", "lemon/warm"):
+        ok = "yes" if r.get("objective_ok") else "**NO**"
+        return ok, (
+            f"cold {_fmt_s(r['cold_median_s'])} s, warm/cold speed-up {r['speedup']:.1f}x; "
+            "same objective as cold"
+        )
+    if s == "globalmatch/memory":
+        ok = "yes" if r.get("pairs_valid") else "**NO: " + "; ".join(r["problems"]) + "**"
+        return ok, (
+            f"extra RSS {r['solve_extra_bytes'] / 1e9:.2f} GB = "
+            f"{r['extra_over_input']:.2f}x input ({r['input_bytes'] / 1e9:.2f} GB), one run"
+        )
+    if r.get("objective_ok"):
+        ok = "yes"
+    else:
+        why = list(r.get("problems", []))
+        if r.get("objective_diff"):
+            why.append(f"diff {r['objective_diff']:+.6f} vs {r.get('reference')}")
+        ok = "**NO: " + "; ".join(why) + "**"
+    note = ""
+    if r.get("reference") not in (None, "globalmatch"):
+        note = f"ref {r['reference']}"
+    frac = r.get("info", {}).get("max_fractional_part")
+    if frac:
+        note += f" frac {frac:.2g}"
+    form = r.get("info", {}).get("form")
+    if form:
+        note += f" {form}"
+    return ok, note.strip()
+
+
 def markdown_table(records: list[dict[str, Any]]) -> str:
     lines = [
-        "| instance | solver | median s | min-max s | runs | ratio to globalmatch | objective ok | note |",
-        "|---|---|---|---|---|---|---|---|",
+        "| instance | k | solver | median s | min-max s | runs | ratio to globalmatch | objective ok | note |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in records:
         st = r.get("status")
-        note = ""
-        ok = ""
-        ratio = ""
+        ok = ratio = ""
+        k = "-" if r["constraint"] != "k" else ("None" if r["k"] is None else str(r["k"]))
+        if r["constraint"] != "k":
+            k = r["constraint"]
         if st == "ok":
             med = _fmt_s(r.get("median_s"))
             spread = f"{_fmt_s(r['min_s'])}-{_fmt_s(r['max_s'])}" if "min_s" in r else ""
             runs = str(r.get("n_runs", ""))
-            if r.get("warmup_included"):
+            if r.get("warmup_included") and r["solver"] != "globalmatch/memory":
                 runs += " (incl. warm-up)"
             if "ratio_to_globalmatch" in r:
                 ratio = f"{r['ratio_to_globalmatch']:.2f}"
             if r["solver"] == "globalmatch":
                 ratio = "1"
-                ok = "yes" if r.get("pairs_valid") else "**NO: " + "; ".join(r["problems"]) + "**"
-                note = f"nit {r.get('info', {}).get('nit')}"
-            elif r["solver"] == "globalmatch/curve":
-                ok = "yes" if r.get("objective_ok") else "**NO**"
-                note = f"same k with the curve: {r['ratio_to_single_solve']:.2f}x the single solve"
-            elif r["solver"] == "globalmatch/k=max":
-                ok = "yes" if r.get("objective_ok") else "**NO**"
-                last = r["curve_checks"][-1]
-                note = (
-                    f"k=None -> {r['k_max']} pairs; {r['ratio_to_single_solve']:.1f}x the "
-                    f"single solve (OR-tools at t={last['t']}: {last['ortools_s']:.3g} s, one run); "
-                    f"curve checked at t={[c['t'] for c in r['curve_checks']]}"
-                )
-            elif r["solver"] == "globalmatch/memory":
-                note = (
-                    f"extra RSS {r['solve_extra_bytes'] / 1e9:.2f} GB = "
-                    f"{r['extra_over_input']:.2f}x input ({r['input_bytes'] / 1e9:.2f} GB)"
-                )
-            else:
-                if r.get("objective_ok"):
-                    ok = "yes"
-                else:
-                    why = list(r.get("problems", []))
-                    if r.get("objective_diff"):
-                        why.append(f"diff {r['objective_diff']:+.6f} vs {r.get('reference')}")
-                    ok = "**NO: " + "; ".join(why) + "**"
-                if r.get("reference") not in (None, "globalmatch"):
-                    note = f"ref {r['reference']}"
-                frac = r.get("info", {}).get("max_fractional_part")
-                if frac:
-                    note += f" frac {frac:.2g}"
+            ok, note = _note(r)
         else:
             med = spread = runs = ""
             note = f"{st}: {r.get('reason', '')}"
         lines.append(
-            f"| {r['instance']} | {r['solver']} | {med} | {spread} | {runs} | {ratio} | {ok} | {note} |"
+            f"| {r['instance']} | {k} | {r['solver']} | {med} | {spread} | {runs} | {ratio} "
+            f"| {ok} | {note} |"
         )
     return "\n".join(lines)
 
 
+def list_grid(grid: list[InstanceSpec]) -> str:
+    lines = ["instances:"]
+    for s in grid:
+        k = "-" if s.constraint != "k" else ("None" if s.k_fraction is None else s.k_fraction)
+        extra = [x for x in ("curve", "memory", "warm") if getattr(s, x)]
+        if s.solvers is not None:
+            extra.append(f"peers {list(s.solvers)}")
+        lines.append(
+            f"  {s.name:<22} {s.family:<7} n={s.n:<8} {s.constraint:<5} "
+            f"k={k} (of {s.k_base}) {' '.join(extra)}"
+        )
+    lines.append("peers:")
+    lines += [f"  {p.name:<17} {p.formulation}" for p in PEERS.values()]
+    lines.append(
+        "extra measurements: globalmatch/curve, globalmatch/warm, lemon/warm, globalmatch/memory"
+    )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--child"]:
+        return child_main(argv[1], argv[2])
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sizes only (smoke run, < 1 min)")
     ap.add_argument(
@@ -1122,6 +2133,7 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated fnmatch patterns of instance and/or solver names "
         "(globalmatch always runs: it is the reference)",
     )
+    ap.add_argument("--list", action="store_true", help="print the grid and the peers, exit")
     ap.add_argument(
         "--repeats", type=int, default=None, help="timed runs after the warm-up (5; 3 with --quick)"
     )
@@ -1133,15 +2145,20 @@ def main(argv: list[str] | None = None) -> int:
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     if args.quick:
-        TIMEOUTS.update(mwfbm_band=5.0, padded=60.0, ortools_huge=60.0, memory_child=60.0)
+        TIMEOUTS.update(QUICK_TIMEOUTS)
 
     grid = quick_grid() if args.quick else full_grid()
+    if args.list:
+        print(list_grid(grid))
+        return 0
+    extras = ("globalmatch/curve", "globalmatch/warm")
     pats = [p.strip() for p in args.only.split(",")] if args.only else []
     inst_pats = [p for p in pats if any(fnmatch.fnmatch(s.name, p) for s in grid)]
-    solver_pats = [p for p in pats if any(fnmatch.fnmatch(n, p) for n in PEERS)]
+    solver_names = [*PEERS, *extras]
+    solver_pats = [p for p in pats if any(fnmatch.fnmatch(n, p) for n in solver_names)]
     unknown = set(pats) - set(inst_pats) - set(solver_pats)
     if unknown:
-        names = [s.name for s in grid] + list(PEERS)
+        names = [s.name for s in grid] + solver_names
         ap.error(f"--only: {sorted(unknown)} match nothing; names: {', '.join(names)}")
     if inst_pats:
         grid = [s for s in grid if any(fnmatch.fnmatch(s.name, p) for p in inst_pats)]
@@ -1179,8 +2196,7 @@ def main(argv: list[str] | None = None) -> int:
         if r.get("status") == "ok"
         and not (
             r.get("objective_ok")
-            or (r["solver"] == "globalmatch" and r.get("pairs_valid"))
-            or r["solver"] == "globalmatch/memory"
+            or (r["solver"] in ("globalmatch", "globalmatch/memory") and r.get("pairs_valid"))
         )
     ]
     if bad:
