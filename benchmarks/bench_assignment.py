@@ -67,7 +67,7 @@ TIMEOUTS = {
     "mwfbm": 60.0,  # scipy min_weight_full_bipartite_matching (hangs on band supports)
     "padded": 180.0,  # dense padded peers above N = 5000
     "large_peer": 240.0,  # every peer on instances with >= 1e6 support pairs
-    "globalmatch": 300.0,  # globalmatch main call on large instances (subprocess)
+    "globalmatch": 180.0,  # globalmatch main call on large instances (subprocess)
     "gm_curve": 90.0,  # globalmatch curve=True on large instances (subprocess)
     "memory_child": 300.0,  # globalmatch memory measurement (subprocess)
 }
@@ -98,7 +98,9 @@ ANCHORS = {
     "lemon_random_1e5": 10.7,
     "lemon_banded_1e6": 44.6,
     "lemon_random_1e6": 400.0,  # > 400 s
+    "lemon_stereo20k_k0.3": 70.6,  # one run, 2026-12-17, shared machine (k0.6: 21.8 s)
     "lapmod_random_1e5": 21.2,  # banded 1e5: wrong answer (returns inf)
+    "ortools_lsa_dummy_stereo5k_free": 3.96,  # 20k free: > 240 s (time-out), lapmod too
     "ortools_mcf_banded_1e5": 46.3,
     "ortools_mcf_random_1e5": 6.8,
     "ortools_lsa_banded_1e6": 40.0,
@@ -366,6 +368,7 @@ def quick_grid() -> list[InstanceSpec]:
             solvers=("ortools_mcf",),
             curve=False,
             memory=True,
+            memory_only=True,
         ),
     ]
 
@@ -1039,12 +1042,27 @@ def _ortools_mcf_pre(inst: Instance) -> None:
     _anchor_skip(inst, "ortools_mcf")
 
 
+def _dummy_budget(inst: Instance) -> None:
+    """The private-dummy reduction is slow for cost scaling and JV on large band supports."""
+    if not inst.is_perfect and inst.nnz >= LARGE_NNZ:
+        t = ANCHORS["ortools_lsa_dummy_stereo5k_free"]
+        raise Skip(
+            "dummy reduction not run from 1 M pairs on: no answer within 240 s on "
+            f"stereo20k-free (OR-tools LSA and lapmod; stereo5k-free: {t:g} s)"
+        )
+
+
 def _ortools_lsa_pre(inst: Instance) -> None:
     _lsa_applicable(inst)
+    _dummy_budget(inst)
 
 
 def _lemon_pre(inst: Instance) -> None:
     _anchor_skip(inst, "lemon")
+    if inst.family == "stereo" and inst.shape[0] >= 20_000 and inst.constraint == "k":
+        if inst.k is not None and inst.k_max and inst.k < 0.45 * inst.k_max:
+            t = ANCHORS["lemon_stereo20k_k0.3"]
+            raise Skip(f"anchor: network simplex took {t:g} s on stereo20k-k0.3; time budget")
 
 
 def _lemon_cs_pre(inst: Instance) -> None:
@@ -1055,6 +1073,7 @@ def _lapmod_pre(inst: Instance) -> None:
     if inst.is_dense:
         raise Skip("sparse solver (dense k = n: lapjv, lapjvx)")
     _lsa_applicable(inst)
+    _dummy_budget(inst)
     _anchor_skip(inst, "lapmod")
 
 
@@ -1069,7 +1088,7 @@ def _pot_partial_pre(inst: Instance) -> None:
 
 
 # Padded dense peers: only where one run is predicted to take <= PADDED_LIMIT_S (time budget).
-PADDED_LIMIT_S = 40.0
+PADDED_LIMIT_S = 25.0
 
 
 def _lapjv_pre(inst: Instance) -> None:
