@@ -79,7 +79,7 @@ QUICK_TIMEOUTS = {
     "gm_curve": 30.0,
     "memory_child": 60.0,
 }
-LARGE_NNZ = 1_000_000  # from here on: globalmatch in a subprocess, peers in a forked child
+LARGE_NNZ = 500_000  # from here on: globalmatch in a subprocess, peers in a forked child
 
 # Anchors for the skip rules: times of the peers measured on the project's 2-core machine
 # (one thread, medians, build + solve; 2026-12-13 / 2026-12-17), taken over from the
@@ -101,7 +101,7 @@ ANCHORS = {
     "lemon_stereo20k_k0.3": 70.6,  # one run, 2026-12-17, shared machine (k0.6: 21.8 s)
     "lapmod_random_1e5": 21.2,  # banded 1e5: wrong answer (returns inf)
     "ortools_lsa_dummy_stereo5k_free": 3.96,  # 20k free: > 240 s (time-out), lapmod too
-    "ortools_mcf_banded_1e5": 46.3,
+    "ortools_mcf_banded_1e5": 46.3,  # a trial on 2026-12-17 (shared machine): > 270 s
     "ortools_mcf_random_1e5": 6.8,
     "ortools_lsa_banded_1e6": 40.0,
     "ortools_lsa_random_1e6": 17.7,
@@ -697,15 +697,31 @@ def run_lapmod(inst: Instance) -> Outcome:
 
 
 def _lemon_network(inst: Instance) -> tuple[Any, ...]:
-    """Flow network for LEMON: supply k (mode "k"), p1 ("rows"), min(p1, p2) with a zero-cost
+    """Flow network for LEMON.
+
+    Every row matched ("rows", or square with k = n): the transportation form, no source or
+    sink: supply +1 on each row node, -1 on each column node, arcs = the support (pylmcf's
+    default supply type "geq" lets a column receive at most 1 when p1 < p2). Otherwise
+    source -> rows -> columns -> sink: supply k (mode "k"), min(p1, p2) with a zero-cost
     bypass ("free") or with a bypass of cost 2 n R + 1 per unit (k=None, see _big_m).
 
     ``pylmcf.Graph`` rejects negative costs: every support arc and the bypass get
     s = -min(c) added. Each unit of flow takes exactly one of them, so the total grows by
     s * supply, exactly. Returns tails, heads, capacities, costs, supplies, the bypass cost
-    (before the shift), s, the supply and the index of the first support arc.
+    (before the shift), s, the supply, the index of the first support arc and the node
+    offsets of rows and columns.
     """
     p1, p2 = inst.shape
+    m = inst.nnz
+    if inst.constraint == "rows" or (inst.constraint == "k" and inst.k == p1 <= p2):
+        r, c, v = inst.coo()
+        t, h = r, c + p1
+        cap = np.ones(m, np.int64)
+        cst = _scaled_int64(v)
+        shift = max(0, -int(cst.min(initial=0)))
+        cst += shift
+        sup = np.concatenate([np.ones(p1, np.int64), -np.ones(p2, np.int64)])
+        return t, h, cap, cst, sup, 0, shift, p1, 0, (0, p1)
     if inst.constraint == "free":
         bypass: int | None = 0
     elif inst.constraint == "k" and inst.k is None:
@@ -713,7 +729,6 @@ def _lemon_network(inst: Instance) -> tuple[Any, ...]:
     else:
         bypass = None
     t, h, cap, cst, first, snk = _flow_network(inst, bypass)
-    m = inst.nnz
     shift = max(0, -int(cst[first : first + m].min(initial=0)))
     if shift:
         cst[first : first + m] += shift
@@ -721,27 +736,35 @@ def _lemon_network(inst: Instance) -> tuple[Any, ...]:
             cst[first - 1] += shift
     if inst.constraint == "k" and inst.k is not None:
         supply = inst.k
-    elif inst.constraint == "rows":
-        supply = p1
     else:
         supply = min(p1, p2)
     sup = np.zeros(snk + 1, np.int64)
     sup[0], sup[snk] = supply, -supply
-    return t, h, cap, cst, sup, int(bypass or 0), shift, supply, first
+    return t, h, cap, cst, sup, int(bypass or 0), shift, supply, first, (1, p1 + 1)
 
 
 def _lemon_outcome(
-    inst: Instance, starts, ends, flows, total: int, bypass: int, shift: int, supply: int
+    inst: Instance,
+    starts,
+    ends,
+    flows,
+    total: int,
+    bypass: int,
+    shift: int,
+    supply: int,
+    offsets: tuple[int, int],
 ) -> Outcome:
     p1, p2 = inst.shape
+    ro, co = offsets
     starts = np.asarray(starts, np.int64)
     ends = np.asarray(ends, np.int64)
     flows = np.asarray(flows, np.int64)
-    snk = p1 + p2 + 1
-    real = (starts >= 1) & (starts <= p1) & (flows > 0) & (ends <= p1 + p2)
-    ri, ci = starts[real] - 1, ends[real] - (p1 + 1)
-    by = (starts == 0) & (ends == snk)
-    obj = int(total) - shift * supply - bypass * int(flows[by].sum())
+    real = (starts >= ro) & (starts < ro + p1) & (ends >= co) & (ends < co + p2) & (flows > 0)
+    ri, ci = starts[real] - ro, ends[real] - co
+    obj = int(total) - shift * supply
+    if ro == 1:  # source/sink network: remove the bypass penalty
+        by = (starts == 0) & (ends == p1 + p2 + 1)
+        obj -= bypass * int(flows[by].sum())
     return Outcome(obj / SCALE, int(ri.size), ri, ci)
 
 
@@ -750,14 +773,22 @@ def run_lemon(inst: Instance) -> Outcome:
     keeps its basis for warm restarts)."""
     import pylmcf
 
-    t, h, cap, cst, sup, bypass, shift, supply, _ = _lemon_network(inst)
+    t, h, cap, cst, sup, bypass, shift, supply, _, offsets = _lemon_network(inst)
     g = pylmcf.Graph(int(sup.size), t, h)
     g.set_node_supply(sup)
     g.set_edge_capacities(cap)
     g.set_edge_costs(cst)
     g.solve()
     return _lemon_outcome(
-        inst, g.edge_starts(), g.edge_ends(), g.result(), g.total_cost(), bypass, shift, supply
+        inst,
+        g.edge_starts(),
+        g.edge_ends(),
+        g.result(),
+        g.total_cost(),
+        bypass,
+        shift,
+        supply,
+        offsets,
     )
 
 
@@ -765,10 +796,10 @@ def run_lemon_cs(inst: Instance) -> Outcome:
     """LEMON cost scaling through ``pylmcf.pylmcf_cpp.lmcf_cost_scaling``."""
     from pylmcf import pylmcf_cpp
 
-    t, h, cap, cst, sup, bypass, shift, supply, _ = _lemon_network(inst)
+    t, h, cap, cst, sup, bypass, shift, supply, _, offsets = _lemon_network(inst)
     flows = np.asarray(pylmcf_cpp.lmcf_cost_scaling(sup, t, h, cap, cst), np.int64)
     total = int(np.dot(flows, cst))
-    return _lemon_outcome(inst, t, h, flows, total, bypass, shift, supply)
+    return _lemon_outcome(inst, t, h, flows, total, bypass, shift, supply, offsets)
 
 
 def run_pot_emd(inst: Instance) -> Outcome:
@@ -1040,6 +1071,11 @@ def _large_guard(inst: Instance) -> float | None:
 
 def _ortools_mcf_pre(inst: Instance) -> None:
     _anchor_skip(inst, "ortools_mcf")
+    if inst.family == "banded" and inst.shape[0] >= 100_000:
+        raise Skip(
+            "anchor: 46.3 s on banded 1e5, and no answer within 270 s in a trial "
+            "(2026-12-17, machine shared); time budget"
+        )
 
 
 def _dummy_budget(inst: Instance) -> None:
@@ -1047,7 +1083,7 @@ def _dummy_budget(inst: Instance) -> None:
     if not inst.is_perfect and inst.nnz >= LARGE_NNZ:
         t = ANCHORS["ortools_lsa_dummy_stereo5k_free"]
         raise Skip(
-            "dummy reduction not run from 1 M pairs on: no answer within 240 s on "
+            "dummy reduction not run from 500k pairs on: no answer within 240 s on "
             f"stereo20k-free (OR-tools LSA and lapmod; stereo5k-free: {t:g} s)"
         )
 
@@ -1540,7 +1576,7 @@ def lemon_warm(inst: Instance, repeats: int) -> Outcome:
     import pylmcf
 
     pert = perturbed_values(inst.values)
-    t, h, cap, cst, sup, bypass, shift, supply, first = _lemon_network(inst)
+    t, h, cap, cst, sup, bypass, shift, supply, first, offsets = _lemon_network(inst)
     cst2 = cst.copy()
     cst2[first : first + inst.nnz] = _scaled_int64(pert) + shift
     if cst2[first : first + inst.nnz].min(initial=0) < 0:
@@ -1572,7 +1608,15 @@ def lemon_warm(inst: Instance, repeats: int) -> Outcome:
         g.solve()
         warm_s.append(time.perf_counter() - t0)
     out = _lemon_outcome(
-        inst, g.edge_starts(), g.edge_ends(), g.result(), g.total_cost(), bypass, shift, supply
+        inst,
+        g.edge_starts(),
+        g.edge_ends(),
+        g.result(),
+        g.total_cost(),
+        bypass,
+        shift,
+        supply,
+        offsets,
     )
     out.info.update(
         cold_s=cold_s,
