@@ -2,7 +2,7 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_assignment.py            # full grid, ~35 min on 2 cores
+    python benchmarks/bench_assignment.py            # full grid, ~40 min on 2 cores
     python benchmarks/bench_assignment.py --quick    # smoke run, < 1 min
     python benchmarks/bench_assignment.py --list     # instances, peers and skip rules
     python benchmarks/bench_assignment.py --only 'stereo5k*' --repeats 7
@@ -663,8 +663,9 @@ def run_ortools_lsa(inst: Instance) -> Outcome:
 def run_lapmod(inst: Instance) -> Outcome:
     """``lap.lapmod`` (sparse JV, CSR input, square perfect only), on the same direct or
     dummy reduction as OR-tools LSA. It rejects negative costs and costs >= 1e6
-    (``lap.LARGE``): every arc is shifted by -min(c) (exact: every perfect matching has N
-    arcs) and the costs are passed in original units (float64)."""
+    (``lap.LARGE``, also its infinity inside: with costs near 1e6 it returns inf or crashes):
+    every arc is shifted by -min(c) (exact: every perfect matching has N arcs) and the costs
+    are passed in original units (float64, <= 1 in magnitude here)."""
     import lap
 
     _lsa_applicable(inst)
@@ -696,11 +697,13 @@ def run_lapmod(inst: Instance) -> Outcome:
     return Outcome(float(obj), int(ri.size), ri, ci, {"n": N})
 
 
-def _lemon_network(inst: Instance) -> tuple[Any, ...]:
+def _lemon_network(inst: Instance, transport: bool = True) -> tuple[Any, ...]:
     """Flow network for LEMON.
 
-    Every row matched ("rows", or square with k = n): the transportation form, no source or
-    sink: supply +1 on each row node, -1 on each column node, arcs = the support (pylmcf's
+    Every row matched ("rows", or square with k = n) and ``transport``: the transportation
+    form, no source or sink (network simplex: 0.77 s instead of 12 s on banded 1e5; cost
+    scaling is the other way round, 178 s instead of 12 s, so it keeps the source/sink
+    network): supply +1 on each row node, -1 on each column node, arcs = the support (pylmcf's
     default supply type "geq" lets a column receive at most 1 when p1 < p2). Otherwise
     source -> rows -> columns -> sink: supply k (mode "k"), min(p1, p2) with a zero-cost
     bypass ("free") or with a bypass of cost 2 n R + 1 per unit (k=None, see _big_m).
@@ -713,7 +716,8 @@ def _lemon_network(inst: Instance) -> tuple[Any, ...]:
     """
     p1, p2 = inst.shape
     m = inst.nnz
-    if inst.constraint == "rows" or (inst.constraint == "k" and inst.k == p1 <= p2):
+    full = inst.constraint == "rows" or (inst.constraint == "k" and inst.k == p1 <= p2)
+    if transport and full:
         r, c, v = inst.coo()
         t, h = r, c + p1
         cap = np.ones(m, np.int64)
@@ -796,7 +800,7 @@ def run_lemon_cs(inst: Instance) -> Outcome:
     """LEMON cost scaling through ``pylmcf.pylmcf_cpp.lmcf_cost_scaling``."""
     from pylmcf import pylmcf_cpp
 
-    t, h, cap, cst, sup, bypass, shift, supply, _, offsets = _lemon_network(inst)
+    t, h, cap, cst, sup, bypass, shift, supply, _, offsets = _lemon_network(inst, False)
     flows = np.asarray(pylmcf_cpp.lmcf_cost_scaling(sup, t, h, cap, cst), np.int64)
     total = int(np.dot(flows, cst))
     return _lemon_outcome(inst, t, h, flows, total, bypass, shift, supply, offsets)
@@ -1103,6 +1107,8 @@ def _lemon_pre(inst: Instance) -> None:
 
 def _lemon_cs_pre(inst: Instance) -> None:
     _anchor_skip(inst, "lemon_cs")
+    if inst.is_dense and inst.shape[0] > 1000:
+        raise Skip("trial: 14-15 s per run on dense 3000 (2026-12-17); time budget")
 
 
 def _lapmod_pre(inst: Instance) -> None:
