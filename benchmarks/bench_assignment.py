@@ -293,7 +293,9 @@ class InstanceSpec:
     @property
     def k_base(self) -> str:
         """k fractions are of n for dense instances, of the maximum cardinality otherwise."""
-        return "n" if self.family in ("dense", "banded", "random") else "k_max"
+        if self.family in ("dense", "banded", "random") or self.n > 50_000:
+            return "n"  # k_max is not computed at stereo 100k (see build_instance)
+        return "k_max"
 
 
 def _stereo_variants(tag: str, n: int, **kw: Any) -> list[InstanceSpec]:
