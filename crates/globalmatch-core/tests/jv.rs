@@ -1,6 +1,9 @@
 //! The dense Jonker-Volgenant path (`curve: false`, every row or every column matched, dense
 //! storage) against brute-force enumeration, against the shortest-path solver (the curve run,
 //! which does not take this path) and against its own LP certificate, checked from the costs.
+//! Dense problems with a side below 64 take the row-at-a-time path instead (scipy's choice
+//! among equal optima): the brute-force cases check that dispatch, the larger problems the
+//! Jonker-Volgenant path itself.
 #![allow(clippy::needless_range_loop)]
 
 use globalmatch_core::assign::{solve, Assignment, Constraint, Options};

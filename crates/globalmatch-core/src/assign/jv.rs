@@ -57,13 +57,20 @@ const HEADROOM: f64 = 8.0;
 /// `Exact(None)` with `n_rows > n_cols`: solved on the transposed copy). Returns `None` for
 /// any other problem. `sign` is `1` to minimise, `-1` to maximise; the result is in the
 /// signed costs, as the shortest-path solver returns it.
+/// Dense problems with fewer rows or columns than this take the shortest augmenting path
+/// method of [`super::ssp`] instead.
+const JV_MIN_SIDE: usize = 64;
+
 pub(super) fn try_solve<G: CostGraph>(
     g: &G,
     constraint: Constraint,
     sign: f64,
 ) -> Result<Option<Assignment>> {
     let (n1, n2) = (g.n_rows(), g.n_cols());
-    if n1 == 0 || n2 == 0 {
+    // Small problems keep the row-at-a-time path: as fast at that size, and its choice among
+    // equal optima is scipy's (row i takes the first cheapest column left), which
+    // `globalmatch.compat` reproduces.
+    if n1.min(n2) < JV_MIN_SIDE {
         return Ok(None);
     }
     let Some(rows) = (0..n1)
