@@ -565,6 +565,11 @@ impl<'g, G: CostGraph> Solver<'g, G> {
     /// Returns the number of rows matched.
     fn start_row_complete(&mut self, warm: Option<&[f64]>) -> usize {
         let (n1, n2) = (self.g.n_rows(), self.g.n_cols());
+        if n1 < AUCTION_MIN_ROWS && warm.is_none() {
+            // Small problems: the rows one at a time from the row reduction, which is as
+            // fast at that size and picks scipy's optimum among equal ones.
+            return 0;
+        }
         let prices = match warm {
             _ if n1 != n2 => None,
             Some(v) => Some(v.to_vec()),
@@ -595,7 +600,8 @@ impl<'g, G: CostGraph> Solver<'g, G> {
     }
 }
 
-/// Square row-complete problems from this many rows start from auction prices.
+/// Row-complete problems from this many rows start with exact bidding, square ones with
+/// auction prices first; smaller ones take the rows one at a time from the start.
 const AUCTION_MIN_ROWS: usize = 64;
 /// The auction gives up (and the run starts from zero prices) after reading this many
 /// pairs per support pair.
