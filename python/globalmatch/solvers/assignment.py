@@ -389,8 +389,9 @@ def solve_assignment(
       requests on a rectangular problem skip the auction.
     - ``"free"``: one row at a time with private dummy columns (below).
 
-    ``k`` at or above half of ``min(n_rows, n_cols)`` is checked against the maximum before
-    any weighted work, so an infeasible ``k`` fails at once.
+    ``k`` at or above 90 % of ``min(n_rows, n_cols)`` is checked against the maximum before
+    any weighted work, so an infeasible ``k`` there fails at once; a smaller one fails when
+    the searches run out, at the maximum.
 
     After :math:`t` augmentations the matching is optimal among matchings of exactly :math:`t`
     pairs, so ``curve`` (the optimum for every :math:`t \le k`) comes from the same run; it is

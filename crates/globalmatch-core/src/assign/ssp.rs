@@ -657,7 +657,9 @@ pub(super) fn solve<G: CostGraph>(
     let k_max = match constraint {
         _ if dense => Some(n1.min(n2)),
         Constraint::Exact(None) if !want_curve => Some(maximum_matching_size(g)),
-        Constraint::Exact(Some(k)) if 2 * k >= n1.min(n2) && k > 0 => {
+        // Near the top only: below, the searches stay local and cost less than the
+        // matching (an infeasible k is then found when the searches run out).
+        Constraint::Exact(Some(k)) if 10 * k >= 9 * n1.min(n2) && k > 0 => {
             Some(maximum_matching_size(g))
         }
         _ => None,
