@@ -39,13 +39,13 @@ pub struct Options {
     pub constraint: Constraint,
     /// Maximise the total instead of minimising it.
     pub maximize: bool,
-    /// Return the optimal cost for every number of pairs ([`Assignment::curve`]). It comes
-    /// free from the same run, except when every row is to be matched and for
-    /// [`Constraint::Free`]: without it such a problem is solved one row at a time, which is
-    /// faster but skips the intermediate optima. (Free mode then gives every row with a pair
-    /// of negative cost a private dummy column of cost 0, leaves out the pairs of cost >= 0
-    /// and matches every such row; a row on its dummy is unmatched. Same optimum, same
-    /// number of pairs, and a certificate of the free problem.)
+    /// Return the optimal cost for every number of pairs ([`Assignment::curve`]), from one run
+    /// of successive shortest paths. It comes free for `k` well below the maximum (the same
+    /// run); without it the solver picks the fastest exact method for the regime ([`solve`]),
+    /// which skips the intermediate optima. (Free mode then gives every row with a pair of
+    /// negative cost a private dummy column of cost 0, leaves out the pairs of cost >= 0 and
+    /// matches every such row; a row on its dummy is unmatched. Same optimum, same number of
+    /// pairs, and a certificate of the free problem.)
     pub curve: bool,
 }
 
@@ -103,15 +103,24 @@ impl Assignment {
 
 /// Solves the assignment problem exactly.
 ///
-/// Successive shortest augmenting paths with node potentials: each search is a Dijkstra over
-/// the columns with non-negative reduced costs, started lazily from the free rows in order of
-/// their potential, stopped at the first free column; only the searched nodes are touched, so
-/// local augmentations cost time proportional to the part of the graph they explore. The
-/// `t`-th search yields the `t`-th marginal cost, hence the whole cost curve. Without the
-/// curve, problems that match every row and free problems take the rows one at a time
-/// ([`Options::curve`]), each search local to the rows it displaces. Memory is
-/// `O(n_rows + n_cols)` beyond the graph. Ties are broken by index, so the result is
-/// deterministic.
+/// The method is chosen by regime; every path is exact and returns the certificate:
+///
+/// * `Exact(Some(k))` below the maximum, or with the curve: successive shortest augmenting
+///   paths with node potentials. Each search is a Dijkstra over the columns with
+///   non-negative reduced costs, started lazily from the free rows in order of their
+///   potential, stopped at the first free column; only the searched nodes are touched. The
+///   `t`-th search yields the `t`-th marginal cost, hence the whole cost curve.
+/// * `Exact(None)` without the curve: a Hopcroft-Karp maximum matching first. If it matches
+///   every row (or every column: the transpose), the row-complete path; otherwise the
+///   Dulmage-Mendelsohn split into a row-complete and a column-complete part.
+/// * Every row matched without the curve: dense graphs from 64 rows and columns by
+///   Jonker-Volgenant; sparse square ones from 64 rows from epsilon-scaling auction prices
+///   (or the `warm` duals of [`solve_warm`]), then exact bidding (augmenting row reduction),
+///   then one shortest augmenting path per row left; smaller ones one row at a time.
+/// * `Free` without the curve: one row at a time with private dummy columns.
+///
+/// Memory is `O(nnz)` beyond the graph for the maximum matching and the parts, `O(n_rows +
+/// n_cols)` otherwise. Ties are broken by index, so the result is deterministic.
 ///
 /// # Errors
 /// [`crate::Error::InvalidInput`] for `k > min(n_rows, n_cols)` or rows-complete with
