@@ -42,14 +42,16 @@ use super::{Assignment, Constraint, Options};
 use crate::error::{Error, Result};
 use crate::graph::{CostGraph, CsrCost};
 
+use super::ssp::HEADROOM;
+
 const NONE: u32 = u32::MAX;
 
 /// A candidate pair `(row, column, signed cost)`.
 type Pair = (usize, usize, f64);
 
-/// Costs whose magnitude times this factor (times the number of pairs) could overflow the
-/// prices (same bound as the shortest-path solver).
-const HEADROOM: f64 = 8.0;
+/// Dense problems with fewer rows or columns than this take the shortest augmenting path
+/// method of [`super::ssp`] instead.
+const JV_MIN_SIDE: usize = 64;
 
 /// Solves a dense problem with [`solve_dense_rows`] when it fits: every pair in the support
 /// (`g.dense_row` is `Some`), and every row matched (`Rows`, or `Exact(Some(n_rows))` /
@@ -57,10 +59,6 @@ const HEADROOM: f64 = 8.0;
 /// `Exact(None)` with `n_rows > n_cols`: solved on the transposed copy). Returns `None` for
 /// any other problem. `sign` is `1` to minimise, `-1` to maximise; the result is in the
 /// signed costs, as the shortest-path solver returns it.
-/// Dense problems with fewer rows or columns than this take the shortest augmenting path
-/// method of [`super::ssp`] instead.
-const JV_MIN_SIDE: usize = 64;
-
 pub(super) fn try_solve<G: CostGraph>(
     g: &G,
     constraint: Constraint,

@@ -611,8 +611,8 @@ const ARR_BIDS_AFTER_AUCTION: usize = 20;
 const ARR_BIDS: usize = 100;
 
 /// Costs whose magnitude times this factor (times the number of pairs) could overflow the
-/// potentials, which add up to about twice the cost of a matching.
-const HEADROOM: f64 = 8.0;
+/// potentials (or prices), which add up to about twice the cost of a matching.
+pub(super) const HEADROOM: f64 = 8.0;
 
 pub(super) fn solve<G: CostGraph>(
     g: &G,
