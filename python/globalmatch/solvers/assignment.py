@@ -379,7 +379,8 @@ def solve_assignment(
     - ``k=None``: a maximum-cardinality matching (Hopcroft-Karp, :math:`O(m\sqrt{n})`)
       gives the maximum first. When it matches every row (or every column: the transpose
       is solved), the problem is row-complete and takes the next path; otherwise the
-      successive shortest paths run up to that maximum.
+      Dulmage-Mendelsohn split of that matching gives a row-complete and a column-complete
+      part (every maximum matching is one of each), and both take the next path.
     - every row matched (``"rows"``, ``k = n_rows <= n_cols``, or the case above): on a
       square problem, near-optimal column prices from an epsilon-scaling auction
       (Bertsekas) seed the potentials, exact bidding (the augmenting row reduction of
