@@ -109,3 +109,29 @@ def test_maximum_cardinality_default_against_scipy(shape, maximize, rng):
     check_certificate(
         res, from_triples(shape, rows, cols, values), constraint="k", maximize=maximize
     )
+
+
+@pytest.mark.parametrize("constraint", ["k", "rows"])
+def test_warm_start_when_the_support_loses_its_perfect_matching(constraint, rng):
+    # The warm start assumes every row can still be matched (no maximum matching first);
+    # when that fails it must give exactly the cold answer, or the cold error.
+    inst = datasets.stereo_assignment(800, seed=5, band_dy=15)
+    first = gm.solve_assignment(inst.to_sparse_cost(), constraint=constraint)
+    assert first.k == 800
+    keep = inst.cols != inst.cols[inst.rows == 7][0]  # one column loses every pair...
+    if constraint == "k":
+        keep &= inst.rows != 3  # ... and one row too (for "rows" that is caught up front)
+    cut = gm.SparseCost(inst.shape, inst.rows[keep], inst.cols[keep], inst.values[keep])
+    if constraint == "rows":
+        with pytest.raises(gm.InfeasibleError) as cold:
+            gm.solve_assignment(cut, constraint="rows")
+        with pytest.raises(gm.InfeasibleError) as warm:
+            gm.solve_assignment(cut, constraint="rows", warm_start=first)
+        assert warm.value.maximum == cold.value.maximum
+        return
+    cold = gm.solve_assignment(cut)
+    warm = gm.solve_assignment(cut, warm_start=first)
+    assert warm.k == cold.k < 800
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-12, abs=1e-9)
+    oracle = from_triples(cut.shape, cut.rows, cut.cols, cut.values)
+    check_certificate(warm, oracle, constraint="k", maximize=False)

@@ -335,7 +335,8 @@ def solve_assignment(
         phase, so the answer is the one a cold solve gives, with its own certificate (when
         the optimum is not unique, ties may break otherwise). It speeds up the paths that
         match every row of a square problem (``"rows"``, and ``"k"`` with every row
-        matchable); the other paths solve cold.
+        matchable): they then assume that every row can still be matched and skip the
+        maximum matching, solving again cold if that fails. The other paths solve cold.
     Returns
     -------
     AssignmentResult

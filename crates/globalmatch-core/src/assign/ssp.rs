@@ -654,8 +654,15 @@ pub(super) fn solve<G: CostGraph>(
     // The size of a maximum matching, where it decides the path or a request may exceed it
     // (Hopcroft-Karp, O(m sqrt(n)): small beside the weighted work at that end).
     let dense = n1 > 0 && g.dense_row(0).is_some();
+    // A warm start on a square problem assumes every row can still be matched and skips
+    // the maximum matching; if the searches run out, the problem is solved again cold.
+    let optimistic = warm.is_some()
+        && n1 == n2
+        && !want_curve
+        && matches!(constraint, Constraint::Exact(None) | Constraint::Rows);
     let k_max = match constraint {
         _ if dense => Some(n1.min(n2)),
+        _ if optimistic => Some(n1),
         Constraint::Exact(None) if !want_curve => Some(maximum_matching_size(g)),
         // Near the top only: below, the searches stay local and cost less than the
         // matching (an infeasible k is then found when the searches run out).
@@ -713,8 +720,10 @@ pub(super) fn solve<G: CostGraph>(
                 maximum: maximum_matching_size(g),
             });
         }
-        if let (maximum, Some(row)) = maximum_matching(g) {
-            return Err(rows_infeasible(maximum, n1, row));
+        if !optimistic {
+            if let (maximum, Some(row)) = maximum_matching(g) {
+                return Err(rows_infeasible(maximum, n1, row));
+            }
         }
     }
     let mut curve = Vec::with_capacity(if want_curve {
@@ -750,6 +759,10 @@ pub(super) fn solve<G: CostGraph>(
                 }
             }
             Search::Exhausted => {
+                if optimistic {
+                    // The support lost its perfect matching: solve cold, on the right path.
+                    return solve(g, constraint, sign, want_curve, None);
+                }
                 let maximum = if sequential {
                     maximum_matching_size(g)
                 } else {
