@@ -61,11 +61,16 @@ def test_warm_start_on_other_paths_solves_cold(rng):
     # partial k and free: the earlier duals are checked but the run is the cold one
     inst = datasets.stereo_assignment(800, seed=3)
     cost = inst.to_sparse_cost()
-    for kw in ({"k": 300}, {"constraint": "free"}):
+    changed = perturbed(inst, rng)
+    oracle = from_triples(changed.shape, changed.rows, changed.cols, changed.values)
+    for kw, constraint in (({"k": 300}, "k"), ({"constraint": "free"}, "free")):
         first = gm.solve_assignment(cost, **kw)
-        again = gm.solve_assignment(perturbed(inst, rng), **kw, warm_start=first)
-        cold = gm.solve_assignment(perturbed(inst, np.random.default_rng(0)), **kw)
-        assert again.constraint == cold.constraint
+        again = gm.solve_assignment(changed, **kw, warm_start=first)
+        cold = gm.solve_assignment(changed, **kw)
+        assert again.k == cold.k
+        np.testing.assert_array_equal(again.pairs, cold.pairs)
+        assert again.cost == pytest.approx(cold.cost, rel=1e-12, abs=1e-9)
+        check_certificate(again, oracle, constraint=constraint, maximize=False)
 
 
 def test_warm_start_errors():

@@ -573,8 +573,7 @@ impl<'g, G: CostGraph> Solver<'g, G> {
         let prices = match warm {
             _ if n1 != n2 => None,
             Some(v) => Some(v.to_vec()),
-            None if n1 >= AUCTION_MIN_ROWS => auction::prices(self.g, self.sign, AUCTION_WORK),
-            None => None,
+            None => auction::prices(self.g, self.sign, AUCTION_WORK),
         };
         match prices {
             Some(v) => {
