@@ -325,6 +325,24 @@ fn rejects_bad_input() {
     let e = solve(&DenseCost::new(2, 2, &big).unwrap(), &Options::default()).unwrap_err();
     assert!(matches!(e, Error::InvalidInput { arg: "cost", .. }), "{e}");
     assert!(e.to_string().contains("too large"), "{e}");
+    // The same on the hubs path (k near the maximum, no curve), and k above the maximum
+    // named before any weighted work.
+    let n = 30;
+    let t: Triplets = (0..n)
+        .flat_map(|i| [(i, i, 1e306 * (i % 7) as f64), (i, (i + 1) % n, -1e306)])
+        .collect();
+    let g = CsrCost::from_triplets(n, n, &t).unwrap();
+    let near = Options {
+        constraint: Constraint::Exact(Some(n - 1)),
+        curve: false,
+        ..Options::default()
+    };
+    let e = solve(&g, &near).unwrap_err();
+    assert!(matches!(e, Error::InvalidInput { arg: "cost", .. }), "{e}");
+    let t: Triplets = (0..n).map(|i| (i, i / 2, i as f64)).collect();
+    let g = CsrCost::from_triplets(n, n, &t).unwrap();
+    let e = solve(&g, &near).unwrap_err();
+    assert!(matches!(e, Error::Infeasible { maximum: 15, .. }), "{e}");
 }
 
 #[test]
@@ -466,6 +484,44 @@ proptest! {
                         prop_assert_eq!(arg, "cost");
                     }
                     Err(e) => prop_assert!(false, "unexpected error {:?}", e),
+                }
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(60))]
+
+    /// `k` pairs near the maximum without the curve take the hubs path (an auction for the
+    /// problem with hub rows and columns, then exact placement of the rows it leaves): at
+    /// every k from min(n1, n2) / 2 up, the optimum of the curve run and a valid certificate
+    /// of exactly k pairs; above the maximum, the maximum in the error.
+    #[test]
+    fn k_near_the_maximum_matches_the_curve((n1, n2, t) in medium_instance()) {
+        let g = CsrCost::from_triplets(n1, n2, &t).unwrap();
+        for maximize in [false, true] {
+            let c = Constraint::Exact(None);
+            let curve_run = solve(&g, &Options { constraint: c, maximize, curve: true }).unwrap();
+            let curve = curve_run.curve.clone().unwrap();
+            let kmax = curve_run.len();
+            // From half the minimum: the searches may hand over to the hubs before 0.9.
+            let low = (n1.min(n2) / 2).max(1);
+            for k in low..=n1.min(n2) {
+                let c = Constraint::Exact(Some(k));
+                let o = Options { constraint: c, maximize, curve: false };
+                match solve(&g, &o) {
+                    Ok(a) => {
+                        prop_assert!(k <= kmax);
+                        prop_assert_eq!(a.len(), k);
+                        prop_assert!((a.cost - curve[k]).abs() < 1e-7, "k={}: {} vs {}", k, a.cost, curve[k]);
+                        check_certificate(n1, n2, &t, &a, c, maximize);
+                    }
+                    Err(Error::Infeasible { maximum, .. }) => {
+                        prop_assert!(k > kmax);
+                        prop_assert_eq!(maximum, kmax);
+                    }
+                    Err(e) => prop_assert!(false, "k={}: unexpected error {:?}", k, e),
                 }
             }
         }

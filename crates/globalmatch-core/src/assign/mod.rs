@@ -105,11 +105,18 @@ impl Assignment {
 ///
 /// The method is chosen by regime; every path is exact and returns the certificate:
 ///
-/// * `Exact(Some(k))` below the maximum, or with the curve: successive shortest augmenting
-///   paths with node potentials. Each search is a Dijkstra over the columns with
+/// * With the curve, or `Exact(Some(k))` while the searches stay local: successive shortest
+///   augmenting paths with node potentials. Each search is a Dijkstra over the columns with
 ///   non-negative reduced costs, started lazily from the free rows in order of their
 ///   potential, stopped at the first free column; only the searched nodes are touched. The
 ///   `t`-th search yields the `t`-th marginal cost, hence the whole cost curve.
+/// * `Exact(Some(k))` without the curve from `0.9 min(n_rows, n_cols)` pairs (after a
+///   Hopcroft-Karp maximum matching, which also rejects a `k` above the maximum), or once
+///   the searches above have read 8 pairs per support pair: `k` pairs are a perfect
+///   matching of the problem with `n_cols - k` hub rows and `n_rows - k` hub columns joined
+///   to everything at cost 0. An epsilon-scaling auction on it (the hubs kept implicit)
+///   gives near-optimal prices; the rows it leaves on the wrong side of the hubs are placed
+///   by exact shortest paths through them. At the maximum, the path of `Exact(None)`.
 /// * `Exact(None)` without the curve: a Hopcroft-Karp maximum matching first. If it matches
 ///   every row (or every column: the transpose), the row-complete path; otherwise the
 ///   Dulmage-Mendelsohn split into a row-complete and a column-complete part.

@@ -16,6 +16,7 @@
 //! update `p += min(d, D)` shifted by `-D`), which touches the settled nodes only, and the
 //! marginal cost of the `t`-th pair is `-p(s)`.
 
+mod hubs;
 mod start;
 
 use crate::heap::min_first_order;
@@ -96,6 +97,8 @@ struct Solver<'g, G: CostGraph> {
     n_searches: usize,
     /// Largest |cost|, for the overflow check.
     max_abs: f64,
+    /// Pairs read by the searches so far ([`HUB_SWITCH_READS`]).
+    arcs_read: u64,
     /// The free problem solved one row at a time with private dummy columns
     /// ([`Solver::run_free_dummies`]).
     free_dummies: bool,
@@ -198,6 +201,7 @@ impl<'g, G: CostGraph> Solver<'g, G> {
             popped_free: Vec::new(),
             n_searches: 0,
             max_abs,
+            arcs_read: 0,
             free_dummies,
             dummy_row: NONE,
         }
@@ -216,7 +220,9 @@ impl<'g, G: CostGraph> Solver<'g, G> {
         let own = self.row_match[i];
         let stamp = self.stamp;
         let (g, sign) = (self.g, self.sign);
+        let mut read = 0u64;
         g.for_each_in_row(i, |j, c| {
+            read += 1;
             let c = sign * c;
             if j as u32 == own {
                 return;
@@ -242,6 +248,7 @@ impl<'g, G: CostGraph> Solver<'g, G> {
                 });
             }
         });
+        self.arcs_read += read;
     }
 
     /// One Dijkstra from the source (all free rows) to the nearest free column.
@@ -609,6 +616,54 @@ const AUCTION_WORK: f64 = 50.0;
 const ARR_BIDS_AFTER_AUCTION: usize = 20;
 const ARR_BIDS: usize = 100;
 
+/// Successive shortest paths for `k` pairs (without the curve) hand over to the hubs once
+/// their searches have read this many pairs per support pair (and row): about the cost of
+/// the maximum matching and the auction, which the hubs path spends whatever `k` is.
+const HUB_SWITCH_READS: u64 = 8;
+
+/// Exactly `k <= maximum` pairs (`maximum` = the size of a maximum matching) without the
+/// curve: the fast path of `k = None` at the maximum; below it, an auction for the problem
+/// with hubs and the exact placement of [`Solver::place_k_with_hubs`]. `None` when the
+/// auction gives up (the caller then runs successive shortest paths).
+fn solve_k_near_maximum<G: CostGraph>(
+    g: &G,
+    sign: f64,
+    k: usize,
+    maximum: usize,
+) -> Result<Option<Assignment>> {
+    let exact = Constraint::Exact(Some(k));
+    if k == maximum {
+        let a = solve_known(g, Constraint::Exact(None), sign, false, None, Some(maximum))?;
+        return Ok(Some(a));
+    }
+    let mut s = Solver::new(g, sign, false, false);
+    check_magnitude(&s, g.n_rows() + g.n_cols())?;
+    let Some((v, assigned)) = auction::prices_k(g, sign, k, AUCTION_WORK) else {
+        return Ok(None);
+    };
+    if !s.place_k_with_hubs(&v, &assigned, k) {
+        return Err(infeasible_k(k, maximum));
+    }
+    Ok(Some(finish(s, exact, None)))
+}
+
+/// [`crate::Error::InvalidInput`] (`cost`) when the costs are too large for the potentials of
+/// a run of `size` pairs (or hub copies) to stay exact.
+fn check_magnitude<G: CostGraph>(s: &Solver<'_, G>, size: usize) -> Result<()> {
+    let limit = f64::MAX / (HEADROOM * (size as f64 + 1.0));
+    if s.max_abs > limit {
+        return Err(Error::invalid(
+            "cost",
+            format!(
+                "values are too large for exact arithmetic: max |c| = {:e}, at most {:e} \
+                 for this size; rescale the costs",
+                s.max_abs, limit
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Costs whose magnitude times this factor (times the number of pairs) could overflow the
 /// potentials (or prices), which add up to about twice the cost of a matching.
 pub(super) const HEADROOM: f64 = 8.0;
@@ -619,6 +674,18 @@ pub(super) fn solve<G: CostGraph>(
     sign: f64,
     want_curve: bool,
     warm: Option<&[f64]>,
+) -> Result<Assignment> {
+    solve_known(g, constraint, sign, want_curve, warm, None)
+}
+
+/// [`solve`] with the size of a maximum matching already known (`known_max`), or not.
+fn solve_known<G: CostGraph>(
+    g: &G,
+    constraint: Constraint,
+    sign: f64,
+    want_curve: bool,
+    warm: Option<&[f64]>,
+    known_max: Option<usize>,
 ) -> Result<Assignment> {
     let (n1, n2) = (g.n_rows(), g.n_cols());
     let target = match constraint {
@@ -661,6 +728,7 @@ pub(super) fn solve<G: CostGraph>(
         && matches!(constraint, Constraint::Exact(None) | Constraint::Rows);
     let k_max = match constraint {
         _ if dense => Some(n1.min(n2)),
+        _ if known_max.is_some() => known_max,
         _ if optimistic => Some(n1),
         Constraint::Exact(None) if !want_curve => Some(maximum_matching_size(g)),
         // Near the top only: below, the searches stay local and cost less than the
@@ -679,10 +747,25 @@ pub(super) fn solve<G: CostGraph>(
         (Constraint::Exact(None), Some(maximum)) => maximum,
         _ => target,
     };
+    // k pairs without the curve: near the maximum, straight to the hubs (hubs.rs); below it,
+    // successive shortest paths while they stay local, then the hubs if they do not.
+    let mut switch_after = None;
+    if let Constraint::Exact(Some(k)) = constraint {
+        if !dense && !want_curve && warm.is_none() && k > 0 {
+            match k_max {
+                Some(maximum) => {
+                    if let Some(a) = solve_k_near_maximum(g, sign, k, maximum)? {
+                        return Ok(a);
+                    }
+                }
+                None => switch_after = Some(HUB_SWITCH_READS * (g.nnz() as u64 + n1 as u64)),
+            }
+        }
+    }
     if constraint == Constraint::Exact(None) && !want_curve && !dense {
         if n1 > n2 && target == n2 {
             // Every column can be matched: the row-complete path on the transpose.
-            return solve_transposed(g, Constraint::Exact(Some(n2)), sign);
+            return solve_transposed(g, n2, sign);
         }
         if target < n1.min(n2) {
             // Rows and columns left over: a row-complete and a column-complete part.
@@ -694,17 +777,7 @@ pub(super) fn solve<G: CostGraph>(
     // Free without a curve: one row at a time with private dummy columns.
     let free_dummies = !want_curve && constraint == Constraint::Free;
     let mut s = Solver::new(g, sign, sequential, free_dummies);
-    let limit = f64::MAX / (HEADROOM * (target as f64 + 1.0));
-    if s.max_abs > limit {
-        return Err(Error::invalid(
-            "cost",
-            format!(
-                "values are too large for exact arithmetic: max |c| = {:e}, at most {:e} \
-                 for this size; rescale the costs",
-                s.max_abs, limit
-            ),
-        ));
-    }
+    check_magnitude(&s, target)?;
     if free_dummies {
         let matched = s.run_free_dummies();
         debug_assert_eq!(matched, s.n_matched());
@@ -755,6 +828,19 @@ pub(super) fn solve<G: CostGraph>(
                 matched += 1;
                 if want_curve {
                     curve.push(total);
+                }
+                if let (Some(limit), Constraint::Exact(Some(k))) = (switch_after, constraint) {
+                    if s.arcs_read > limit && matched < k {
+                        // The searches stopped being local: the hubs from here.
+                        let maximum = maximum_matching_size(g);
+                        if k > maximum {
+                            return Err(infeasible_k(k, maximum));
+                        }
+                        if let Some(a) = solve_k_near_maximum(g, sign, k, maximum)? {
+                            return Ok(a);
+                        }
+                        switch_after = None;
+                    }
                 }
             }
             Search::Exhausted => {
@@ -1007,11 +1093,12 @@ fn rows_infeasible(maximum: usize, n_rows: usize, row: usize) -> Error {
     }
 }
 
-/// Solves the transpose (columns as rows) and reads the answer back: pairs and duals swap,
-/// the cardinality dual stays.
-fn solve_transposed<G: CostGraph>(g: &G, constraint: Constraint, sign: f64) -> Result<Assignment> {
+/// Every one of the `n_cols` columns matched: solves the transpose (columns as rows) and
+/// reads the answer back: pairs and duals swap, the cardinality dual stays.
+fn solve_transposed<G: CostGraph>(g: &G, n_cols: usize, sign: f64) -> Result<Assignment> {
     let t = transpose(g)?;
-    let a = solve(&t, constraint, sign, false, None)?;
+    let exact = Constraint::Exact(Some(n_cols));
+    let a = solve_known(&t, exact, sign, false, None, Some(n_cols))?;
     let mut pairs: Vec<(usize, usize)> = a
         .col_ind
         .iter()
