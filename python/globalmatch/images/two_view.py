@@ -347,7 +347,9 @@ class MatchResult(Matching, Succeeds):
     scores : (K,) float64
         Score of each match: the patch correlation (NCC in ``[-1, 1]``, larger is better) by
         default, the descriptor distance (smaller is better) with SIFT, ORB or given
-        descriptors.
+        descriptors, and on the guided descriptor path the ratio cost of
+        :mod:`globalmatch.images.guided` (distance over the nearest distance at a wrong
+        place; smaller is better).
     k, rule, curve, status
         As in :class:`Selection`; ``success`` is ``status == "optimal"``.
     n_support : int
@@ -363,6 +365,14 @@ class MatchResult(Matching, Succeeds):
         The score of every candidate pair (baselines can run on exactly the same input).
     maximize : bool
         True when scores are similarities (patch correlation), False for descriptor distances.
+    geometry : Geometry or None
+        The guided descriptor path's robust model (homography or fundamental matrix) with the
+        inlier mask over the matches (:class:`globalmatch.images.guided.Geometry`).
+    rounds : tuple of GuidedRound
+        Every round of the guided path: support, size, matches, inliers, seconds.
+    warnings : tuple of str
+        What the caller should know: no geometric consensus (the images may not overlap),
+        too few matches. Empty when all went well.
     """
 
     points1: FloatArray
@@ -380,6 +390,9 @@ class MatchResult(Matching, Succeeds):
     support: Support | None = None
     support_scores: FloatArray | None = None
     maximize: bool = True
+    geometry: Any = None
+    rounds: tuple[Any, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     rows = renamed("MatchResult", "rows", "row_ind")
     cols = renamed("MatchResult", "cols", "col_ind")
@@ -401,6 +414,22 @@ class MatchResult(Matching, Succeeds):
     def matches(self) -> FloatArray:
         """``(K, 4)`` array of ``x1, y1, x2, y2`` rows."""
         return np.hstack([self.points1[self.row_ind], self.points2[self.col_ind]])
+
+    def to_cv_matches(self) -> list[Any]:
+        """The matches as a list of ``cv2.DMatch`` (``queryIdx`` into ``points1``,
+        ``trainIdx`` into ``points2``, ``distance`` = the score), for ``cv2.drawMatches``
+        and the rest of OpenCV. Needs OpenCV.
+
+        With keypoints detected here, ``points1[t]`` is the ``t``-th keypoint kept; with
+        given ``cv2.KeyPoint`` lists the indices are into those lists (descriptor-path
+        points are never dropped).
+        """
+        import cv2
+
+        return [
+            cv2.DMatch(int(i), int(j), float(d))
+            for i, j, d in zip(self.row_ind.tolist(), self.col_ind.tolist(), self.scores.tolist())
+        ]
 
     def __repr__(self) -> str:
         return (
@@ -487,7 +516,7 @@ def match_images(
     points2=None,
     fundamental=None,
     rectified: bool = False,
-    band: float = 2.0,
+    band: float | None = None,
     min_disparity: float | None = None,
     max_disparity: float | None = None,
     k: int | KRule = "auto",
@@ -502,6 +531,15 @@ def match_images(
     metric: Literal["euclidean", "sqeuclidean", "cosine", "hamming"] | None = None,
     max_distance: float | None = None,
     curve: bool = True,
+    homography=None,
+    model: Literal["auto", "homography", "fundamental"] = "auto",
+    knn: int = 2,
+    ratio: float = 0.8,
+    guided_ratio: float | None = None,
+    radius: float = 2.0,
+    geometry_threshold: float = 2.0,
+    min_inliers: int = 12,
+    max_rounds: int = 4,
 ) -> MatchResult:
     r"""Globally optimal correlation matches between two images.
 
@@ -524,6 +562,26 @@ def match_images(
     4. **Matching**: :func:`select_matches` with ``k`` and ``threshold=min_correlation`` (for
        patches) or ``threshold=max_distance`` (for descriptors).
 
+    **Descriptors without a fixed support** (``descriptor="sift"|"orb"``, or given
+    ``descriptors1`` / ``descriptors2``, with neither ``rectified`` nor ``max_disparity``):
+    the guided path of :mod:`globalmatch.images.guided` instead. Keypoints come from OpenCV's
+    own detector for its descriptor (SIFT keypoints for SIFT, ORB's for ORB, ``n_points``
+    per image), unless ``points1`` / ``points2`` are given (arrays, or lists of
+    ``cv2.KeyPoint`` whose size and angle are used). Then: the ``knn`` nearest descriptors
+    both ways as the support, the symmetric ratio ``d_ij / min(second-nearest)`` as the cost,
+    the optimal one-to-one matching of the pairs below ``ratio``; a robust homography or
+    fundamental matrix (MAGSAC++, ``model`` ``"auto"`` chooses, ``geometry_threshold`` px);
+    a new support from it (transfer within ``radius`` px, or the epipolar band ``band``),
+    scored by descriptors (for a homography with OpenCV descriptors: recomputed on image 2
+    warped into image 1's frame) relative to the nearest descriptor at a wrong place, and a
+    global solve again keeping the pairs below ``guided_ratio``; rounds repeat while the
+    inliers grow (``max_rounds``). ``fundamental=F`` or ``homography=H`` skips the tentative
+    round. The result carries ``geometry`` (the model and the inlier mask), ``rounds`` and
+    ``warnings`` (no consensus: no match is returned, and the warning says the images may
+    not overlap). ``k`` is then ``"auto"`` (the ``guided_ratio`` rule) or a number (the
+    ``k`` best pairs of the guided support). Tensors (kornia, LightGlue) are accepted after
+    ``.cpu().numpy()``.
+
     Parameters
     ----------
     image1, image2 : (H, W) or (H, W, 3|4) array_like
@@ -535,8 +593,9 @@ def match_images(
         Fundamental matrix with ``x2^T F x1 = 0``: match inside the epipolar band.
     rectified : bool, default False
         The pair is rectified: match along rows (``|y2 - y1| <= band``).
-    band : float, default 2.0
-        Half-width of the epipolar (or rectified) band in px.
+    band : float, optional
+        Half-width of the epipolar (or rectified) band in px: 2 by default, 1 on the guided
+        descriptor path (whose fundamental matrix comes from many matches).
     min_disparity, max_disparity : float, optional
         Disparity bounds ``x1 - x2`` with ``rectified=True``; otherwise ``max_disparity`` bounds
         the displacement ``|x2 - x1|``.
@@ -570,6 +629,26 @@ def match_images(
         Keep the optimal value curve of the solve (``MatchResult.curve``). ``False`` makes
         ``k="auto"`` solve faster, with the same matches (:func:`select_matches`);
         :meth:`MatchResult.full_curve` still gives the whole curve on demand.
+    homography : (3, 3) array_like, optional
+        ``y ~ H x`` from image 1 to image 2: the guided descriptor path starts from it.
+    model : {"auto", "homography", "fundamental"}, default "auto"
+        The guided path's model (``"auto"``: chosen from the tentative matches).
+    knn : int, default 2
+        Nearest descriptors per point, each way, in the tentative support.
+    ratio : float, default 0.8
+        Tentative matches keep a symmetric ratio below this (Lowe's test).
+    guided_ratio : float, optional
+        Guided matches keep a distance below this share of the nearest wrong-place distance
+        (default 1.1 on a homography's support, whose transfer pins the place, and 0.9 in an
+        epipolar band, which leaves a line of places).
+    radius : float, default 2.0
+        Homography transfer window of the guided support, px.
+    geometry_threshold : float, default 2.0
+        MAGSAC inlier threshold, px.
+    min_inliers : int, default 12
+        Fewer inliers than this is no consensus (no match is returned; see ``warnings``).
+    max_rounds : int, default 4
+        Guided rounds at most.
 
     Returns
     -------
@@ -596,6 +675,28 @@ def match_images(
     """
     timer = StageTimer()
     g1, g2, rectified = _gray_pair(image1, image2, rectified)
+    if homography is not None and (fundamental is not None or rectified):
+        raise ValueError("give only one of `homography`, `fundamental` and `rectified=True`")
+    given = _check_descriptor_options(descriptor, descriptors1, descriptors2, points1, points2)
+    if (descriptor != "patch" or given) and not rectified and max_disparity is None:
+        if max_distance is not None:
+            raise ValueError(
+                "`max_distance` applies to descriptors on a fixed support (`rectified=True` or "
+                "`max_disparity`); the guided descriptor path uses `ratio` and `guided_ratio`"
+            )
+        return _match_guided(
+            g1, g2, timer, points1=points1, points2=points2, descriptor=descriptor,
+            descriptors1=descriptors1, descriptors2=descriptors2, n_points=n_points,
+            fundamental=fundamental, homography=homography, model=model, knn=knn,
+            ratio=ratio, guided_ratio=guided_ratio, radius=radius,
+            band=1.0 if band is None else band,
+            threshold=geometry_threshold, min_inliers=min_inliers, max_rounds=max_rounds, k=k,
+        )  # fmt: skip
+    if homography is not None:
+        raise ValueError(
+            "`homography` needs descriptors (`descriptor='sift'|'orb'` or given ones) and no "
+            "`max_disparity`"
+        )
     if detector not in ("shi_tomasi", "harris", "canny"):
         raise ValueError(f"`detector` must be 'shi_tomasi', 'harris' or 'canny', got {detector!r}")
     n_points = _v.check_int(n_points, "n_points", 1)
@@ -604,7 +705,6 @@ def match_images(
     min_distance = _v.check_int(min_distance, "min_distance", 1)
     c1 = _features(g1, points1, n_points, detector, border, "points1", min_distance)
     c2 = _features(g2, points2, n_points, detector, border, "points2", min_distance)
-    given = _check_descriptor_options(descriptor, descriptors1, descriptors2, points1, points2)
     maximize = descriptor == "patch" and not given
     (x1, kept1), (x2, kept2) = _describe(
         (g1, g2), (c1, c2), descriptor, (descriptors1, descriptors2), patch_size
@@ -616,6 +716,7 @@ def match_images(
         metric_name, threshold = _distance_options(metric, max_distance, descriptor, x1, given, k)
     p1, p2 = c1[kept1], c2[kept2]
     timer.lap("features")
+    band = 2.0 if band is None else band
     if len(p1) == 0 or len(p2) == 0:
         which = "image1" if len(p1) == 0 else "image2"
         raise ValueError(
@@ -658,6 +759,106 @@ def match_images(
         support=support,
         support_scores=scores,
         maximize=maximize,
+    )
+
+
+def _opencv_features(gray: Any, kind: str, n_points: int) -> tuple[Any, Any, Any, Any]:
+    """OpenCV's own keypoints and descriptors: ``points, sizes, angles, descriptors``."""
+    import cv2
+
+    from globalmatch.images.features import to_uint8_gray
+    from globalmatch.images.guided import keypoint_arrays
+
+    g = to_uint8_gray(gray)
+    dtype: Any
+    if kind == "sift":
+        det = cv2.SIFT_create(nfeatures=n_points)  # type: ignore[attr-defined]
+        width, dtype = 128, np.float32
+    else:
+        det = cv2.ORB_create(nfeatures=n_points)  # type: ignore[attr-defined]
+        width, dtype = 32, np.uint8
+    kps, desc = det.detectAndCompute(g, None)
+    if desc is None or not kps:
+        empty = np.empty(0)
+        return np.empty((0, 2)), empty, empty, np.empty((0, width), dtype=dtype)
+    pts, sizes, angles = keypoint_arrays(list(kps))
+    return pts, sizes, angles, np.asarray(desc, dtype=dtype)
+
+
+def _given_features(
+    gray: Any, points: Any, descriptors: Any, kind: str, name: str
+) -> tuple[Any, Any, Any, Any, Any]:
+    """``points, sizes, angles, descriptors, kept`` for given points (and descriptors)."""
+    from globalmatch.images.features import compute_descriptors
+    from globalmatch.images.guided import keypoint_arrays
+
+    pts, sizes, angles = keypoint_arrays(points, name)
+    if descriptors is not None:
+        arr = np.asarray(descriptors)
+        dname = "descriptors1" if name == "points1" else "descriptors2"
+        if arr.ndim != 2 or len(arr) != len(pts):
+            raise ValueError(
+                f"`{dname}` must have one row per point ({len(pts)}), got shape {arr.shape}"
+            )
+        return pts, sizes, angles, arr, np.arange(len(pts))
+    desc, kept = compute_descriptors(gray, pts, kind=kind)  # type: ignore[arg-type]
+    return pts[kept], sizes[kept], angles[kept], desc, kept
+
+
+def _match_guided(g1: Any, g2: Any, timer: StageTimer, **o: Any) -> MatchResult:
+    """The guided descriptor path of :func:`match_images` (see there)."""
+    from globalmatch.images.guided import guided_match, warped_rescorer
+
+    k = o["k"]
+    if isinstance(k, str):
+        if k != "auto":
+            raise ValueError(
+                f"`k` must be 'auto' or a number on the guided descriptor path, got {k!r}"
+            )
+        k_fixed = None
+    else:
+        k_fixed = _v.check_int(k, "k", 0)
+    n_points = _v.check_int(o["n_points"], "n_points", 1)
+    kind = o["descriptor"] if o["descriptor"] != "patch" else "sift"
+    given = o["descriptors1"] is not None
+    if o["points1"] is None:
+        p1, s1, a1, d1 = _opencv_features(g1, kind, n_points)
+        p2, _, _, d2 = _opencv_features(g2, kind, n_points)
+    else:
+        p1, s1, a1, d1, _ = _given_features(g1, o["points1"], o["descriptors1"], kind, "points1")
+        p2, _, _, d2, _ = _given_features(g2, o["points2"], o["descriptors2"], kind, "points2")
+    timer.lap("features")
+    rescore = None
+    if not given and len(p1) and len(p2):
+        rescore = warped_rescorer(g1, g2, s1, a1, p2, d1, kind)
+    out = guided_match(
+        p1, p2, d1, d2, model=o["model"], homography=o["homography"],
+        fundamental=o["fundamental"], knn=o["knn"], ratio=o["ratio"],
+        guided_ratio=o["guided_ratio"], radius=o["radius"], band=o["band"],
+        threshold=o["threshold"], min_inliers=o["min_inliers"], max_rounds=o["max_rounds"],
+        k=k_fixed, rescore=rescore,
+    )  # fmt: skip
+    timer.lap("guided")
+    support = out["support"]
+    return MatchResult(
+        points1=p1,
+        points2=p2,
+        row_ind=out["rows"],
+        col_ind=out["cols"],
+        scores=out["scores"],
+        k=len(out["rows"]),
+        rule="auto" if k_fixed is None else "given",
+        curve=None,
+        status="optimal",
+        n_support=support.nnz,
+        stage_times=timer.times,
+        selection=None,
+        support=support,
+        support_scores=out["support_costs"],
+        maximize=False,
+        geometry=out["geometry"],
+        rounds=out["rounds"],
+        warnings=out["warnings"],
     )
 
 

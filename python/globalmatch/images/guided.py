@@ -1,0 +1,853 @@
+r"""Descriptor matching without known geometry, and guided global re-matching.
+
+The default descriptor path of :func:`globalmatch.images.two_view.match_images` (and of
+``globalmatch match --descriptor sift|orb``) when no geometry is given:
+
+1. **Tentative matching.** Support: the ``knn`` nearest descriptors of every point, both ways
+   (never all pairs). Cost: Lowe's ratio made symmetric,
+
+   .. math::
+
+       c_{ij} = \frac{d_{ij}}{\min(s^{(1)}_i, s^{(2)}_j)},
+
+   with :math:`d_{ij}` the descriptor distance and :math:`s^{(1)}_i`, :math:`s^{(2)}_j` the
+   distances of :math:`i` and :math:`j` to their second-nearest descriptor in the other image.
+   The globally optimal one-to-one matching of the pairs with :math:`c_{ij} <` ``ratio``
+   (the free problem on :math:`c - \text{ratio}`) is what the ratio test keeps, with its
+   conflicts resolved optimally instead of greedily.
+2. **Robust geometry** (:func:`estimate_geometry`): OpenCV's USAC MAGSAC++ fits a homography
+   and a fundamental matrix to the tentative matches; the homography is chosen when, within
+   1.5 times the threshold, it explains at least 0.8 of the fundamental matrix's inliers (a
+   plane, or a camera that only rotates), else the fundamental matrix. ``model=`` forces
+   one.
+3. **Guided support**: the pairs within ``radius`` px of the homography transfer
+   :math:`\|H x_i - y_j\| \le r`, or within ``band`` px of the epipolar line of :math:`x_i`.
+4. **Guided cost**, on that support only: the descriptor distance (for a homography and
+   OpenCV's SIFT / ORB: the descriptor of :math:`y_j` recomputed on image 2 warped by
+   :math:`H^{-1}`, with the scale and orientation of :math:`x_i`, so that the viewpoint
+   change is undone) relative to the nearest descriptor *at a wrong place*,
+
+   .. math::
+
+       c_{ij} = \frac{d_{ij}}{\min(o^{(1)}_i, o^{(2)}_j)},
+
+   where :math:`o^{(1)}_i` is the distance of :math:`x_i` to its nearest descriptor in image 2
+   that lies outside twice the guided window (from the same kNN lists; their last distance
+   when all lie inside), and :math:`o^{(2)}_j` likewise. The global solve keeps the pairs
+   with :math:`c_{ij} <` ``guided_ratio``: each match is more similar than anything at a
+   place the geometry rules out.
+5. Geometry again from the new matches; rounds repeat while the number of inliers grows
+   (at most ``max_rounds``). Each round is recorded (:class:`GuidedRound`): support size,
+   matches, inliers, seconds.
+
+The result carries the model (:class:`Geometry`: ``"homography"`` or ``"fundamental"``, the
+3 x 3 matrix, the inlier mask over the final matches). When too few tentative matches
+exist for a model (4 for a homography, 8 for a fundamental matrix) or too few inliers
+support it (``min_inliers``), no guided round runs, the matches are left out (no confident
+garbage) and :attr:`Geometry.message` and the result's ``warnings`` say why (the images may
+not overlap).
+
+Interop: points may be given as lists of ``cv2.KeyPoint`` (their ``pt``, ``size`` and
+``angle`` are read) with their descriptors; tensors from kornia or LightGlue are accepted
+after ``.cpu().numpy()`` (``(N, 2)`` keypoints, ``(N, D)`` descriptors).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from globalmatch import _validation as _v
+
+__all__ = [
+    "Geometry",
+    "GuidedRound",
+    "estimate_geometry",
+    "guided_match",
+    "keypoint_arrays",
+    "nearest_descriptors",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+Model = Literal["auto", "homography", "fundamental"]
+
+# Minimal sample sizes of OpenCV's estimators.
+_MIN_MATCHES = {"homography": 4, "fundamental": 8}
+# The homography is chosen when it explains this share of the fundamental matrix's inliers.
+_PLANE_SHARE = 0.8
+_H_WIDER = 1.5
+# With model="auto", the fundamental matrix wins when its guided round finds this many
+# times the matches of the homography's.
+_F_MORE = 1.1
+# Default guided ratio per model (see the module docstring).
+_GUIDED_RATIO = {"homography": 1.1, "fundamental": 0.9}
+
+
+@dataclass(frozen=True, repr=False)
+class Geometry:
+    """A robust two-view model and the matches that support it.
+
+    Attributes
+    ----------
+    model : {"homography", "fundamental"} or None
+        The model; None when none could be fitted (see ``status``).
+    matrix : (3, 3) float64 or None
+        ``H`` with ``y ~ H x`` (image 1 to image 2), or ``F`` with ``y^T F x = 0``.
+    inliers : (K,) bool
+        Over the matches it was fitted to (the final matches, in a guided result).
+    status : str
+        ``"estimated"`` (MAGSAC on the matches), ``"given"`` (the caller's matrix),
+        ``"too_few_matches"`` (fewer than 4 / 8), ``"no_consensus"`` (fewer than
+        ``min_inliers`` inliers: the images may not overlap) or ``"not_run"``.
+    message : str
+        What happened, in words.
+    n_tentative : int
+        Number of matches it was fitted to.
+    threshold : float
+        Inlier threshold in px (transfer error for ``H``, distance to the epipolar line for
+        ``F``).
+    """
+
+    model: str | None
+    matrix: FloatArray | None
+    inliers: NDArray[np.bool_]
+    status: str
+    message: str
+    n_tentative: int
+    threshold: float
+
+    @property
+    def n_inliers(self) -> int:
+        """Number of inliers."""
+        return int(np.count_nonzero(self.inliers))
+
+    @property
+    def found(self) -> bool:
+        """A model is there (estimated or given)."""
+        return self.matrix is not None
+
+    def __repr__(self) -> str:
+        return (
+            f"Geometry(model={self.model!r}, status={self.status!r}, "
+            f"inliers={self.n_inliers}/{self.n_tentative})"
+        )
+
+
+@dataclass(frozen=True)
+class GuidedRound:
+    """One round of guided matching: what it searched and what it found.
+
+    ``index`` 0 is the tentative matching on the kNN support (or, with a given model, the
+    first guided solve); ``model`` is the geometry that built the round's support (None for
+    the kNN round); ``inliers`` counts the round's matches that fit the model re-estimated
+    from them; ``seconds`` is the round's wall time (support, cost, solve, geometry).
+    """
+
+    index: int
+    support: str
+    n_support: int
+    matches: int
+    inliers: int
+    model: str | None
+    seconds: float
+    warm_start: bool = False
+
+
+def keypoint_arrays(
+    keypoints: Any, name: str = "points"
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(points, sizes, angles)`` of a list of ``cv2.KeyPoint`` or of an ``(N, 2)`` array.
+
+    Plain points get size 16 and angle 0 (upright descriptors, as
+    :func:`globalmatch.images.features.compute_descriptors`).
+
+    Examples
+    --------
+    >>> import cv2
+    >>> pts, sizes, angles = keypoint_arrays([cv2.KeyPoint(3.0, 4.0, 7.0, 90.0)])
+    >>> pts.tolist(), sizes.tolist(), angles.tolist()
+    ([[3.0, 4.0]], [7.0], [90.0])
+    """
+    if isinstance(keypoints, (list, tuple)) and keypoints and _is_keypoint(keypoints[0]):
+        if not all(_is_keypoint(k) for k in keypoints):
+            raise TypeError(f"`{name}` mixes cv2.KeyPoint objects with other values")
+        pts = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
+        sizes = np.array([k.size for k in keypoints], dtype=np.float64)
+        angles = np.array([k.angle for k in keypoints], dtype=np.float64)
+        pts = _v.as_points(pts, name)
+        return pts, sizes, np.where(angles < 0, 0.0, angles)
+    pts = _v.as_points(keypoints, name)
+    return pts, np.full(len(pts), 16.0), np.zeros(len(pts))
+
+
+def _is_keypoint(obj: object) -> bool:
+    return type(obj).__name__ == "KeyPoint" and hasattr(obj, "pt") and hasattr(obj, "size")
+
+
+def _descriptor_matrix(desc: Any, name: str) -> NDArray[Any]:
+    arr = np.asarray(desc)
+    if arr.dtype == bool or not (
+        np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
+    ):
+        raise TypeError(f"`{name}` must hold real numbers, got dtype {arr.dtype}")
+    if arr.ndim != 2:
+        raise ValueError(f"`{name}` must be 2-D (one row per point), got shape {arr.shape}")
+    if arr.dtype != np.uint8 and not np.all(np.isfinite(arr)):
+        raise ValueError(f"`{name}` must be finite (no NaN or inf)")
+    return arr
+
+
+def nearest_descriptors(
+    descriptors1,
+    descriptors2,
+    k: int = 2,
+    *,
+    metric: Literal["euclidean", "hamming"] | None = None,
+    chunk_size: int = 1024,
+) -> tuple[IntArray, FloatArray]:
+    r"""The ``k`` nearest descriptors of image 2 for every descriptor of image 1.
+
+    Exact brute force in row chunks (``chunk_size`` x ``n2`` distances at a time, never the
+    whole ``n1 x n2`` matrix): ``euclidean`` for real descriptors (SIFT, ALIKED, DISK),
+    ``hamming`` for packed binary ones (uint8 rows, ORB). Default: ``hamming`` for uint8,
+    ``euclidean`` otherwise.
+
+    Returns
+    -------
+    index : (n1, k') int64
+        ``index[i, t]`` is the ``t``-th nearest column, ``k' = min(k, n2)``; ties by index.
+    distance : (n1, k') float64
+        The distances, increasing along each row.
+
+    Examples
+    --------
+    >>> idx, dist = nearest_descriptors([[0.0], [5.0]], [[4.0], [1.0], [9.0]], k=2)
+    >>> idx.tolist(), dist.tolist()
+    ([[1, 0], [0, 1]], [[1.0, 4.0], [1.0, 4.0]])
+    """
+    a = _descriptor_matrix(descriptors1, "descriptors1")
+    b = _descriptor_matrix(descriptors2, "descriptors2")
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(
+            f"`descriptors1` and `descriptors2` must have the same width, got {a.shape[1]} "
+            f"and {b.shape[1]}"
+        )
+    k = _v.check_int(k, "k", 1)
+    chunk = _v.check_int(chunk_size, "chunk_size", 1)
+    if metric is None:
+        metric = "hamming" if a.dtype == np.uint8 else "euclidean"
+    if metric not in ("euclidean", "hamming"):
+        raise ValueError(f"`metric` must be 'euclidean' or 'hamming', got {metric!r}")
+    n1, n2 = len(a), len(b)
+    kk = min(k, n2)
+    index = np.empty((n1, kk), dtype=np.int64)
+    dist = np.empty((n1, kk), dtype=np.float64)
+    if kk == 0 or n1 == 0:
+        return index, dist
+    if metric == "hamming":
+        if a.dtype != np.uint8 or b.dtype != np.uint8:
+            raise TypeError("`metric='hamming'` needs packed binary (uint8) descriptors")
+        fa = np.unpackbits(a, axis=1).astype(np.float32)
+        fb = np.unpackbits(b, axis=1).astype(np.float32)
+    else:
+        fa = a.astype(np.float64)
+        fb = b.astype(np.float64)
+    nb = np.sum(fb * fb, axis=1)
+    cols = np.arange(n2)
+    for s in range(0, n1, chunk):
+        x = fa[s : s + chunk]
+        d2 = np.sum(x * x, axis=1)[:, None] + nb[None, :] - 2.0 * (x @ fb.T)
+        d2 = np.maximum(d2, 0.0)
+        if kk < n2:
+            part = np.argpartition(d2, kk - 1, axis=1)[:, :kk]
+        else:
+            part = np.broadcast_to(cols, d2.shape)
+        vals = np.take_along_axis(d2, part, axis=1)
+        order = np.lexsort((part, vals), axis=1)  # by value, ties by index
+        index[s : s + len(x)] = np.take_along_axis(part, order, axis=1)
+        picked = np.take_along_axis(vals, order, axis=1)
+        dist[s : s + len(x)] = np.rint(picked) if metric == "hamming" else np.sqrt(picked)
+    return index, dist
+
+
+def _pair_distances(a: NDArray[Any], b: NDArray[Any], rows: IntArray, cols: IntArray) -> FloatArray:
+    if rows.size == 0:
+        return np.empty(0)
+    if a.dtype == np.uint8:
+        x = np.bitwise_xor(a[rows], b[cols])
+        return np.unpackbits(x, axis=1).sum(axis=1).astype(np.float64)
+    diff = a[rows].astype(np.float64) - b[cols].astype(np.float64)
+    return np.sqrt(np.sum(diff * diff, axis=1))
+
+
+def _transfer(h: FloatArray, pts: FloatArray) -> FloatArray:
+    q = np.column_stack([pts, np.ones(len(pts))]) @ h.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = q[:, :2] / q[:, 2:3]
+    return np.where(np.isfinite(out), out, 1e12)
+
+
+def _epipolar_distance(f: FloatArray, x1: FloatArray, x2: FloatArray) -> FloatArray:
+    """Distance of ``x2`` to the epipolar line ``F x1`` (element-wise pairs)."""
+    lines = np.column_stack([x1, np.ones(len(x1))]) @ f.T
+    num = np.abs(np.sum(lines[:, :2] * x2, axis=1) + lines[:, 2])
+    den = np.hypot(lines[:, 0], lines[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = num / den
+    return np.where(np.isfinite(d), d, np.inf)
+
+
+def _fit(
+    model: str, x1: FloatArray, x2: FloatArray, threshold: float
+) -> tuple[FloatArray | None, NDArray[np.bool_]]:
+    import cv2
+
+    none = np.zeros(len(x1), dtype=bool)
+    if len(x1) < _MIN_MATCHES[model]:
+        return None, none
+    a = np.ascontiguousarray(x1, dtype=np.float64)
+    b = np.ascontiguousarray(x2, dtype=np.float64)
+    try:
+        if model == "homography":
+            m, mask = cv2.findHomography(a, b, cv2.USAC_MAGSAC, threshold, maxIters=10000)
+        else:
+            m, mask = cv2.findFundamentalMat(a, b, cv2.USAC_MAGSAC, threshold, 0.999, 10000)
+    except cv2.error:  # degenerate input (all points on a line, duplicates, ...)
+        return None, none
+    if m is None or mask is None or m.shape != (3, 3) or not np.all(np.isfinite(m)):
+        return None, none
+    return np.asarray(m, dtype=np.float64), mask.ravel().astype(bool)
+
+
+def estimate_geometry(
+    points1,
+    points2,
+    pairs,
+    *,
+    model: Model = "auto",
+    threshold: float = 2.0,
+    min_inliers: int = 12,
+) -> Geometry:
+    r"""A homography or a fundamental matrix from matches, robustly (OpenCV USAC MAGSAC++).
+
+    Parameters
+    ----------
+    points1, points2 : (n1, 2), (n2, 2) array_like
+        Points ``(x, y)``.
+    pairs : (K, 2) array_like of int
+        Matches ``(i, j)``: ``points1[i] <-> points2[j]``.
+    model : {"auto", "homography", "fundamental"}, default "auto"
+        ``"auto"`` fits both and keeps the homography when, at 1.5 ``threshold`` (its
+        transfer error is 2-D, the epipolar distance 1-D), it has at least 0.8 of the
+        fundamental matrix's inliers at ``threshold``.
+    threshold : float, default 2.0
+        Inlier threshold in px.
+    min_inliers : int, default 12
+        Fewer inliers than this is no consensus (status ``"no_consensus"``).
+
+    Returns
+    -------
+    Geometry
+        Never raises on too few or degenerate matches: the status says so.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> x = rng.uniform(0, 100, (40, 2))
+    >>> g = estimate_geometry(x, x + [5.0, 2.0], np.column_stack([np.arange(40)] * 2))
+    >>> g.model, g.n_inliers
+    ('homography', 40)
+    >>> estimate_geometry(x, x, [[0, 0], [1, 1]]).status
+    'too_few_matches'
+    """
+    p1 = _v.as_points(points1, "points1")
+    p2 = _v.as_points(points2, "points2")
+    pr = np.asarray(pairs)
+    if pr.size == 0:
+        pr = np.empty((0, 2), dtype=np.int64)
+    if pr.ndim != 2 or pr.shape[1] != 2:
+        raise ValueError(f"`pairs` must have shape (K, 2), got {pr.shape}")
+    pr = _v.as_index_array(pr.ravel(), "pairs").reshape(-1, 2)
+    if pr.size and (pr[:, 0].max() >= len(p1) or pr[:, 1].max() >= len(p2)):
+        raise ValueError("`pairs` index points outside `points1` / `points2`")
+    if model not in ("auto", "homography", "fundamental"):
+        raise ValueError(f"`model` must be 'auto', 'homography' or 'fundamental', got {model!r}")
+    threshold = _v.check_positive_float(threshold, "threshold")
+    min_inliers = _v.check_int(min_inliers, "min_inliers", 0)
+    x1, x2 = p1[pr[:, 0]], p2[pr[:, 1]]
+    n = len(pr)
+    need = 4 if model in ("auto", "homography") else 8
+    if n < need:
+        kind = "homography" if need == 4 else "fundamental matrix"
+        return Geometry(
+            None, None, np.zeros(n, dtype=bool), "too_few_matches",
+            f"{n} tentative matches, fewer than the {need} a {kind} needs",
+            n, threshold,
+        )  # fmt: skip
+    candidates: dict[str, tuple[FloatArray | None, NDArray[np.bool_]]] = {}
+    if model == "homography":
+        candidates["homography"] = _fit("homography", x1, x2, threshold)
+    if model in ("auto", "fundamental"):
+        candidates["fundamental"] = _fit("fundamental", x1, x2, threshold)
+    if model == "auto":
+        # The transfer error of H is 2-D, the epipolar distance of F 1-D: H is judged at a
+        # wider threshold, then its inliers are re-counted at `threshold`.
+        hm, _ = _fit("homography", x1, x2, _H_WIDER * threshold)
+        nh = (
+            0
+            if hm is None
+            else int(_inliers_of("homography", hm, x1, x2, _H_WIDER * threshold).sum())
+        )
+        nf = int(candidates["fundamental"][1].sum())
+        chosen = "homography" if hm is not None and nh >= _PLANE_SHARE * nf else "fundamental"
+        if chosen == "homography":
+            candidates["homography"] = _fit("homography", x1, x2, threshold)
+        if candidates[chosen][0] is None:
+            chosen = "fundamental" if chosen == "homography" else "homography"
+    else:
+        chosen = model
+    matrix, inliers = candidates[chosen]
+    if matrix is None:
+        return Geometry(
+            None, None, np.zeros(n, dtype=bool), "no_consensus",
+            f"no {chosen} fits the {n} tentative matches (degenerate or too few)",
+            n, threshold,
+        )  # fmt: skip
+    if int(inliers.sum()) < min_inliers:
+        return Geometry(
+            None, None, inliers, "no_consensus",
+            f"only {int(inliers.sum())} of {n} tentative matches fit a {chosen} "
+            f"(fewer than min_inliers={min_inliers}): the images may not overlap",
+            n, threshold,
+        )  # fmt: skip
+    return Geometry(
+        chosen, matrix, inliers, "estimated",
+        f"{chosen} with {int(inliers.sum())} of {n} matches within {threshold:g} px",
+        n, threshold,
+    )  # fmt: skip
+
+
+def _inliers_of(model: str, matrix: FloatArray, x1: FloatArray, x2: FloatArray, thr: float):
+    if model == "homography":
+        return np.linalg.norm(_transfer(matrix, x1) - x2, axis=1) <= thr
+    return _epipolar_distance(matrix, x1, x2) <= thr
+
+
+@dataclass
+class _Problem:
+    """What the guided rounds share (internal)."""
+
+    p1: FloatArray
+    p2: FloatArray
+    d1: NDArray[Any]
+    d2: NDArray[Any]
+    knn12: tuple[IntArray, FloatArray]
+    knn21: tuple[IntArray, FloatArray]
+    rescore: Any = None  # callable(H, rows, cols) -> distances or None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _outside_distance(idx: IntArray, dist: FloatArray, far: NDArray[np.bool_]) -> FloatArray:
+    """Per row: the distance of the first kNN entry marked ``far`` (the last one if none)."""
+    if idx.shape[1] == 0:
+        return np.full(len(idx), np.inf)
+    first = np.where(far.any(axis=1), far.argmax(axis=1), idx.shape[1] - 1)
+    return dist[np.arange(len(idx)), first]
+
+
+def _guided_support(prob: _Problem, model: str, matrix: FloatArray, radius: float, band: float):
+    from globalmatch.images import support as sp
+
+    p1, p2 = prob.p1, prob.p2
+    if model == "homography":
+        q1 = _transfer(matrix, p1)
+        s = sp.radius_support(q1, p2, radius)
+        hinv = np.asarray(np.linalg.inv(matrix), dtype=np.float64)
+        q2 = _transfer(hinv, p2)
+        i12, _ = prob.knn12
+        i21, _ = prob.knn21
+        far1 = np.linalg.norm(p2[i12] - q1[:, None, :], axis=2) > 2 * radius
+        far2 = np.linalg.norm(p1[i21] - q2[:, None, :], axis=2) > 2 * radius
+        what = f"homography transfer <= {radius:g} px"
+    else:
+        s = sp.epipolar_band(p1, p2, matrix, max_distance=band)
+        i12, _ = prob.knn12
+        i21, _ = prob.knn21
+        n1, k1 = i12.shape
+        n2, k2 = i21.shape
+        far1 = (
+            _epipolar_distance(matrix, np.repeat(p1, k1, axis=0), p2[i12.ravel()]).reshape(n1, k1)
+            > 2 * band
+        )
+        far2 = (
+            _epipolar_distance(matrix, p1[i21.ravel()], np.repeat(p2, k2, axis=0)).reshape(n2, k2)
+            > 2 * band
+        )
+        what = f"epipolar band <= {band:g} px"
+    o1 = _outside_distance(*prob.knn12, far1)
+    o2 = _outside_distance(*prob.knn21, far2)
+    return s, o1, o2, what
+
+
+def _solve_free(shape, rows, cols, cost, threshold, k, warm):
+    """The free problem on ``cost - threshold`` (or exactly ``k`` pairs), minimised."""
+    from globalmatch import SparseCost, solve_assignment
+
+    if rows.size == 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64), None, False
+    if k is None:
+        use_warm = warm is not None
+        res = solve_assignment(
+            SparseCost(shape, rows, cols, cost - threshold),
+            constraint="free",
+            warm_start=warm,
+        )
+    else:
+        from globalmatch.images.two_view import select_matches
+
+        sel = select_matches(cost, rows, cols, shape, k=min(k, _max_pairs(shape, rows, cols)),
+                             maximize=False, curve=False)  # fmt: skip
+        return sel.row_ind, sel.col_ind, sel.assignment, False
+    return np.asarray(res.row_ind), np.asarray(res.col_ind), res, use_warm
+
+
+def _max_pairs(shape, rows, cols) -> int:
+    from globalmatch import SparseCost, solve_assignment
+
+    return int(solve_assignment(SparseCost(shape, rows, cols, np.zeros(rows.size)), k=None).k)
+
+
+def guided_match(
+    points1,
+    points2,
+    descriptors1,
+    descriptors2,
+    *,
+    model: Model = "auto",
+    homography=None,
+    fundamental=None,
+    knn: int = 2,
+    ratio: float = 0.8,
+    guided_ratio: float | None = None,
+    radius: float = 2.0,
+    band: float = 1.0,
+    threshold: float = 2.0,
+    min_inliers: int = 12,
+    max_rounds: int = 4,
+    k: int | None = None,
+    rescore: Any = None,
+) -> dict[str, Any]:
+    r"""Tentative matching on a kNN support, then guided global re-matching (module docstring).
+
+    The array-level core of :func:`globalmatch.images.two_view.match_images`' descriptor path;
+    use that function for images. ``homography`` or ``fundamental`` skips the tentative round.
+    ``k`` fixes the number of final matches (the ``k`` best on the guided support) instead of
+    the ``guided_ratio`` rule. ``rescore(H, rows, cols)``, optional, returns descriptor
+    distances on the guided support of a homography (NaN where none can be computed).
+
+    Returns
+    -------
+    dict
+        ``rows``, ``cols`` (final matches), ``scores`` (their costs), ``support`` (the last
+        Support), ``support_costs``, ``geometry`` (Geometry over the final matches),
+        ``rounds`` (list of GuidedRound), ``warnings`` (list of str).
+    """
+    from globalmatch import Support
+
+    p1 = _v.as_points(points1, "points1")
+    p2 = _v.as_points(points2, "points2")
+    d1 = _descriptor_matrix(descriptors1, "descriptors1")
+    d2 = _descriptor_matrix(descriptors2, "descriptors2")
+    if len(d1) != len(p1) or len(d2) != len(p2):
+        raise ValueError(
+            f"`descriptors1` / `descriptors2` must have one row per point ({len(p1)} / "
+            f"{len(p2)}), got {len(d1)} / {len(d2)}"
+        )
+    if d1.shape[1] != d2.shape[1] or (d1.dtype == np.uint8) != (d2.dtype == np.uint8):
+        raise ValueError(
+            "`descriptors1` and `descriptors2` must be of one kind (same width, both binary "
+            f"uint8 or both real), got {d1.dtype} x {d1.shape[1]} and {d2.dtype} x {d2.shape[1]}"
+        )
+    knn = _v.check_int(knn, "knn", 1)
+    ratio = _v.check_positive_float(ratio, "ratio")
+    if guided_ratio is not None:
+        guided_ratio = _v.check_positive_float(guided_ratio, "guided_ratio")
+    radius = _v.check_positive_float(radius, "radius")
+    band = _v.check_positive_float(band, "band")
+    max_rounds = _v.check_int(max_rounds, "max_rounds", 1)
+    if homography is not None and fundamental is not None:
+        raise ValueError("give either `homography` or `fundamental`, not both")
+    given: tuple[str, FloatArray] | None = None
+    if homography is not None:
+        given = ("homography", _v.as_matrix(homography, "homography", (3, 3)))
+        model = "homography"
+    elif fundamental is not None:
+        given = ("fundamental", _v.as_fundamental(fundamental))
+        model = "fundamental"
+    if model not in ("auto", "homography", "fundamental"):
+        raise ValueError(f"`model` must be 'auto', 'homography' or 'fundamental', got {model!r}")
+    shape = (len(p1), len(p2))
+    warnings: list[str] = []
+    rounds: list[GuidedRound] = []
+    empty_i = np.empty(0, dtype=np.int64)
+    if shape[0] == 0 or shape[1] == 0:
+        which = "image 1" if shape[0] == 0 else "image 2"
+        geo = Geometry(
+            None, None, np.zeros(0, bool), "not_run", f"no feature in {which}", 0, threshold
+        )
+        empty = Support(shape, rows=empty_i, cols=empty_i)
+        note = f"no feature in {which}: no match"
+        return _out(empty_i, empty_i, np.empty(0), empty, np.empty(0), geo, rounds, [note])
+
+    n_out = max(knn, 8)
+    tic = time.perf_counter()
+    prob = _Problem(
+        p1,
+        p2,
+        d1,
+        d2,
+        nearest_descriptors(d1, d2, n_out),
+        nearest_descriptors(d2, d1, n_out),
+        rescore,
+    )
+    i12, s12 = prob.knn12
+    i21, s21 = prob.knn21
+    kk1, kk2 = min(knn, i12.shape[1]), min(knn, i21.shape[1])
+    rows = np.concatenate([np.repeat(np.arange(shape[0]), kk1), i21[:, :kk2].ravel()])
+    cols = np.concatenate([i12[:, :kk1].ravel(), np.repeat(np.arange(shape[1]), kk2)])
+    key = np.unique(rows * shape[1] + cols)
+    support = Support(shape, rows=key // shape[1], cols=key % shape[1])
+    second1 = s12[:, 1] if s12.shape[1] > 1 else np.full(shape[0], np.inf)
+    second2 = s21[:, 1] if s21.shape[1] > 1 else np.full(shape[1], np.inf)
+
+    geometry: Geometry
+    warm = None
+    if given is None:
+        dist = _pair_distances(d1, d2, support.rows, support.cols)
+        cost = _ratio(dist, np.minimum(second1[support.rows], second2[support.cols]))
+        r, c, warm, _ = _solve_free(shape, support.rows, support.cols, cost, ratio, None, None)
+        geometry = estimate_geometry(
+            p1, p2, np.column_stack([r, c]), model=model, threshold=threshold,
+            min_inliers=min_inliers,
+        )  # fmt: skip
+        rounds.append(
+            GuidedRound(0, f"{knn} nearest descriptors both ways", support.nnz, len(r),
+                        geometry.n_inliers, None, time.perf_counter() - tic)
+        )  # fmt: skip
+        if not geometry.found:
+            warnings.append(f"no geometric consensus ({geometry.message}); no match is returned")
+            return _out(empty_i, empty_i, np.empty(0), support, cost, geometry, rounds, warnings)
+        best_rc = (r, c, cost[_positions(support, r, c)])
+        best_inl = geometry.n_inliers
+        best_support, best_cost = support, cost
+    else:
+        geometry = Geometry(
+            given[0], given[1], np.zeros(0, bool), "given", f"{given[0]} given", 0, threshold
+        )
+        best_rc = None
+        best_inl = -1
+        best_support, best_cost = support, np.empty(0)
+
+    cur = geometry
+    if given is None and model == "auto":
+        # The tentative matches chose a model; one guided round of the other one decides
+        # (a near-planar scene can fit a homography on its tentative matches and still
+        # have many more matches along its epipolar lines).
+        other: Model = "fundamental" if cur.model == "homography" else "homography"
+        assert best_rc is not None
+        alt = estimate_geometry(
+            p1, p2, np.column_stack([best_rc[0], best_rc[1]]), model=other,
+            threshold=threshold, min_inliers=min_inliers,
+        )  # fmt: skip
+        if alt.found:
+            trial = {}
+            for g in (cur, alt):
+                trial[g.model] = _guided_round(prob, g, radius, band, guided_ratio, k, None)
+            nh = len(trial["homography"][0])
+            nf = len(trial["fundamental"][0])
+            if nf > _F_MORE * nh and cur.model == "homography":
+                cur = alt
+            elif nf <= _F_MORE * nh and cur.model == "fundamental":
+                cur = alt
+    best_from_guided = False
+    for it in range(len(rounds), len(rounds) + max_rounds):
+        tic = time.perf_counter()
+        assert cur.model is not None and cur.matrix is not None
+        r, c, kept, cost, res, used_warm, what = _guided_round(
+            prob, cur, radius, band, guided_ratio, k, warm if k is None else None
+        )
+        if k is None:
+            warm = res
+        refit = estimate_geometry(
+            p1, p2, np.column_stack([r, c]), model=_model(cur.model), threshold=threshold,
+            min_inliers=min_inliers,
+        )  # fmt: skip
+        n_inl = refit.n_inliers if refit.found else 0
+        rounds.append(
+            GuidedRound(it, what, kept.nnz, len(r), n_inl, cur.model,
+                        time.perf_counter() - tic, used_warm)
+        )  # fmt: skip
+        if n_inl <= best_inl and best_from_guided:
+            break
+        best_from_guided = True
+        best_inl = n_inl
+        best_rc = (r, c, cost[_positions(kept, r, c)])
+        best_support, best_cost = kept, cost
+        geometry = refit if refit.found else cur
+        if not refit.found:
+            break
+        cur = refit
+    assert best_rc is not None
+    r, c, sc_ = best_rc
+    x1, x2 = p1[r], p2[c]
+    final_model = geometry.model if geometry.model is not None else cur.model
+    final_matrix = geometry.matrix if geometry.matrix is not None else cur.matrix
+    assert final_model is not None and final_matrix is not None
+    mask = _inliers_of(final_model, final_matrix, x1, x2, threshold)
+    geo = Geometry(
+        final_model, final_matrix, mask,
+        geometry.status if geometry.status != "not_run" else "given",
+        geometry.message, len(r), threshold,
+    )  # fmt: skip
+    if len(r) < min_inliers:
+        warnings.append(
+            f"only {len(r)} matches: the images may not overlap, or the geometry is wrong"
+        )
+    return _out(r, c, sc_, best_support, best_cost, geo, rounds, warnings)
+
+
+def _guided_round(prob: _Problem, geo: Geometry, radius, band, guided_ratio, k, warm):
+    """One guided solve: support from ``geo``, descriptor ratio cost, global solve."""
+    from globalmatch import Support
+
+    assert geo.model is not None and geo.matrix is not None
+    shape = (len(prob.p1), len(prob.p2))
+    s, o1, o2, what = _guided_support(prob, geo.model, geo.matrix, radius, band)
+    dist = None
+    if geo.model == "homography" and prob.rescore is not None:
+        dist = prob.rescore(geo.matrix, s.rows, s.cols)
+    if dist is None:
+        dist = _pair_distances(prob.d1, prob.d2, s.rows, s.cols)
+    ok = np.isfinite(dist)
+    sr, sc, dd = s.rows[ok], s.cols[ok], dist[ok]
+    if geo.model == "homography":
+        # The transfer pins the place: a pair must be as similar as the nearest
+        # wrong-place descriptor of either of its points.
+        denom = np.maximum(o1[sr], o2[sc])
+    else:
+        # Along an epipolar line the wrong places are inside the band too: the nearest
+        # wrong-place descriptor of both points, and the next best candidate of the same
+        # row and column.
+        denom = np.minimum(o1[sr], o2[sc])
+        denom = np.minimum(denom, _other_best(sr, dd, shape[0]))
+        denom = np.minimum(denom, _other_best(sc, dd, shape[1]))
+    cost = _ratio(dd, denom)
+    thr = guided_ratio if guided_ratio is not None else _GUIDED_RATIO[geo.model]
+    kept = Support(shape, rows=sr, cols=sc)
+    r, c, res, used_warm = _solve_free(shape, sr, sc, cost, thr, k, warm)
+    return r, c, kept, cost, res, used_warm, what
+
+
+def _model(name: str | None) -> Model:
+    if name == "homography":
+        return "homography"
+    if name == "fundamental":
+        return "fundamental"
+    raise ValueError(f"no model {name!r}")
+
+
+def _other_best(group: IntArray, dist: FloatArray, n: int) -> FloatArray:
+    """For every entry, the smallest distance of the other entries of its group (inf if
+    none)."""
+    best = np.full(n, np.inf)
+    np.minimum.at(best, group, dist)
+    is_best = dist == best[group]
+    # The second smallest of each group: the smallest after removing one copy of the best.
+    order = np.lexsort((dist, group))
+    g_sorted = group[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = g_sorted[1:] != g_sorted[:-1]
+    second = np.full(n, np.inf)
+    rest = order[~first]
+    np.minimum.at(second, group[rest], dist[rest])
+    out = best[group].copy()
+    # An entry equal to its group's best compares with the second smallest.
+    out[is_best] = second[group[is_best]]
+    return out
+
+
+def _ratio(dist: FloatArray, denom: FloatArray) -> FloatArray:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = dist / denom
+    # A zero denominator (duplicate descriptors) or an unknown one: the pair is as ambiguous
+    # as can be unless its own distance is zero too.
+    out = np.where(np.isfinite(out), out, np.where(dist == 0, 0.0, 1e6))
+    return np.asarray(out, dtype=np.float64)
+
+
+def _positions(support: Any, r: IntArray, c: IntArray) -> IntArray:
+    n2 = max(support.shape[1], 1)
+    key = support.rows * n2 + support.cols
+    return np.searchsorted(key, r * n2 + c)
+
+
+def _out(r, c, scores, support, support_costs, geometry, rounds, warnings) -> dict[str, Any]:
+    return {
+        "rows": np.asarray(r, dtype=np.int64),
+        "cols": np.asarray(c, dtype=np.int64),
+        "scores": np.asarray(scores, dtype=np.float64),
+        "support": support,
+        "support_costs": np.asarray(support_costs, dtype=np.float64),
+        "geometry": geometry,
+        "rounds": tuple(rounds),
+        "warnings": tuple(warnings),
+    }
+
+
+def warped_rescorer(image1, image2, sizes1, angles1, points2, descriptors1, kind: str) -> Any:
+    """``rescore(H, rows, cols)`` for :func:`guided_match`: the descriptor of ``points2[j]``
+    recomputed on image 2 warped by ``H^-1`` into image 1's frame, with the size and angle of
+    ``points1[i]``, against ``descriptors1[i]`` (NaN where OpenCV drops the point). Needs
+    OpenCV; ``kind`` is ``"sift"`` or ``"orb"``, the extractor of ``descriptors1``."""
+    import cv2
+
+    from globalmatch.images.features import to_uint8_gray
+
+    g1 = to_uint8_gray(image1, "image1")
+    g2 = to_uint8_gray(image2, "image2")
+    p2 = _v.as_points(points2, "points2")
+    d1 = np.asarray(descriptors1)
+    extractor = (
+        cv2.SIFT_create() if kind == "sift" else cv2.ORB_create()  # type: ignore[attr-defined]
+    )
+
+    def rescore(h: FloatArray, rows: IntArray, cols: IntArray) -> FloatArray | None:
+        out = np.full(rows.size, np.nan)
+        if rows.size == 0:
+            return out
+        try:
+            hinv = np.asarray(np.linalg.inv(h), dtype=np.float64)
+        except np.linalg.LinAlgError:
+            return None
+        warped = cv2.warpPerspective(g2, hinv, (g1.shape[1], g1.shape[0]), flags=cv2.INTER_LINEAR)
+        q2 = _transfer(hinv, p2)
+        kps = [
+            cv2.KeyPoint(
+                float(q2[j, 0]), float(q2[j, 1]), float(sizes1[i]), float(angles1[i]), 0.0, 0, t
+            )
+            for t, (i, j) in enumerate(zip(rows.tolist(), cols.tolist()))
+        ]
+        kps_out, desc = extractor.compute(warped, kps)
+        if desc is None or not kps_out:
+            return out
+        ids = np.array([k.class_id for k in kps_out], dtype=np.int64)
+        out[ids] = _pair_distances(d1, np.asarray(desc), rows[ids], np.arange(len(ids)))
+        return out
+
+    return rescore
