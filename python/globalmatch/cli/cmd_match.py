@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import sys
 import time
 from typing import Any
 
 import numpy as np
 
 from globalmatch.cli._common import (
+    PROG,
     k_value,
     positive_int,
     read_fundamental,
     read_image,
+    read_matrix,
 )
 
 __all__ = ["add_parser"]
@@ -41,14 +45,19 @@ def add_parser(commands: Any) -> None:
         help="3 x 3 fundamental matrix (text, x2^T F x1 = 0): match inside the epipolar band",
     )
     where.add_argument(
+        "--homography",
+        metavar="H.txt",
+        help="3 x 3 homography (text, x2 ~ H x1): guided descriptor matching starts from it",
+    )
+    where.add_argument(
         "--rectified", action="store_true", help="the pair is rectified: match along rows"
     )
     match.add_argument(
         "--band",
         type=float,
-        default=2.0,
+        default=None,
         metavar="PX",
-        help="epipolar band half-width in px (default: 2)",
+        help="epipolar band half-width in px (default: 2; 1 on the guided descriptor path)",
     )
     match.add_argument(
         "--min-disparity",
@@ -105,6 +114,43 @@ def add_parser(commands: Any) -> None:
         metavar="D",
         help="with --k auto and SIFT/ORB: largest distance of a marginal match (250 / 64)",
     )
+    guided = match.add_argument_group(
+        "guided descriptor matching",
+        "with --descriptor sift|orb and neither --rectified nor --max-disparity: OpenCV's "
+        "own keypoints, the --knn nearest descriptors both ways scored by the symmetric ratio "
+        "(kept below --ratio), a robust homography or fundamental matrix (MAGSAC++), then "
+        "global re-matching on the support it gives, repeated while the inliers grow",
+    )
+    guided.add_argument(
+        "--model",
+        choices=("auto", "homography", "fundamental"),
+        default="auto",
+        help="the geometry of the guided rounds (default: auto, chosen from the matches)",
+    )
+    guided.add_argument(
+        "--knn", type=positive_int, default=2, metavar="N", help="nearest descriptors (2)"
+    )
+    guided.add_argument(
+        "--ratio", type=float, default=0.8, metavar="R", help="tentative ratio test (0.8)"
+    )
+    guided.add_argument(
+        "--guided-ratio",
+        type=float,
+        default=None,
+        metavar="R",
+        help="guided rounds: largest distance over the nearest wrong-place distance "
+        "(default: 1.1 with a homography, 0.9 with a fundamental matrix)",
+    )
+    guided.add_argument(
+        "--radius",
+        type=float,
+        default=2.0,
+        metavar="PX",
+        help="homography transfer window in px (default: 2)",
+    )
+    guided.add_argument(
+        "--rounds", type=positive_int, default=4, metavar="N", help="guided rounds at most (4)"
+    )
     match.add_argument("--out", metavar="CSV", help="write the matches (x1,y1,x2,y2,score)")
     match.add_argument("--plot", metavar="PNG", help="draw the matches over the two images")
     match.add_argument("--curve", metavar="PNG", help="draw the optimal value curve")
@@ -119,7 +165,26 @@ def _cmd_match(args: argparse.Namespace) -> int:
     image1 = read_image(args.image1, "image1")
     image2 = read_image(args.image2, "image2")
     fundamental = None if args.fundamental is None else read_fundamental(args.fundamental)
+    homography = (
+        None if args.homography is None else read_matrix(args.homography, (3, 3), "--homography")
+    )
     read = time.perf_counter() - tic
+    guided = {}
+    if args.descriptor != "patch" and not args.rectified and args.max_disparity is None:
+        guided = {
+            "homography": homography,
+            "model": args.model,
+            "knn": args.knn,
+            "ratio": args.ratio,
+            "guided_ratio": args.guided_ratio,
+            "radius": args.radius,
+            "max_rounds": args.rounds,
+        }
+    elif homography is not None:
+        raise ValueError(
+            "--homography needs --descriptor sift|orb (guided descriptor matching) and no "
+            "--max-disparity"
+        )
     res = match_images(
         image1,
         image2,
@@ -137,6 +202,7 @@ def _cmd_match(args: argparse.Namespace) -> int:
         descriptor=args.descriptor,
         max_distance=args.max_distance,
         curve=False,  # not printed; --curve plots the full curve (its own solve)
+        **guided,
     )
     if args.out:
         table = np.column_stack([res.matches, res.scores])
@@ -174,8 +240,34 @@ def _cmd_match(args: argparse.Namespace) -> int:
         "mean_score": float(res.scores.mean()) if res.k else None,
         "times": {"read": read, **res.stage_times, "total": total},
     }
+    geo = res.geometry
+    if geo is not None:
+        summary["geometry"] = {
+            "model": geo.model,
+            "status": geo.status,
+            "message": geo.message,
+            "inliers": geo.n_inliers,
+            "matrix": None if geo.matrix is None else geo.matrix.tolist(),
+        }
+        summary["rounds"] = [dataclasses.asdict(r) for r in res.rounds]
+    summary["warnings"] = list(res.warnings)
+    for warning in res.warnings:
+        print(f"{PROG}: warning: {warning}", file=sys.stderr)
     if args.json:
         print(json.dumps(summary, indent=2))
+    elif geo is not None:
+        print(
+            f"{res.k} matches ({res.rule}, {res.status}) from {len(res.points1)} x "
+            f"{len(res.points2)} features; geometry: {geo.message}; total {total:.3f} s"
+        )
+        for r in res.rounds:
+            print(
+                f"  round {r.index}: {r.support}, {r.n_support} pairs -> {r.matches} matches, "
+                f"{r.inliers} inliers, {r.seconds:.3f} s"
+            )
+        for what, path in (("matches", args.out), ("picture", args.plot), ("curve", args.curve)):
+            if path:
+                print(f"  {what}: {path}")
     else:
         t = res.stage_times
         print(

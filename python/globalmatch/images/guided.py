@@ -143,9 +143,11 @@ class GuidedRound:
     """One round of guided matching: what it searched and what it found.
 
     ``index`` 0 is the tentative matching on the kNN support (or, with a given model, the
-    first guided solve); ``model`` is the geometry that built the round's support (None for
-    the kNN round); ``inliers`` counts the round's matches that fit the model re-estimated
-    from them; ``seconds`` is the round's wall time (support, cost, solve, geometry).
+    first guided solve); with ``model="auto"`` two "model trial" rounds follow (one guided
+    solve with each model, which decides the model; their ``inliers`` are not counted, 0);
+    ``model`` is the geometry that built the round's support (None for the kNN round);
+    ``inliers`` counts the round's matches that fit the model re-estimated from them;
+    ``seconds`` is the round's wall time (support, cost, solve, geometry).
     """
 
     index: int
@@ -668,7 +670,15 @@ def guided_match(
         if alt.found:
             trial = {}
             for g in (cur, alt):
+                tic = time.perf_counter()
                 trial[g.model] = _guided_round(prob, g, radius, band, guided_ratio, k, None)
+                n_trial = len(trial[g.model][0])
+                rounds.append(
+                    GuidedRound(
+                        len(rounds), f"model trial: {trial[g.model][6]}", trial[g.model][2].nnz,
+                        n_trial, 0, g.model, time.perf_counter() - tic,
+                    )
+                )  # fmt: skip
             nh = len(trial["homography"][0])
             nf = len(trial["fundamental"][0])
             if nf > _F_MORE * nh and cur.model == "homography":
