@@ -412,6 +412,8 @@ def estimate_geometry(
             candidates["homography"] = _fit("homography", x1, x2, threshold)
         if candidates[chosen][0] is None:
             chosen = "fundamental" if chosen == "homography" else "homography"
+            if chosen not in candidates:
+                candidates[chosen] = _fit(chosen, x1, x2, threshold)
     else:
         chosen = model
     matrix, inliers = candidates[chosen]
@@ -643,7 +645,10 @@ def guided_match(
                         geometry.n_inliers, None, time.perf_counter() - tic)
         )  # fmt: skip
         if not geometry.found:
-            warnings.append(f"no geometric consensus ({geometry.message}); no match is returned")
+            warnings.append(
+                f"no geometric consensus ({geometry.message}): the images may not overlap; "
+                "no match is returned"
+            )
             return _out(empty_i, empty_i, np.empty(0), support, cost, geometry, rounds, warnings)
         best_rc = (r, c, cost[_positions(support, r, c)])
         best_inl = geometry.n_inliers

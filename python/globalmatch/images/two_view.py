@@ -679,6 +679,15 @@ def match_images(
         raise ValueError("give only one of `homography`, `fundamental` and `rectified=True`")
     given = _check_descriptor_options(descriptor, descriptors1, descriptors2, points1, points2)
     if (descriptor != "patch" or given) and not rectified and max_disparity is None:
+        for d, pts, name in (
+            (descriptors1, points1, "descriptors1"),
+            (descriptors2, points2, "descriptors2"),
+        ):
+            arr = None if d is None else np.asarray(d)
+            if arr is not None and (arr.ndim != 2 or len(arr) != len(pts)):
+                raise ValueError(
+                    f"`{name}` must have one row per point ({len(pts)}), got shape {arr.shape}"
+                )
         if max_distance is not None:
             raise ValueError(
                 "`max_distance` applies to descriptors on a fixed support (`rectified=True` or "
