@@ -157,7 +157,7 @@ def test_opencv_keypoints_in_and_dmatches_out(motorcycle):
     ok, unknown = label_stereo_matches(res.points1, res.points2, res.row_ind, res.col_ind, disp,
                                        tol=3.0)  # fmt: skip
     assert summarize(ok, unknown)["precision"] >= 0.9
-    pts, sizes, angles = keypoint_arrays(list(k1))
+    pts, sizes, _ = keypoint_arrays(list(k1))
     assert sizes.tolist() == [k.size for k in k1] and pts.shape == (len(k1), 2)
 
 
@@ -200,11 +200,11 @@ def test_guided_errors_name_the_argument(rng, motorcycle):
         match_images(g1, g1, descriptor="sift", n_points=50, k="max")
     with pytest.raises(ValueError, match="`max_distance` applies"):
         match_images(g1, g1, descriptor="sift", max_distance=200.0)
-    with pytest.raises(ValueError, match="same width|one kind"):
+    with pytest.raises(ValueError, match=r"same width|one kind"):
         guided_match(pts, pts, d, d[:, :4])
     with pytest.raises(ValueError, match="one row per point"):
         guided_match(pts, pts, d[:5], d)
-    with pytest.raises(TypeError, match="mixes cv2.KeyPoint"):
+    with pytest.raises(TypeError, match=r"mixes cv2\.KeyPoint"):
         keypoint_arrays([cv2.KeyPoint(1.0, 2.0, 3.0), (1.0, 2.0)])
     with pytest.raises(ValueError, match="`homography`"):
         guided_match(pts, pts, d, d, homography=np.eye(2))

@@ -37,7 +37,8 @@ The default descriptor path of :func:`globalmatch.images.two_view.match_images` 
    with :math:`c_{ij} <` ``guided_ratio``: each match is more similar than anything at a
    place the geometry rules out.
 5. Geometry again from the new matches; rounds repeat while the number of inliers grows
-   (at most ``max_rounds``). Each round is recorded (:class:`GuidedRound`): support size,
+   (a round that adds no inlier is dropped; one that adds less than 0.5 % is kept and ends
+   the rounds; at most ``max_rounds``). Each round is recorded (:class:`GuidedRound`): support size,
    matches, inliers, seconds.
 
 The result carries the model (:class:`Geometry`: ``"homography"`` or ``"fundamental"``, the
@@ -86,6 +87,9 @@ _H_WIDER = 1.5
 _F_MORE = 1.1
 # Default guided ratio per model (see the module docstring).
 _GUIDED_RATIO = {"homography": 1.1, "fundamental": 0.9}
+# Rounds go on while the inliers grow by more than this factor (the last, smaller growth is
+# kept, then the rounds stop).
+_GROWTH = 1.005
 
 
 @dataclass(frozen=True, repr=False)
@@ -257,23 +261,29 @@ def nearest_descriptors(
         fa = np.unpackbits(a, axis=1).astype(np.float32)
         fb = np.unpackbits(b, axis=1).astype(np.float32)
     else:
-        fa = a.astype(np.float64)
-        fb = b.astype(np.float64)
+        # float32 products pick the candidates (a few more than k), float64 ranks them.
+        fa = a.astype(np.float32)
+        fb = b.astype(np.float32)
     nb = np.sum(fb * fb, axis=1)
     cols = np.arange(n2)
+    pick = kk if metric == "hamming" else min(n2, kk + 2)
     for s in range(0, n1, chunk):
         x = fa[s : s + chunk]
         d2 = np.sum(x * x, axis=1)[:, None] + nb[None, :] - 2.0 * (x @ fb.T)
-        d2 = np.maximum(d2, 0.0)
-        if kk < n2:
-            part = np.argpartition(d2, kk - 1, axis=1)[:, :kk]
+        if pick < n2:
+            part = np.argpartition(d2, pick - 1, axis=1)[:, :pick]
         else:
             part = np.broadcast_to(cols, d2.shape)
-        vals = np.take_along_axis(d2, part, axis=1)
-        order = np.lexsort((part, vals), axis=1)  # by value, ties by index
+        if metric == "hamming":
+            vals = np.rint(np.take_along_axis(d2, part, axis=1)).astype(np.float64)
+        else:
+            rows = np.arange(s, s + len(x))
+            vals = _pair_distances(
+                a, b, np.repeat(rows, part.shape[1]), part.ravel().astype(np.int64)
+            ).reshape(part.shape)
+        order = np.lexsort((part, vals), axis=1)[:, :kk]  # by value, ties by index
         index[s : s + len(x)] = np.take_along_axis(part, order, axis=1)
-        picked = np.take_along_axis(vals, order, axis=1)
-        dist[s : s + len(x)] = np.rint(picked) if metric == "hamming" else np.sqrt(picked)
+        dist[s : s + len(x)] = np.take_along_axis(vals, order, axis=1)
     return index, dist
 
 
@@ -316,9 +326,9 @@ def _fit(
     b = np.ascontiguousarray(x2, dtype=np.float64)
     try:
         if model == "homography":
-            m, mask = cv2.findHomography(a, b, cv2.USAC_MAGSAC, threshold, maxIters=10000)
+            m, mask = cv2.findHomography(a, b, cv2.USAC_MAGSAC, threshold)
         else:
-            m, mask = cv2.findFundamentalMat(a, b, cv2.USAC_MAGSAC, threshold, 0.999, 10000)
+            m, mask = cv2.findFundamentalMat(a, b, cv2.USAC_MAGSAC, threshold, 0.999)
     except cv2.error:  # degenerate input (all points on a line, duplicates, ...)
         return None, none
     if m is None or mask is None or m.shape != (3, 3) or not np.all(np.isfinite(m)):
@@ -662,6 +672,7 @@ def guided_match(
         best_support, best_cost = support, np.empty(0)
 
     cur = geometry
+    reuse = None
     if given is None and model == "auto":
         # The tentative matches chose a model; one guided round of the other one decides
         # (a near-planar scene can fit a homography on its tentative matches and still
@@ -676,7 +687,8 @@ def guided_match(
             trial = {}
             for g in (cur, alt):
                 tic = time.perf_counter()
-                trial[g.model] = _guided_round(prob, g, radius, band, guided_ratio, k, None)
+                # The rule, not a fixed k, so that the counts can differ.
+                trial[g.model] = _guided_round(prob, g, radius, band, guided_ratio, None, None)
                 n_trial = len(trial[g.model][0])
                 rounds.append(
                     GuidedRound(
@@ -690,13 +702,19 @@ def guided_match(
                 cur = alt
             elif nf <= _F_MORE * nh and cur.model == "fundamental":
                 cur = alt
+            if k is None:
+                reuse = trial[cur.model]
     best_from_guided = False
     for it in range(len(rounds), len(rounds) + max_rounds):
         tic = time.perf_counter()
         assert cur.model is not None and cur.matrix is not None
-        r, c, kept, cost, res, used_warm, what = _guided_round(
-            prob, cur, radius, band, guided_ratio, k, warm if k is None else None
-        )
+        if reuse is not None:  # the model trial already ran this round
+            r, c, kept, cost, res, used_warm, what = reuse
+            reuse = None
+        else:
+            r, c, kept, cost, res, used_warm, what = _guided_round(
+                prob, cur, radius, band, guided_ratio, k, warm if k is None else None
+            )
         if k is None:
             warm = res
         refit = estimate_geometry(
@@ -708,14 +726,15 @@ def guided_match(
             GuidedRound(it, what, kept.nnz, len(r), n_inl, cur.model,
                         time.perf_counter() - tic, used_warm)
         )  # fmt: skip
-        if n_inl <= best_inl and best_from_guided:
+        if best_from_guided and n_inl <= best_inl:
             break
+        grew_little = best_from_guided and n_inl <= _GROWTH * best_inl
         best_from_guided = True
         best_inl = n_inl
         best_rc = (r, c, cost[_positions(kept, r, c)])
         best_support, best_cost = kept, cost
         geometry = refit if refit.found else cur
-        if not refit.found:
+        if not refit.found or grew_little:
             break
         cur = refit
     assert best_rc is not None

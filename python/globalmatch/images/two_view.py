@@ -831,8 +831,14 @@ def _match_guided(g1: Any, g2: Any, timer: StageTimer, **o: Any) -> MatchResult:
     kind = o["descriptor"] if o["descriptor"] != "patch" else "sift"
     given = o["descriptors1"] is not None
     if o["points1"] is None:
-        p1, s1, a1, d1 = _opencv_features(g1, kind, n_points)
-        p2, _, _, d2 = _opencv_features(g2, kind, n_points)
+        # OpenCV releases the GIL: both images at once.
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            f1 = pool.submit(_opencv_features, g1, kind, n_points)
+            f2 = pool.submit(_opencv_features, g2, kind, n_points)
+            p1, s1, a1, d1 = f1.result()
+            p2, _, _, d2 = f2.result()
     else:
         p1, s1, a1, d1, _ = _given_features(g1, o["points1"], o["descriptors1"], kind, "points1")
         p2, _, _, d2, _ = _given_features(g2, o["points2"], o["descriptors2"], kind, "points2")
