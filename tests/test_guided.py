@@ -227,3 +227,15 @@ def test_cli_guided_match_json(tmp_path, capsys, motorcycle):
     proj = np.column_stack([table[:, :2], np.ones(len(table))]) @ h.T
     err = np.linalg.norm(proj[:, :2] / proj[:, 2:] - table[:, 2:4], axis=1)
     assert len(table) == summary["matches"] >= 100 and np.mean(err <= 3) >= 0.97
+
+
+def test_cli_homography_needs_descriptors(tmp_path, capsys, motorcycle):
+    g1 = motorcycle[0][:200, :300]
+    a, hfile = tmp_path / "a.png", tmp_path / "H.txt"
+    skio.imsave(a, g1, check_contrast=False)
+    np.savetxt(hfile, np.eye(3))
+    code = main(["match", str(a), str(a), "--homography", str(hfile)])
+    err = capsys.readouterr().err
+    assert code == 2 and "--homography needs --descriptor" in err
+    code = main(["match", str(a), str(a), "--homography", str(hfile), "--rectified"])
+    assert code == 2 and "not allowed with argument" in capsys.readouterr().err

@@ -8,6 +8,8 @@ views. They compose the solvers of :mod:`globalmatch.solvers`.
   support.
 - :mod:`globalmatch.images.two_view`: :func:`match_images`, :func:`select_matches`,
   :func:`choose_k`.
+- :mod:`globalmatch.images.guided`: descriptor matching without known geometry (kNN support,
+  ratio cost), robust geometry, guided global re-matching.
 - :mod:`globalmatch.images.sequence`: :func:`match_sequence`, tracks and Tomasi-Kanade
   factorization.
 - :mod:`globalmatch.images.three_view`: :func:`match_trinocular` (calibrated trinocular
@@ -19,7 +21,9 @@ The submodules import on first use (scikit-image and OpenCV load only when neede
 import importlib as _importlib
 from types import ModuleType as _ModuleType
 
-_SUBMODULES = frozenset({"costs", "features", "sequence", "support", "three_view", "two_view"})
+_SUBMODULES = frozenset(
+    {"costs", "features", "guided", "sequence", "support", "three_view", "two_view"}
+)
 
 __all__ = sorted(_SUBMODULES)
 
