@@ -14,7 +14,9 @@ The default descriptor path of :func:`globalmatch.images.two_view.match_images` 
    distances of :math:`i` and :math:`j` to their second-nearest descriptor in the other image.
    The globally optimal one-to-one matching of the pairs with :math:`c_{ij} <` ``ratio``
    (the free problem on :math:`c - \text{ratio}`) is what the ratio test keeps, with its
-   conflicts resolved optimally instead of greedily.
+   conflicts resolved optimally instead of greedily. When these matches give no consensus
+   in step 2, the ratio is relaxed to 0.9, then 0.95 (learned descriptors such as ALIKED
+   have second-nearest distances close to the nearest under strong viewpoint changes).
 2. **Robust geometry** (:func:`estimate_geometry`): OpenCV's USAC MAGSAC++ fits a homography
    and a fundamental matrix to the tentative matches; the homography is chosen when, within
    1.5 times the threshold, it explains at least 0.8 of the fundamental matrix's inliers (a
@@ -87,6 +89,8 @@ _H_WIDER = 1.5
 _F_MORE = 1.1
 # Default guided ratio per model (see the module docstring).
 _GUIDED_RATIO = {"homography": 1.1, "fundamental": 0.9}
+# Looser tentative ratios tried in turn when a ratio leaves no consensus.
+_RELAXED = (0.9, 0.95)
 # Rounds go on while the inliers grow by more than this factor (the last, smaller growth is
 # kept, then the rounds stop).
 _GROWTH = 1.005
@@ -360,7 +364,11 @@ def estimate_geometry(
     threshold : float, default 2.0
         Inlier threshold in px.
     min_inliers : int, default 12
-        Fewer inliers than this is no consensus (status ``"no_consensus"``).
+        Fewer inliers than this is no consensus (status ``"no_consensus"``). A fundamental
+        matrix needs more when chance alone would give that many: ``8 + 2 m + 3 sqrt(m)``
+        with ``m = n * 2 threshold / extent`` the expected number of the ``n`` matches that
+        fall within ``threshold`` of an epipolar line by chance (``extent``: the larger side
+        of the bounding box of ``points2``).
 
     Returns
     -------
@@ -433,11 +441,18 @@ def estimate_geometry(
             f"no {chosen} fits the {n} tentative matches (degenerate or too few)",
             n, threshold,
         )  # fmt: skip
-    if int(inliers.sum()) < min_inliers:
+    need_inl = min_inliers
+    if chosen == "fundamental":
+        # Any match lies within `threshold` of some epipolar line by chance with probability
+        # about 2 threshold / (extent of image 2): a consensus must beat that clearly.
+        extent = float(np.max(np.ptp(p2, axis=0))) if len(p2) > 1 else 1.0
+        chance = n * min(1.0, 2.0 * threshold / max(extent, 1.0))
+        need_inl = max(min_inliers, int(np.ceil(8 + 2 * chance + 3 * np.sqrt(chance))))
+    if int(inliers.sum()) < need_inl:
         return Geometry(
             None, None, inliers, "no_consensus",
             f"only {int(inliers.sum())} of {n} tentative matches fit a {chosen} "
-            f"(fewer than min_inliers={min_inliers}): the images may not overlap",
+            f"(fewer than {need_inl}): the images may not overlap",
             n, threshold,
         )  # fmt: skip
     return Geometry(
@@ -645,20 +660,27 @@ def guided_match(
     if given is None:
         dist = _pair_distances(d1, d2, support.rows, support.cols)
         cost = _ratio(dist, np.minimum(second1[support.rows], second2[support.cols]))
-        r, c, warm, _ = _solve_free(shape, support.rows, support.cols, cost, ratio, None, None)
-        geometry = estimate_geometry(
-            p1, p2, np.column_stack([r, c]), model=model, threshold=threshold,
-            min_inliers=min_inliers,
-        )  # fmt: skip
-        rounds.append(
-            GuidedRound(0, f"{knn} nearest descriptors both ways", support.nnz, len(r),
-                        geometry.n_inliers, None, time.perf_counter() - tic)
-        )  # fmt: skip
-        if not geometry.found:
-            warnings.append(
-                f"no geometric consensus ({geometry.message}): the images may not overlap; "
-                "no match is returned"
+        # Learned descriptors (ALIKED, DISK) have second-nearest distances close to the
+        # nearest under a strong viewpoint change: when the ratio leaves too few matches for
+        # a consensus, it is relaxed step by step.
+        for step, t_ratio in enumerate(_relaxed(ratio)):
+            tic_step = time.perf_counter() if step else tic
+            r, c, warm, _ = _solve_free(
+                shape, support.rows, support.cols, cost, t_ratio, None, None
             )
+            geometry = estimate_geometry(
+                p1, p2, np.column_stack([r, c]), model=model, threshold=threshold,
+                min_inliers=min_inliers,
+            )  # fmt: skip
+            rounds.append(
+                GuidedRound(len(rounds), f"{knn} nearest descriptors both ways, ratio "
+                            f"{t_ratio:g}", support.nnz, len(r), geometry.n_inliers, None,
+                            time.perf_counter() - tic_step)
+            )  # fmt: skip
+            if geometry.found:
+                break
+        if not geometry.found:
+            warnings.append(f"no geometric consensus ({geometry.message}); no match is returned")
             return _out(empty_i, empty_i, np.empty(0), support, cost, geometry, rounds, warnings)
         best_rc = (r, c, cost[_positions(support, r, c)])
         best_inl = geometry.n_inliers
@@ -814,6 +836,11 @@ def _other_best(group: IntArray, dist: FloatArray, n: int) -> FloatArray:
     # An entry equal to its group's best compares with the second smallest.
     out[is_best] = second[group[is_best]]
     return out
+
+
+def _relaxed(ratio: float) -> list[float]:
+    """The tentative ratio, then the looser ones of ``_RELAXED``."""
+    return [ratio] + [t for t in _RELAXED if t > ratio]
 
 
 def _ratio(dist: FloatArray, denom: FloatArray) -> FloatArray:
