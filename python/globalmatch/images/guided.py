@@ -253,42 +253,73 @@ def nearest_descriptors(
         metric = "hamming" if a.dtype == np.uint8 else "euclidean"
     if metric not in ("euclidean", "hamming"):
         raise ValueError(f"`metric` must be 'euclidean' or 'hamming', got {metric!r}")
+    (index, dist), _ = _knn_both_ways(a, b, k, k, metric, chunk)
+    return index, dist
+
+
+def _knn_both_ways(
+    a: NDArray[Any], b: NDArray[Any], k1: int, k2: int, metric: str, chunk: int = 1024
+) -> tuple[tuple[IntArray, FloatArray], tuple[IntArray, FloatArray]]:
+    """The ``k1`` nearest of ``b`` for every row of ``a`` and the ``k2`` nearest of ``a`` for
+    every row of ``b``, from one pass over the chunked distance matrix.
+
+    float32 products pick a few more candidates than asked for, their distances are then
+    computed directly (no cancellation) and ranked, ties by index.
+    """
     n1, n2 = len(a), len(b)
-    kk = min(k, n2)
-    index = np.empty((n1, kk), dtype=np.int64)
-    dist = np.empty((n1, kk), dtype=np.float64)
-    if kk == 0 or n1 == 0:
-        return index, dist
+    kk1, kk2 = min(k1, n2), min(k2, n1)
     if metric == "hamming":
         if a.dtype != np.uint8 or b.dtype != np.uint8:
             raise TypeError("`metric='hamming'` needs packed binary (uint8) descriptors")
         fa = np.unpackbits(a, axis=1).astype(np.float32)
         fb = np.unpackbits(b, axis=1).astype(np.float32)
+        extra = 0
     else:
-        # float32 products pick the candidates (a few more than k), float64 ranks them.
         fa = a.astype(np.float32)
         fb = b.astype(np.float32)
+        extra = 2
+    pick1, pick2 = min(n2, kk1 + extra), min(n1, kk2 + extra)
+    na = np.sum(fa * fa, axis=1)
     nb = np.sum(fb * fb, axis=1)
-    cols = np.arange(n2)
-    pick = kk if metric == "hamming" else min(n2, kk + 2)
+    cand1 = np.empty((n1, pick1), dtype=np.int64)
+    best2_val = np.full((0, n2), np.inf, dtype=np.float32)
+    best2_idx = np.empty((0, n2), dtype=np.int64)
+    all_cols = np.arange(n2)
     for s in range(0, n1, chunk):
         x = fa[s : s + chunk]
-        d2 = np.sum(x * x, axis=1)[:, None] + nb[None, :] - 2.0 * (x @ fb.T)
-        if pick < n2:
-            part = np.argpartition(d2, pick - 1, axis=1)[:, :pick]
-        else:
-            part = np.broadcast_to(cols, d2.shape)
-        if metric == "hamming":
-            vals = np.rint(np.take_along_axis(d2, part, axis=1)).astype(np.float64)
-        else:
-            rows = np.arange(s, s + len(x))
-            vals = _pair_distances(
-                a, b, np.repeat(rows, part.shape[1]), part.ravel().astype(np.int64)
-            ).reshape(part.shape)
-        order = np.lexsort((part, vals), axis=1)[:, :kk]  # by value, ties by index
-        index[s : s + len(x)] = np.take_along_axis(part, order, axis=1)
-        dist[s : s + len(x)] = np.take_along_axis(vals, order, axis=1)
-    return index, dist
+        d2 = na[s : s + chunk, None] + nb[None, :] - 2.0 * (x @ fb.T)
+        if pick1 and pick1 < n2:
+            cand1[s : s + len(x)] = np.argpartition(d2, pick1 - 1, axis=1)[:, :pick1]
+        elif pick1:
+            cand1[s : s + len(x)] = all_cols
+        if pick2:
+            t = min(pick2, len(x))
+            part = (
+                np.argpartition(d2, t - 1, axis=0)[:t]
+                if t < len(x)
+                else np.broadcast_to(np.arange(len(x))[:, None], d2.shape)
+            )
+            vals = np.take_along_axis(d2, part, axis=0)
+            best2_val = np.concatenate([best2_val, vals])
+            best2_idx = np.concatenate([best2_idx, part + s])
+            if len(best2_val) > pick2:
+                keep = np.argpartition(best2_val, pick2 - 1, axis=0)[:pick2]
+                best2_val = np.take_along_axis(best2_val, keep, axis=0)
+                best2_idx = np.take_along_axis(best2_idx, keep, axis=0)
+    out1 = _rank(a, b, cand1, kk1)
+    out2 = _rank(b, a, np.ascontiguousarray(best2_idx.T), kk2)
+    return out1, out2
+
+
+def _rank(a: NDArray[Any], b: NDArray[Any], cand: IntArray, k: int) -> tuple[IntArray, FloatArray]:
+    """Exact distances of the candidates ``cand[i]`` of every row, the ``k`` nearest kept."""
+    n = len(cand)
+    if k == 0 or n == 0:
+        return np.empty((n, k), dtype=np.int64), np.empty((n, k), dtype=np.float64)
+    rows = np.repeat(np.arange(n), cand.shape[1])
+    vals = _pair_distances(a, b, rows, cand.ravel()).reshape(cand.shape)
+    order = np.lexsort((cand, vals), axis=1)[:, :k]  # by value, ties by index
+    return np.take_along_axis(cand, order, axis=1), np.take_along_axis(vals, order, axis=1)
 
 
 def _pair_distances(a: NDArray[Any], b: NDArray[Any], rows: IntArray, cols: IntArray) -> FloatArray:
@@ -297,8 +328,12 @@ def _pair_distances(a: NDArray[Any], b: NDArray[Any], rows: IntArray, cols: IntA
     if a.dtype == np.uint8:
         x = np.bitwise_xor(a[rows], b[cols])
         return np.unpackbits(x, axis=1).sum(axis=1).astype(np.float64)
-    diff = a[rows].astype(np.float64) - b[cols].astype(np.float64)
-    return np.sqrt(np.sum(diff * diff, axis=1))
+    if a.dtype == np.float64 or b.dtype == np.float64:
+        diff = a[rows].astype(np.float64) - b[cols].astype(np.float64)
+        return np.sqrt(np.sum(diff * diff, axis=1))
+    # float32 descriptors (SIFT, ALIKED): differences and sums in float32, no cancellation.
+    diff32 = a[rows].astype(np.float32) - b[cols].astype(np.float32)
+    return np.sqrt(np.einsum("ij,ij->i", diff32, diff32)).astype(np.float64)
 
 
 def _transfer(h: FloatArray, pts: FloatArray) -> FloatArray:
@@ -636,15 +671,9 @@ def guided_match(
 
     n_out = max(knn, 8)
     tic = time.perf_counter()
-    prob = _Problem(
-        p1,
-        p2,
-        d1,
-        d2,
-        nearest_descriptors(d1, d2, n_out),
-        nearest_descriptors(d2, d1, n_out),
-        rescore,
-    )
+    metric = "hamming" if d1.dtype == np.uint8 else "euclidean"
+    knn12, knn21 = _knn_both_ways(d1, d2, n_out, n_out, metric)
+    prob = _Problem(p1, p2, d1, d2, knn12, knn21, rescore)
     i12, s12 = prob.knn12
     i21, s21 = prob.knn21
     kk1, kk2 = min(knn, i12.shape[1]), min(knn, i21.shape[1])
@@ -772,9 +801,14 @@ def guided_match(
         geometry.message, len(r), threshold,
     )  # fmt: skip
     if len(r) < min_inliers:
-        warnings.append(
-            f"only {len(r)} matches: the images may not overlap, or the geometry is wrong"
-        )
+        geo = Geometry(
+            None, None, np.zeros(0, dtype=bool), "no_consensus",
+            f"the guided rounds kept only {len(r)} matches (fewer than "
+            f"min_inliers={min_inliers}): the images may not overlap",
+            len(r), threshold,
+        )  # fmt: skip
+        warnings.append(f"no geometric consensus ({geo.message}); no match is returned")
+        return _out(empty_i, empty_i, np.empty(0), best_support, best_cost, geo, rounds, warnings)
     return _out(r, c, sc_, best_support, best_cost, geo, rounds, warnings)
 
 

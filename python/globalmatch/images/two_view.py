@@ -565,8 +565,9 @@ def match_images(
     **Descriptors without a fixed support** (``descriptor="sift"|"orb"``, or given
     ``descriptors1`` / ``descriptors2``, with neither ``rectified`` nor ``max_disparity``):
     the guided path of :mod:`globalmatch.images.guided` instead. Keypoints come from OpenCV's
-    own detector for its descriptor (SIFT keypoints for SIFT, ORB's for ORB, ``n_points``
-    per image), unless ``points1`` / ``points2`` are given (arrays, or lists of
+    own detector for its descriptor (SIFT keypoints for SIFT, again with a contrast threshold
+    of 0.01 instead of OpenCV's 0.04 when that gives fewer than the ``n_points`` asked for, the
+    strongest kept; ORB's for ORB), unless ``points1`` / ``points2`` are given (arrays, or lists of
     ``cv2.KeyPoint`` whose size and angle are used). Then: the ``knn`` nearest descriptors
     both ways as the support, the symmetric ratio ``d_ij / min(second-nearest)`` as the cost,
     the optimal one-to-one matching of the pairs below ``ratio``; a robust homography or
@@ -771,6 +772,13 @@ def match_images(
     )
 
 
+# SIFT's contrast threshold on the guided path when OpenCV's 0.04 gives fewer keypoints than
+# asked for (2702 of 4000 on Graffiti img1): the guided rounds verify each match by geometry
+# and a warped descriptor, so the weaker keypoints pay (the N strongest are kept,
+# N = n_points). With enough keypoints at 0.04, OpenCV's own set is used.
+_SIFT_CONTRAST = 0.01
+
+
 def _opencv_features(gray: Any, kind: str, n_points: int) -> tuple[Any, Any, Any, Any]:
     """OpenCV's own keypoints and descriptors: ``points, sizes, angles, descriptors``."""
     import cv2
@@ -787,6 +795,11 @@ def _opencv_features(gray: Any, kind: str, n_points: int) -> tuple[Any, Any, Any
         det = cv2.ORB_create(nfeatures=n_points)  # type: ignore[attr-defined]
         width, dtype = 32, np.uint8
     kps, desc = det.detectAndCompute(g, None)
+    if kind == "sift" and len(kps) < n_points:
+        det = cv2.SIFT_create(  # type: ignore[attr-defined]
+            nfeatures=n_points, contrastThreshold=_SIFT_CONTRAST
+        )
+        kps, desc = det.detectAndCompute(g, None)
     if desc is None or not kps:
         empty = np.empty(0)
         return np.empty((0, 2)), empty, empty, np.empty((0, width), dtype=dtype)
