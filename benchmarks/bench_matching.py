@@ -9,10 +9,12 @@ Every pair with ground truth in ``$GLOBALMATCH_DATA`` (default ``../shared/data`
   correct when both points lie within the tolerance of the other's epipolar line);
 - CMU hotel frames 0->30, 0->60, 0->90 (the 30 labelled landmarks, 1-based in the files,
   given as ``cv2.KeyPoint`` with upright SIFT descriptors; correct = same landmark index);
-- held-out wide-baseline planar pairs: images not used while the defaults were chosen
+- held-out wide-baseline planar pairs, set A: images not used while the defaults were chosen
   (CMU hotel frame 50, Einstein, Merton view 2, the Willow duck 060_0014) warped by a fixed
   strong perspective homography (image corners to a foreshortened, rotated quadrilateral),
-  plus Graffiti img2->img3.
+  plus Graffiti img2->img3; set B (added after set A had been measured once and the SIFT
+  keypoint count had been changed): hotel frame 20, duck 060_0081, the right Motorcycle and
+  Tsukuba views, Merton view 1, with other quadrilaterals.
 
 Methods (SIFT: OpenCV, 4000 features requested):
 
@@ -86,6 +88,15 @@ WARPS = {
     "merton2": [(0.02, 0.25), (0.65, 0.02), (0.98, 0.70), (0.30, 0.98)],
     "duck": [(0.05, 0.10), (0.95, 0.00), (0.70, 0.55), (0.25, 0.75)],
 }
+# A second held-out set, added after the first had been measured once (see the README):
+# images and quadrilaterals not used while the defaults were chosen.
+WARPS_B = {
+    "hotel20": [(0.00, 0.20), (0.85, 0.00), (0.95, 0.75), (0.15, 0.90)],
+    "duck81": [(0.10, 0.00), (0.80, 0.15), (0.90, 0.95), (0.00, 0.70)],
+    "motorcycle-right": [(0.25, 0.05), (1.00, 0.00), (0.80, 0.75), (0.05, 0.95)],
+    "tsukuba-right": [(0.00, 0.00), (0.75, 0.20), (0.70, 0.65), (0.05, 0.90)],
+    "merton1": [(0.10, 0.05), (0.95, 0.25), (0.90, 0.80), (0.00, 0.95)],
+}
 
 
 def pairs(quick: bool) -> list[dict[str, Any]]:
@@ -102,7 +113,8 @@ def pairs(quick: bool) -> list[dict[str, Any]]:
         out.append({
             "name": f"graffiti{a}-{b}", "image1": _imread(g / f"img{a}.png"),
             "image2": _imread(g / f"img{b}.png"), "gt": ("H", hs[b] @ np.linalg.inv(hs[a])),
-            "held_out": (a, b) == (2, 3), "lightglue_bar": (a, b) in ((1, 2), (1, 3)),
+            "held_out": "A" if (a, b) == (2, 3) else False,
+            "lightglue_bar": (a, b) in ((1, 2), (1, 3)),
         })  # fmt: skip
     if quick:
         return out[:1]
@@ -137,15 +149,23 @@ def pairs(quick: bool) -> list[dict[str, Any]]:
         "merton2": v / "images" / "002.jpg",
         "duck": root / "willow_duck_winebottle" / "duck" / "060_0014.png",
     }
-    for name, path in sources.items():
-        img = _imread(path)
-        h, w = img.shape[:2]
-        hm = _quad_homography(w, h, WARPS[name])
-        warped = cv2.warpPerspective(img, hm, (w, h))
-        out.append({
-            "name": f"warp-{name}", "image1": img, "image2": warped, "gt": ("H", hm),
-            "held_out": True, "lightglue_bar": False,
-        })  # fmt: skip
+    sources_b = {
+        "hotel20": root / "cmu_hotel" / "images" / "hotel.seq20.png",
+        "duck81": root / "willow_duck_winebottle" / "duck" / "060_0081.png",
+        "motorcycle-right": m / "motorcycle_right.png",
+        "tsukuba-right": t / "scene1.row3.col4.ppm",
+        "merton1": v / "images" / "001.jpg",
+    }
+    for warps, srcs, held in ((WARPS, sources, "A"), (WARPS_B, sources_b, "B")):
+        for name, path in srcs.items():
+            img = _imread(path)
+            h, w = img.shape[:2]
+            hm = _quad_homography(w, h, warps[name])
+            warped = cv2.warpPerspective(img, hm, (w, h))
+            out.append({
+                "name": f"warp-{name}", "image1": img, "image2": warped, "gt": ("H", hm),
+                "held_out": held, "lightglue_bar": False,
+            })  # fmt: skip
     return out
 
 
@@ -453,7 +473,7 @@ def table(records: list[dict[str, Any]]) -> str:
         "|---" * (len(used) + 1) + "|",
     ]
     for r in records:
-        name = r["pair"] + (" (held out)" if r["held_out"] else "")
+        name = r["pair"] + (f" (held out {r['held_out']})" if r["held_out"] else "")
         lines.append(
             f"| {name} | " + " | ".join(_cell(r["methods"].get(k)) for k, _ in used) + " |"
         )
@@ -468,7 +488,8 @@ def bars(records, hotel, timing) -> dict[str, Any]:
             continue
         cv, gm = r["methods"]["opencv_ratio_ransac"], r["methods"]["global_cli"]
         ok = gm["correct3"] >= 1.5 * cv["correct3"] and gm["precision3"] >= 0.95
-        held.append({"pair": r["pair"], "global": gm["correct3"], "opencv": cv["correct3"],
+        held.append({"pair": r["pair"], "set": r["held_out"], "global": gm["correct3"],
+                     "opencv": cv["correct3"],
                      "ratio": gm["correct3"] / max(cv["correct3"], 1),
                      "precision": gm["precision3"], "met": bool(ok)})  # fmt: skip
     out["held_out_1.5x"] = held

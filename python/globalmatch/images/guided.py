@@ -261,7 +261,7 @@ def _knn_both_ways(
     a: NDArray[Any], b: NDArray[Any], k1: int, k2: int, metric: str, chunk: int = 1024
 ) -> tuple[tuple[IntArray, FloatArray], tuple[IntArray, FloatArray]]:
     """The ``k1`` nearest of ``b`` for every row of ``a`` and the ``k2`` nearest of ``a`` for
-    every row of ``b``, from one pass over the chunked distance matrix.
+    every row of ``b``.
 
     float32 products pick a few more candidates than asked for, their distances are then
     computed directly (no cancellation) and ranked, ties by index.
@@ -273,42 +273,35 @@ def _knn_both_ways(
             raise TypeError("`metric='hamming'` needs packed binary (uint8) descriptors")
         fa = np.unpackbits(a, axis=1).astype(np.float32)
         fb = np.unpackbits(b, axis=1).astype(np.float32)
-        extra = 0
     else:
         fa = a.astype(np.float32)
         fb = b.astype(np.float32)
-        extra = 2
+    extra = 2
     pick1, pick2 = min(n2, kk1 + extra), min(n1, kk2 + extra)
-    na = np.sum(fa * fa, axis=1)
+    # Two passes, each partitioning along its rows (partitioning down the columns of one
+    # distance matrix is several times slower than a second product).
+    cand1 = _candidates(fa, fb, pick1, chunk)
+    cand2 = _candidates(fb, fa, pick2, chunk)
+    return _rank(a, b, cand1, kk1), _rank(b, a, cand2, kk2)
+
+
+def _candidates(fa: NDArray[Any], fb: NDArray[Any], pick: int, chunk: int) -> IntArray:
+    """Per row of ``fa``: the ``pick`` columns of ``fb`` of smallest squared distance (any
+    order), from float32 products in row chunks."""
+    n1, n2 = len(fa), len(fb)
+    out = np.empty((n1, pick), dtype=np.int64)
+    if pick == 0 or n1 == 0:
+        return out
+    if pick >= n2:
+        out[:] = np.arange(n2)
+        return out
     nb = np.sum(fb * fb, axis=1)
-    cand1 = np.empty((n1, pick1), dtype=np.int64)
-    best2_val = np.full((0, n2), np.inf, dtype=np.float32)
-    best2_idx = np.empty((0, n2), dtype=np.int64)
-    all_cols = np.arange(n2)
     for s in range(0, n1, chunk):
         x = fa[s : s + chunk]
-        d2 = na[s : s + chunk, None] + nb[None, :] - 2.0 * (x @ fb.T)
-        if pick1 and pick1 < n2:
-            cand1[s : s + len(x)] = np.argpartition(d2, pick1 - 1, axis=1)[:, :pick1]
-        elif pick1:
-            cand1[s : s + len(x)] = all_cols
-        if pick2:
-            t = min(pick2, len(x))
-            part = (
-                np.argpartition(d2, t - 1, axis=0)[:t]
-                if t < len(x)
-                else np.broadcast_to(np.arange(len(x))[:, None], d2.shape)
-            )
-            vals = np.take_along_axis(d2, part, axis=0)
-            best2_val = np.concatenate([best2_val, vals])
-            best2_idx = np.concatenate([best2_idx, part + s])
-            if len(best2_val) > pick2:
-                keep = np.argpartition(best2_val, pick2 - 1, axis=0)[:pick2]
-                best2_val = np.take_along_axis(best2_val, keep, axis=0)
-                best2_idx = np.take_along_axis(best2_idx, keep, axis=0)
-    out1 = _rank(a, b, cand1, kk1)
-    out2 = _rank(b, a, np.ascontiguousarray(best2_idx.T), kk2)
-    return out1, out2
+        # |x|^2 is the same along a row: it does not change the row's order.
+        d2 = nb[None, :] - 2.0 * (x @ fb.T)
+        out[s : s + len(x)] = np.argpartition(d2, pick - 1, axis=1)[:, :pick]
+    return out
 
 
 def _rank(a: NDArray[Any], b: NDArray[Any], cand: IntArray, k: int) -> tuple[IntArray, FloatArray]:
