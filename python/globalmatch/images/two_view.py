@@ -357,8 +357,9 @@ class MatchResult(Matching, Succeeds):
     stage_times : dict
         Seconds per stage: ``features``, ``support``, ``costs``, ``solve`` (``times``, the old
         name, is deprecated).
-    selection : Selection
-        The full selection, with the solver's certificate.
+    selection : Selection or None
+        The full selection, with the solver's certificate (None on the guided descriptor
+        path, whose solves are recorded in ``rounds``).
     support : Support
         The candidate pairs, sorted by row then column.
     support_scores : (m,) float64
