@@ -128,6 +128,22 @@ def test_graffiti_beats_opencv_ratio_ransac(data_dir):
     assert ok.sum() >= cv_ok.sum() and ok.mean() >= 0.97
 
 
+def test_guided_match_on_arrays_is_a_frozen_result(motorcycle):
+    g1 = motorcycle[0]
+    h = np.array([[0.8, 0.1, 30.0], [-0.1, 0.85, 20.0], [1e-4, 0.0, 1.0]])
+    g2 = cv2.warpPerspective(g1, h, (g1.shape[1], g1.shape[0]))
+    sift = cv2.SIFT_create(nfeatures=1000)
+    k1, d1 = sift.detectAndCompute(g1, None)
+    k2, d2 = sift.detectAndCompute(g2, None)
+    p1, _, _ = keypoint_arrays(list(k1))
+    p2, _, _ = keypoint_arrays(list(k2))
+    out = guided_match(p1, p2, d1, d2)
+    assert out.pairs.shape == (out.k, 2) and out.k > 100
+    assert label_homography_matches(p1, p2, out.row_ind, out.col_ind, h).mean() >= 0.95
+    with pytest.raises(AttributeError):
+        out.k_extra = 1  # type: ignore[attr-defined]
+
+
 def test_given_homography_skips_the_tentative_round(motorcycle):
     g1 = motorcycle[0]
     h = np.array([[1.0, 0.0, -12.0], [0.0, 1.0, 7.0], [0.0, 0.0, 1.0]])

@@ -65,9 +65,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
+from globalmatch.solvers.outcome import Matching
 
 __all__ = [
     "Geometry",
+    "GuidedMatch",
     "GuidedRound",
     "estimate_geometry",
     "guided_match",
@@ -143,6 +145,47 @@ class Geometry:
         return (
             f"Geometry(model={self.model!r}, status={self.status!r}, "
             f"inliers={self.n_inliers}/{self.n_tentative})"
+        )
+
+
+@dataclass(frozen=True, repr=False)
+class GuidedMatch(Matching):
+    """The result of :func:`guided_match`.
+
+    Attributes
+    ----------
+    row_ind, col_ind : (K,) int64
+        The final matches (``pairs`` gives them as ``(K, 2)``).
+    scores : (K,) float64
+        Their costs (the guided ratio of the round they come from; smaller is better).
+    support : Support
+        The support of that round; ``support_costs`` its costs, in its order.
+    geometry : Geometry
+        The model, with the inlier mask over the final matches.
+    rounds : tuple of GuidedRound
+        Every round.
+    warnings : tuple of str
+        No consensus, too few matches.
+    """
+
+    row_ind: IntArray
+    col_ind: IntArray
+    scores: FloatArray
+    support: Any
+    support_costs: FloatArray
+    geometry: Geometry
+    rounds: tuple[GuidedRound, ...]
+    warnings: tuple[str, ...]
+
+    @property
+    def k(self) -> int:
+        """Number of matches."""
+        return len(self.row_ind)
+
+    def __repr__(self) -> str:
+        return (
+            f"GuidedMatch(k={self.k}, model={self.geometry.model!r}, "
+            f"rounds={len(self.rounds)}, warnings={len(self.warnings)})"
         )
 
 
@@ -599,7 +642,7 @@ def guided_match(
     max_rounds: int = 4,
     k: int | None = None,
     rescore: Any = None,
-) -> dict[str, Any]:
+) -> GuidedMatch:
     r"""Tentative matching on a kNN support, then guided global re-matching (module docstring).
 
     The array-level core of :func:`globalmatch.images.two_view.match_images`' descriptor path;
@@ -610,10 +653,7 @@ def guided_match(
 
     Returns
     -------
-    dict
-        ``rows``, ``cols`` (final matches), ``scores`` (their costs), ``support`` (the last
-        Support), ``support_costs``, ``geometry`` (Geometry over the final matches),
-        ``rounds`` (list of GuidedRound), ``warnings`` (list of str).
+    GuidedMatch
     """
     from globalmatch import Support
 
@@ -885,17 +925,17 @@ def _positions(support: Any, r: IntArray, c: IntArray) -> IntArray:
     return np.searchsorted(key, r * n2 + c)
 
 
-def _out(r, c, scores, support, support_costs, geometry, rounds, warnings) -> dict[str, Any]:
-    return {
-        "rows": np.asarray(r, dtype=np.int64),
-        "cols": np.asarray(c, dtype=np.int64),
-        "scores": np.asarray(scores, dtype=np.float64),
-        "support": support,
-        "support_costs": np.asarray(support_costs, dtype=np.float64),
-        "geometry": geometry,
-        "rounds": tuple(rounds),
-        "warnings": tuple(warnings),
-    }
+def _out(r, c, scores, support, support_costs, geometry, rounds, warnings) -> GuidedMatch:
+    return GuidedMatch(
+        row_ind=np.asarray(r, dtype=np.int64),
+        col_ind=np.asarray(c, dtype=np.int64),
+        scores=np.asarray(scores, dtype=np.float64),
+        support=support,
+        support_costs=np.asarray(support_costs, dtype=np.float64),
+        geometry=geometry,
+        rounds=tuple(rounds),
+        warnings=tuple(warnings),
+    )
 
 
 def warped_rescorer(image1, image2, sizes1, angles1, points2, descriptors1, kind: str) -> Any:

@@ -868,14 +868,14 @@ def _match_guided(g1: Any, g2: Any, timer: StageTimer, **o: Any) -> MatchResult:
         k=k_fixed, rescore=rescore,
     )  # fmt: skip
     timer.lap("guided")
-    support = out["support"]
+    support = out.support
     return MatchResult(
         points1=p1,
         points2=p2,
-        row_ind=out["rows"],
-        col_ind=out["cols"],
-        scores=out["scores"],
-        k=len(out["rows"]),
+        row_ind=out.row_ind,
+        col_ind=out.col_ind,
+        scores=out.scores,
+        k=len(out.row_ind),
         rule="auto" if k_fixed is None else "given",
         curve=None,
         status="optimal",
@@ -883,11 +883,11 @@ def _match_guided(g1: Any, g2: Any, timer: StageTimer, **o: Any) -> MatchResult:
         stage_times=timer.times,
         selection=None,
         support=support,
-        support_scores=out["support_costs"],
+        support_scores=out.support_costs,
         maximize=False,
-        geometry=out["geometry"],
-        rounds=out["rounds"],
-        warnings=out["warnings"],
+        geometry=out.geometry,
+        rounds=out.rounds,
+        warnings=out.warnings,
     )
 
 
