@@ -375,8 +375,15 @@ def solve_assignment(
 
     The method is chosen by regime; every path is exact and returns the certificate below:
 
-    - ``k`` given (below the maximum) or ``curve=True``: successive shortest paths from all
-      free rows at once, as above. Local and fast while free columns abound.
+    - ``curve=True``, or ``k`` given while the searches stay local: successive shortest
+      paths from all free rows at once, as above. Local and fast while free columns abound.
+    - ``k`` given near the maximum (from 90 % of ``min(n_rows, n_cols)``, or once the
+      searches above have read 8 pairs per support pair): ``k`` pairs are a perfect
+      matching of the problem with ``n_cols - k`` hub rows and ``n_rows - k`` hub columns
+      joined to everything at cost 0. An epsilon-scaling auction on it (the hubs kept
+      implicit) gives near-optimal prices; the few rows it leaves on the wrong side of the
+      hubs are placed by exact shortest paths through them. At the maximum, the ``k=None``
+      path.
     - ``k=None``: a maximum-cardinality matching (Hopcroft-Karp, :math:`O(m\sqrt{n})`)
       gives the maximum first. When it matches every row (or every column: the transpose
       is solved), the problem is row-complete and takes the next path; otherwise the
