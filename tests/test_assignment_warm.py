@@ -41,6 +41,24 @@ def test_warm_start_equals_a_cold_solve(constraint, maximize, rng):
         first = warm
 
 
+@pytest.mark.parametrize("maximize", [False, True])
+def test_warm_start_near_the_maximum_equals_a_cold_solve(maximize, rng):
+    # k given near the maximum takes the hubs path; a warm start seeds its auction
+    inst = datasets.stereo_assignment(1500, seed=int(rng.integers(1000)), band_dy=15)
+    k = int(0.9 * 1500)
+    first = gm.solve_assignment(inst.to_sparse_cost(), k=k, maximize=maximize)
+    for _ in range(3):
+        cost = perturbed(inst, rng)
+        cold = gm.solve_assignment(cost, k=k, maximize=maximize)
+        warm = gm.solve_assignment(cost, k=k, maximize=maximize, warm_start=first)
+        assert warm.k == cold.k == k
+        assert warm.cost == pytest.approx(cold.cost, rel=1e-12, abs=1e-9)
+        oracle = from_triples(cost.shape, cost.rows, cost.cols, cost.values)
+        check_certificate(warm, oracle, constraint="k", maximize=maximize)
+        check_certificate(cold, oracle, constraint="k", maximize=maximize)
+        first = warm
+
+
 def test_warm_start_against_scipy_on_dense(rng):
     cost = rng.random((300, 300))
     first = gm.solve_assignment(cost, constraint="rows")

@@ -327,7 +327,7 @@ fn rejects_bad_input() {
     assert!(e.to_string().contains("too large"), "{e}");
     // The same on the hubs path (k near the maximum, no curve), and k above the maximum
     // named before any weighted work.
-    let n = 30;
+    let n = 600;
     let t: Triplets = (0..n)
         .flat_map(|i| [(i, i, 1e306 * (i % 7) as f64), (i, (i + 1) % n, -1e306)])
         .collect();
@@ -342,7 +342,7 @@ fn rejects_bad_input() {
     let t: Triplets = (0..n).map(|i| (i, i / 2, i as f64)).collect();
     let g = CsrCost::from_triplets(n, n, &t).unwrap();
     let e = solve(&g, &near).unwrap_err();
-    assert!(matches!(e, Error::Infeasible { maximum: 15, .. }), "{e}");
+    assert!(matches!(e, Error::Infeasible { maximum: 300, .. }), "{e}");
 }
 
 #[test]
@@ -401,8 +401,15 @@ fn free_without_curve_adds_no_pair_that_only_ties() {
 /// with or without a planted perfect matching, integer costs (many ties) or fractional ones,
 /// sometimes more rows than columns.
 fn medium_instance() -> impl Strategy<Value = (usize, usize, Triplets)> {
+    sized_instance(20..160)
+}
+
+/// As [`medium_instance`], with `n` rows (give or take a third) drawn from `sizes`.
+fn sized_instance(
+    sizes: std::ops::Range<usize>,
+) -> impl Strategy<Value = (usize, usize, Triplets)> {
     (
-        20usize..160,
+        sizes,
         0usize..3,
         1usize..8,
         any::<bool>(),
@@ -491,24 +498,28 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(60))]
+    #![proptest_config(ProptestConfig::with_cases(24))]
 
-    /// `k` pairs near the maximum without the curve take the hubs path (an auction for the
-    /// problem with hub rows and columns, then exact placement of the rows it leaves): at
-    /// every k from min(n1, n2) / 2 up, the optimum of the curve run and a valid certificate
-    /// of exactly k pairs; above the maximum, the maximum in the error.
+    /// `k` pairs near the maximum without the curve take the hubs path from 500 rows (an
+    /// auction for the problem with hub rows and columns, then exact placement of the rows
+    /// it leaves); below 0.9 min(n1, n2) successive shortest paths may hand over to it. At
+    /// sampled k from min(n1, n2) / 2 up: the optimum of the curve run and a valid
+    /// certificate of exactly k pairs; above the maximum, the maximum in the error.
     #[test]
-    fn k_near_the_maximum_matches_the_curve((n1, n2, t) in medium_instance()) {
+    fn k_near_the_maximum_matches_the_curve((n1, n2, t) in sized_instance(500..640), pick in any::<u64>()) {
         let g = CsrCost::from_triplets(n1, n2, &t).unwrap();
+        let min = n1.min(n2);
         for maximize in [false, true] {
             let c = Constraint::Exact(None);
             let curve_run = solve(&g, &Options { constraint: c, maximize, curve: true }).unwrap();
             let curve = curve_run.curve.clone().unwrap();
             let kmax = curve_run.len();
-            // From half the minimum: the searches may hand over to the hubs before 0.9.
-            let low = (n1.min(n2) / 2).max(1);
-            for k in low..=n1.min(n2) {
-                let c = Constraint::Exact(Some(k));
+            let mut ks = vec![kmax.saturating_sub(1).max(1), kmax, (min + kmax) / 2 + 1, min];
+            ks.extend((0..4).map(|s| min / 2 + ((pick >> (8 * s)) as usize) % (min - min / 2 + 1)));
+            ks.push((9 * min).div_ceil(10));
+            for k in ks {
+                let c = Constraint::Exact(Some(k.min(min)));
+                let k = k.min(min);
                 let o = Options { constraint: c, maximize, curve: false };
                 match solve(&g, &o) {
                     Ok(a) => {

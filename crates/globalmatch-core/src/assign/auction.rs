@@ -135,6 +135,8 @@ fn top_two(
 /// the dearest column it does not hold from a heap of column prices (prices only fall, so
 /// stale entries are skipped). A row bids for its best real column or the best hub copy.
 ///
+/// `warm`: column duals of an earlier solve (internal sign) to start from, with a small `eps`.
+///
 /// Returns the prices (`<= 0` form, as [`prices`]) and, per row, the real column the auction
 /// matched it to (`u32::MAX` for none); or `None` when the work budget runs out (as [`prices`]). Needs
 /// `k <= ` the size of a maximum matching.
@@ -143,6 +145,7 @@ pub(super) fn prices_k<G: CostGraph>(
     sign: f64,
     k: usize,
     budget_per_arc: f64,
+    warm: Option<&[f64]>,
 ) -> Option<(Vec<f64>, Vec<u32>)> {
     let (n1, n2) = (g.n_rows(), g.n_cols());
     let (mut lo, mut hi) = (0.0f64, 0.0f64); // the hubs cost 0
@@ -155,11 +158,33 @@ pub(super) fn prices_k<G: CostGraph>(
     let range = (hi - lo).max(f64::MIN_POSITIVE);
     let lone_gap = range;
     let persons = n1 + n2 - k;
-    let eps_final = range / (1e3 * (persons as f64 + 1.0));
+    // Coarser than for `prices`: the exact placement repairs what is left, and the rows it
+    // places hardly depend on the last phases (stereo 20k: about 1000 either way).
+    let eps_final = range / (10.0 * (persons as f64 + 1.0));
     let mut eps = range / 4.0;
     let (n_hub_cols, n_hub_rows) = (n1 - k, n2 - k);
     let mut v = vec![0.0f64; n2];
     let mut hub_v = vec![0.0f64; n_hub_cols];
+    if let Some(w) = warm {
+        // Column duals of an earlier solve: the hub column's price is then the cardinality
+        // dual, the k-th smallest of the rows' least reduced costs (matched rows lie below
+        // it, the others above), and the phases start at a small eps.
+        v.copy_from_slice(w);
+        let mut least: Vec<f64> = (0..n1)
+            .map(|i| {
+                let mut m = f64::INFINITY;
+                g.for_each_in_row(i, |j, c| m = m.min(sign * c - v[j]));
+                m
+            })
+            .collect();
+        if k > 0 && k < n1 {
+            let (_, &mut lam, _) = least.select_nth_unstable_by(k - 1, f64::total_cmp);
+            if lam.is_finite() {
+                hub_v.fill(-lam);
+            }
+        }
+        eps = (range * 1e-3).max(eps_final).min(eps);
+    }
     let mut col_owner = vec![NONE; n2];
     let mut hub_owner = vec![NONE; n_hub_cols];
     let mut row_col = vec![NONE; n1];

@@ -71,22 +71,27 @@ fn hopcroft_karp(adj: &Adjacency, n1: usize, n2: usize) -> (usize, Vec<u32>, Vec
                 dist[i] = u32::MAX;
             }
         }
-        let mut found = false;
+        // The layer of the shortest augmenting paths: rows beyond it are not expanded, and
+        // the search below ends paths at free columns from that layer only.
+        let mut last = u32::MAX;
         let mut head = 0;
         while head < queue.len() {
             let i = queue[head] as usize;
             head += 1;
+            if dist[i] > last {
+                break;
+            }
             for &j in adj.row(i) {
                 let r = col_match[j as usize];
                 if r == NONE {
-                    found = true;
-                } else if dist[r as usize] == u32::MAX {
+                    last = last.min(dist[i]);
+                } else if dist[r as usize] == u32::MAX && dist[i] < last {
                     dist[r as usize] = dist[i] + 1;
                     queue.push(r);
                 }
             }
         }
-        if !found {
+        if last == u32::MAX {
             return (size, row_match, col_match);
         }
         // Vertex-disjoint shortest augmenting paths along the layers (iterative DFS).

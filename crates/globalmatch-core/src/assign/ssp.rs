@@ -620,25 +620,30 @@ const ARR_BIDS: usize = 100;
 /// their searches have read this many pairs per support pair (and row): about the cost of
 /// the maximum matching and the auction, which the hubs path spends whatever `k` is.
 const HUB_SWITCH_READS: u64 = 8;
+/// Smaller problems start with successive shortest paths even near the maximum (faster up
+/// to a few hundred rows: 0.1 against 0.6 ms at 90 pairs of 100 x 300).
+const HUB_MIN_SIDE: usize = 500;
 
 /// Exactly `k <= maximum` pairs (`maximum` = the size of a maximum matching) without the
 /// curve: the fast path of `k = None` at the maximum; below it, an auction for the problem
-/// with hubs and the exact placement of [`Solver::place_k_with_hubs`]. `None` when the
-/// auction gives up (the caller then runs successive shortest paths).
+/// with hubs (from the `warm` column duals, if any) and the exact placement of
+/// [`Solver::place_k_with_hubs`]. `None` when the auction gives up (the caller then runs
+/// successive shortest paths).
 fn solve_k_near_maximum<G: CostGraph>(
     g: &G,
     sign: f64,
     k: usize,
     maximum: usize,
+    warm: Option<&[f64]>,
 ) -> Result<Option<Assignment>> {
     let exact = Constraint::Exact(Some(k));
     if k == maximum {
-        let a = solve_known(g, Constraint::Exact(None), sign, false, None, Some(maximum))?;
+        let a = solve_known(g, Constraint::Exact(None), sign, false, warm, Some(maximum))?;
         return Ok(Some(a));
     }
     let mut s = Solver::new(g, sign, false, false);
     check_magnitude(&s, g.n_rows() + g.n_cols())?;
-    let Some((v, assigned)) = auction::prices_k(g, sign, k, AUCTION_WORK) else {
+    let Some((v, assigned)) = auction::prices_k(g, sign, k, AUCTION_WORK, warm) else {
         return Ok(None);
     };
     if !s.place_k_with_hubs(&v, &assigned, k) {
@@ -751,14 +756,14 @@ fn solve_known<G: CostGraph>(
     // successive shortest paths while they stay local, then the hubs if they do not.
     let mut switch_after = None;
     if let Constraint::Exact(Some(k)) = constraint {
-        if !dense && !want_curve && warm.is_none() && k > 0 {
+        if !dense && !want_curve && k > 0 {
             match k_max {
-                Some(maximum) => {
-                    if let Some(a) = solve_k_near_maximum(g, sign, k, maximum)? {
+                Some(maximum) if n1.min(n2) >= HUB_MIN_SIDE => {
+                    if let Some(a) = solve_k_near_maximum(g, sign, k, maximum, warm)? {
                         return Ok(a);
                     }
                 }
-                None => switch_after = Some(HUB_SWITCH_READS * (g.nnz() as u64 + n1 as u64)),
+                _ => switch_after = Some(HUB_SWITCH_READS * (g.nnz() as u64 + n1 as u64)),
             }
         }
     }
@@ -832,11 +837,11 @@ fn solve_known<G: CostGraph>(
                 if let (Some(limit), Constraint::Exact(Some(k))) = (switch_after, constraint) {
                     if s.arcs_read > limit && matched < k {
                         // The searches stopped being local: the hubs from here.
-                        let maximum = maximum_matching_size(g);
+                        let maximum = k_max.unwrap_or_else(|| maximum_matching_size(g));
                         if k > maximum {
                             return Err(infeasible_k(k, maximum));
                         }
-                        if let Some(a) = solve_k_near_maximum(g, sign, k, maximum)? {
+                        if let Some(a) = solve_k_near_maximum(g, sign, k, maximum, warm)? {
                             return Ok(a);
                         }
                         switch_after = None;
