@@ -60,13 +60,19 @@ def test_planted_pose_with_outliers_on_both_sides_is_recovered(rng):
     src = np.vstack([shared, rng.uniform(-4, 4, (20, 3))])
     t = _pose(rng)
     dst = np.vstack([apply_transform(t, shared), apply_transform(t, rng.uniform(-4, 4, (20, 3)))])
-    dst = dst[rng.permutation(len(dst))]
+    perm = rng.permutation(len(dst))
+    dst = dst[perm]
     res = register_rigid3d(src, dst, n_trials=3, rng=1)
     assert rotation_angle(res.transform[:3, :3].T @ t[:3, :3]) < 1e-6
     np.testing.assert_allclose(res.transform, t, atol=1e-6)
-    assert res.n_lps >= 4 * 512
-    assert res.inliers.mean() > 0.9 and res.rmse < 1e-6
-    assert set(res.stage_times) >= {"voting", "final", "refine", "total"}
+    assert res.n_lps >= 2 * 96  # two trials at least, each a batch of the 96 rotation signs
+    # Every shared point is paired with its own image (Open3D's correspondence_set).
+    where = np.argsort(perm)  # row of dst that holds original row i
+    pairs = res.correspondence_set
+    shared_pairs = pairs[pairs[:, 0] < 150]
+    assert len(shared_pairs) == 150
+    assert np.array_equal(shared_pairs[:, 1], where[shared_pairs[:, 0]])
+    assert set(res.stage_times) >= {"voting", "refine", "total"}
 
 
 def test_callback_reports_every_problem(rng):
@@ -128,7 +134,7 @@ def test_bunny_ground_truth_convention(data_dir):
         ({"source": np.zeros((5, 2))}, ValueError, r"`source` must have shape \(N, 3\)"),
         ({"target": [[0, 0, np.nan]] * 5}, ValueError, r"`target` must be finite"),
         ({"source": [["a", "b", "c"]]}, TypeError, r"`source` must hold real numbers"),
-        ({"source": np.ones((2, 3))}, ValueError, r"at least 3 points each"),
+        ({"source": np.ones((2, 3))}, ValueError, r"`source` needs at least 3 points"),
         ({"target": np.ones((5, 3))}, ValueError, r"`target` is degenerate"),
         ({"k_fraction": 1.5}, ValueError, r"`k_fraction` must be in \(0, 1\]"),
         ({"n_trials": -1}, ValueError, r"`n_trials` must be >= 0"),

@@ -10,11 +10,15 @@ from globalmatch import _validation as _v
 from globalmatch.registration.result import apply_transform
 
 __all__ = [
+    "LazyNormals",
+    "auto_voxel_size",
     "estimate_normals",
     "fit_affine",
     "fit_rigid",
+    "occupied_voxels",
     "refine_point_to_plane",
     "rotation_angle",
+    "trimmed_icp",
     "voxel_downsample",
 ]
 
@@ -95,6 +99,21 @@ def rotation_angle(r: NDArray[np.float64]) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
+def _voxel_keys(points: NDArray[np.float64], size: float) -> NDArray[np.int64]:
+    """One int64 per point naming its voxel, in the lexicographic order of the voxel's integer
+    coordinates (so sorting keys sorts voxels as ``np.unique(..., axis=0)`` would)."""
+    cells = np.floor((points - points.min(axis=0)) / size).astype(np.int64)
+    span = cells.max(axis=0) + 1
+    if float(np.prod(span.astype(np.float64))) >= 2.0**62:
+        # Too many cells for one int64: rank the rows instead (slower, same order).
+        _, inverse = np.unique(cells, axis=0, return_inverse=True)
+        return inverse.ravel().astype(np.int64)
+    key = cells[:, 0]
+    for axis in range(1, points.shape[1]):
+        key = key * span[axis] + cells[:, axis]
+    return key
+
+
 def voxel_downsample(points: object, voxel_size: float) -> NDArray[np.float64]:
     """The centroid of the points in each occupied cubic voxel of side ``voxel_size``.
 
@@ -107,12 +126,55 @@ def voxel_downsample(points: object, voxel_size: float) -> NDArray[np.float64]:
     """
     pts = _v.as_point_set(points, "points")
     size = _v.check_positive(voxel_size, "voxel_size")
-    keys = np.floor(pts / size).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    _, inverse, counts = np.unique(
+        _voxel_keys(pts, size), return_inverse=True, return_counts=True
+    )
     inverse = inverse.ravel()
     sums = np.zeros((len(counts), pts.shape[1]))
-    np.add.at(sums, inverse, pts)
+    for axis in range(pts.shape[1]):
+        sums[:, axis] = np.bincount(inverse, weights=pts[:, axis], minlength=len(counts))
     return sums / counts[:, None]
+
+
+def occupied_voxels(points: NDArray[np.float64], voxel_size: float) -> int:
+    """Number of cubic voxels of side ``voxel_size`` that hold at least one point."""
+    return len(np.unique(_voxel_keys(points, voxel_size)))
+
+
+def auto_voxel_size(points: object, n_points: int = 1500, *, max_iter: int = 12) -> float:
+    r"""The voxel side that leaves about ``n_points`` points after :func:`voxel_downsample`.
+
+    Starts from the extent (the bounding-box diagonal over :math:`\sqrt{n}`, the spacing of
+    ``n`` points on a surface) and corrects multiplicatively by
+    :math:`\sqrt{\text{count} / n}` until the count is within 10 % of ``n_points`` (a
+    surface's count grows as :math:`1/v^2`; the update also converges for curves and
+    volumes). Each step is one pass over the points, so the cost is linear in their number.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = np.stack(np.meshgrid(np.arange(100.0), np.arange(100.0)), -1).reshape(-1, 2)
+    >>> plane = np.column_stack([g, np.zeros(len(g))])  # 10,000 points 1 apart on a plane
+    >>> v = auto_voxel_size(plane, 400)
+    >>> 360 <= len(voxel_downsample(plane, v)) <= 440
+    True
+    """
+    pts = _v.as_point_set(points, "points")
+    n = _v.check_count(n_points, "n_points", minimum=1)
+    extent = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+    if extent == 0 or len(pts) <= n:
+        return 0.0
+    size = extent / np.sqrt(n)
+    best = (np.inf, size)
+    for _ in range(max_iter):
+        count = occupied_voxels(pts, size)
+        err = abs(np.log(count / n))
+        if err < best[0]:
+            best = (err, size)
+        if err < np.log(1.1):
+            break
+        size *= float(np.sqrt(count / n))
+    return float(best[1])
 
 
 def estimate_normals(points: NDArray[np.float64], n_neighbors: int = 10) -> NDArray[np.float64]:
@@ -172,5 +234,88 @@ def refine_point_to_plane(
         t_cur = step @ t_cur
         pairs = np.column_stack([keep, j[keep]]).astype(np.int64)
         if theta < tol and np.linalg.norm(t) < tol * _scale(target):
+            return t_cur, pairs, it, True
+    return t_cur, pairs, max_iter, False
+
+
+class LazyNormals:
+    """Unit normals of ``points`` (PCA of ``n_neighbors`` nearest points, sign arbitrary),
+    computed only for the indices asked for and kept: a refinement that touches part of a
+    large cloud pays only for that part."""
+
+    def __init__(self, points: NDArray[np.float64], tree: cKDTree, n_neighbors: int = 10) -> None:
+        self.points, self.tree = points, tree
+        self.k = min(n_neighbors, len(points))
+        self.normals = np.zeros((len(points), 3))
+        self.done = np.zeros(len(points), dtype=bool)
+
+    def __call__(self, idx: NDArray[np.int64]) -> NDArray[np.float64]:
+        todo = np.unique(idx[~self.done[idx]])
+        if len(todo):
+            _, nb = self.tree.query(self.points[todo], k=self.k)
+            nb = nb.reshape(len(todo), self.k)
+            pts = self.points[nb] - self.points[nb].mean(axis=1, keepdims=True)
+            _, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", pts, pts))
+            self.normals[todo] = vecs[:, :, 0]
+            self.done[todo] = True
+        return self.normals[idx]
+
+
+def _rotation_from_vector(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    theta = float(np.linalg.norm(w))
+    if theta == 0:
+        return np.eye(3)
+    k = w / theta
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * kx @ kx
+
+
+def trimmed_icp(
+    source: NDArray[np.float64],
+    target: NDArray[np.float64],
+    tree: cKDTree,
+    transform: NDArray[np.float64],
+    *,
+    normals: LazyNormals | None,
+    trim: float,
+    max_iter: int,
+    tol: float,
+    scale: float,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], int, bool]:
+    r"""Trimmed ICP of ``source`` onto ``target`` (its KD-tree ``tree``) from ``transform``.
+
+    Each iteration pairs every moved source point with its nearest target point and keeps the
+    ``ceil(trim * n)`` closest pairs; with ``normals`` it solves the linearised point-to-plane
+    least squares, without (coplanar clouds, where the normals leave the in-plane motion
+    free) the point-to-point one by Kabsch. It stops when a step turns by less than ``tol``
+    radians and shifts by less than ``tol * scale``.
+
+    Returns ``(transform, kept pairs, iterations, converged)``.
+    """
+    t_cur = transform.copy()
+    n_keep = min(len(source), max(6, int(np.ceil(trim * len(source)))))
+    pairs = np.zeros((0, 2), dtype=np.int64)
+    for it in range(1, max_iter + 1):
+        moved = apply_transform(t_cur, source)
+        dist, j = tree.query(moved)
+        keep = np.argsort(dist, kind="stable")[:n_keep]
+        p, q = moved[keep], target[j[keep]]
+        if normals is None:
+            step = fit_rigid(p, q)
+            r, t = step[:3, :3], step[:3, 3]
+            c = (np.trace(r) - 1.0) / 2.0
+            theta = float(np.arccos(np.clip(c, -1.0, 1.0)))
+        else:
+            nrm = normals(j[keep])
+            a = np.column_stack([np.cross(p, nrm), nrm])
+            b = np.einsum("ij,ij->i", q - p, nrm)
+            x, *_ = np.linalg.lstsq(a, b, rcond=None)
+            r, t = _rotation_from_vector(x[:3]), x[3:]
+            theta = float(np.linalg.norm(x[:3]))
+            step = np.eye(4)
+            step[:3, :3], step[:3, 3] = r, t
+        t_cur = step @ t_cur
+        pairs = np.column_stack([keep, j[keep]]).astype(np.int64)
+        if theta < tol and float(np.linalg.norm(t)) < tol * scale:
             return t_cur, pairs, it, True
     return t_cur, pairs, max_iter, False

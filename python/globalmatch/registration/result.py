@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from globalmatch._deprecation import renamed
 
-__all__ = ["RegistrationResult", "apply_transform", "correspondence_metrics"]
+__all__ = ["Confidence", "RegistrationResult", "apply_transform", "correspondence_metrics"]
 
 
 def apply_transform(transform: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray[Any]:
@@ -41,6 +41,64 @@ def correspondence_metrics(
     return inliers, rmse
 
 
+@dataclasses.dataclass(frozen=True, repr=False)
+class Confidence:
+    r"""How sure a 3D registration is of its pose; every number is measured, none is a model.
+
+    Attributes
+    ----------
+    lp_optimum : float
+        The certified optimal value of the linear problem (Eq. 30) of the sign combination
+        that led to the chosen pose: :math:`\max_P \sum_{ij} P_{ij}\, x_i^\top S\, y_j` over
+        ``k`` pairs of its draw (centred points; squared length units). It is exact (the LP
+        certificate holds) but on its own scale: compare it across the sign combinations of
+        one problem, not across clouds.
+    score : float
+        Fraction of the working (voxelised) source points within ``score_distance`` of the
+        target under the chosen pose, after a trimmed ICP at the working resolution.
+    runner_up : float
+        The same score for the best pose that differs from the chosen one by more than
+        ``distinct_angle`` degrees (0.0 when no other pose was found).
+    runner_up_angle : float
+        Rotation angle in degrees between the chosen pose and that runner-up (NaN if none).
+    margin : float
+        ``1 - runner_up / score``: 1 when nothing else fits, 0 when another pose fits as well
+        (a symmetric object, or too little overlap to tell). Below ``min_margin`` the status
+        is ``"ambiguous"``.
+    inlier_fraction : float
+        Fraction of all (full-resolution) source points within ``inlier_threshold`` of the
+        target after the final refinement (Open3D's ``fitness``); for partial overlap it is
+        at most the overlap.
+    n_poses : int
+        Distinct candidate poses that were refined and scored.
+    n_trials : int
+        Voting trials run (early stopping ends the voting when two agree).
+    agreeing_trials : int
+        Trials whose best pose lies within ``agree_angle`` of the chosen pose.
+    score_distance : float
+        The distance used for ``score`` and ``runner_up``.
+    """
+
+    lp_optimum: float
+    score: float
+    runner_up: float
+    runner_up_angle: float
+    margin: float
+    inlier_fraction: float
+    n_poses: int
+    n_trials: int
+    agreeing_trials: int
+    score_distance: float
+
+    def __repr__(self) -> str:
+        return (
+            f"Confidence(margin={self.margin:.3f}, score={self.score:.3f}, "
+            f"runner_up={self.runner_up:.3f}, inlier_fraction={self.inlier_fraction:.3f}, "
+            f"lp_optimum={self.lp_optimum:.4g}, trials={self.n_trials}, "
+            f"agreeing={self.agreeing_trials})"
+        )
+
+
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
 class RegistrationResult:
     """A transform from ``source`` to ``target`` with the correspondences it rests on.
@@ -61,8 +119,10 @@ class RegistrationResult:
     inlier_threshold : float
         The distance used for ``inliers`` and ``rmse``.
     status : str
-        ``"converged"``, or ``"iteration_limit"`` when the refinement ran out of iterations
-        (the baselines also say ``"too_few_pairs"`` or ``"degenerate"``).
+        ``"converged"``; ``"iteration_limit"`` when the refinement ran out of iterations;
+        ``"ambiguous"`` (3D) when another pose, more than a few degrees away, fits about as
+        well (see :class:`Confidence`); the baselines also say ``"too_few_pairs"`` or
+        ``"degenerate"``.
     success : bool
         True when ``status == "converged"`` (registration converges rather than proves
         optimality, so this is its ``success``).
@@ -75,6 +135,15 @@ class RegistrationResult:
         Number of linear assignment problems solved.
     method : str
         Which registration produced it.
+    voxel_size : float or None
+        The working resolution of the global stage (3D; None when the clouds were used as
+        given).
+    confidence : Confidence or None
+        How sure the 3D registration is (None for the other methods).
+
+    The Open3D names are there too: ``transformation`` (``transform``),
+    ``correspondence_set`` (``correspondences``), ``inlier_rmse`` (``rmse``) and ``fitness``
+    (inlier correspondences per source point).
     """
 
     transform: NDArray[np.float64]
@@ -88,6 +157,9 @@ class RegistrationResult:
     stage_times: dict[str, float]
     n_lps: int
     method: str
+    voxel_size: float | None = None
+    confidence: Confidence | None = None
+    n_source: int | None = None
 
     timings = renamed("RegistrationResult", "timings", "stage_times")
 
@@ -113,6 +185,29 @@ class RegistrationResult:
             f"rmse={self.rmse:.4g}, status={self.status!r}, "
             f"time={self.stage_times.get('total', float('nan')):.3g}s)"
         )
+
+    @property
+    def transformation(self) -> NDArray[np.float64]:
+        """Open3D's name of ``transform`` (4 x 4, source to target)."""
+        return self.transform
+
+    @property
+    def correspondence_set(self) -> NDArray[np.int64]:
+        """Open3D's name of ``correspondences``: ``(n, 2)`` int64 (source index, target index)."""
+        return self.pairs
+
+    @property
+    def inlier_rmse(self) -> float:
+        """Open3D's name of ``rmse``."""
+        return self.rmse
+
+    @property
+    def fitness(self) -> float:
+        """Inlier correspondences per source point (Open3D's ``fitness`` of
+        ``evaluate_registration`` / ``registration_icp``); NaN when the source size is unknown."""
+        if not self.n_source:
+            return float("nan")
+        return self.n_inliers / self.n_source
 
     @property
     def n_inliers(self) -> int:

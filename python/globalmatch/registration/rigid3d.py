@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+import os
 import time
-from typing import Callable
+import warnings
+from typing import Callable, Literal, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -14,23 +17,77 @@ from globalmatch import _validation as _v
 from globalmatch._stages import StageTimer
 from globalmatch.errors import InfeasibleError
 from globalmatch.registration._geometry import (
-    estimate_normals,
+    LazyNormals,
+    auto_voxel_size,
     fit_rigid,
-    refine_point_to_plane,
+    rotation_angle,
+    trimmed_icp,
+    voxel_downsample,
 )
 from globalmatch.registration.result import (
+    Confidence,
     RegistrationResult,
     apply_transform,
     correspondence_metrics,
 )
 from globalmatch.solvers.batch import solve_assignment_batch
 
-__all__ = ["SIGNS_3D", "radial_support", "register_rigid3d", "solve_rigid_lp"]
+__all__ = [
+    "ROTATION_SIGNS",
+    "SIGNS_3D",
+    "as_cloud",
+    "radial_support",
+    "register_rigid3d",
+    "solve_rigid_lp",
+]
 
 #: The 512 sign matrices S (each 3 x 3 of +-1) of the linearised cost, Eq. 30.
 SIGNS_3D: NDArray[np.float64] = np.array(
     list(itertools.product((1.0, -1.0), repeat=9)), dtype=np.float64
 ).reshape(512, 3, 3)
+
+
+def _is_rotation_sign(s: NDArray[np.float64]) -> bool:
+    # The sign pattern of a rotation with no zero entry: no two rows (columns) have products
+    # of one sign (they could not be orthogonal), and det(S) = +4 (a reflection's has -4).
+    for m in (s, s.T):
+        for a, b in itertools.combinations(range(3), 2):
+            if abs(float(np.sum(m[a] * m[b]))) == 3:
+                return False
+    return bool(np.linalg.det(s) > 0)
+
+
+#: Indices into :data:`SIGNS_3D` of the 96 sign matrices that are the sign pattern of some
+#: rotation (``sign(R)`` for an ``R`` in SO(3) without zero entries).
+ROTATION_SIGNS: NDArray[np.int64] = np.array(
+    [i for i, s in enumerate(SIGNS_3D) if _is_rotation_sign(s)], dtype=np.int64
+)
+
+CloudLike = Union[ArrayLike, str, "os.PathLike[str]", object]
+
+
+def as_cloud(cloud: object, name: str = "cloud") -> NDArray[np.float64]:
+    """The points of ``cloud`` as a finite float64 ``(N, 3)`` array.
+
+    ``cloud`` may be an array-like ``(N, 3)``, a path to a PLY file (ASCII or binary) or a
+    text point list (``.txt``, ``.xyz``, ``.csv``), an ``open3d.geometry.PointCloud`` or a
+    :class:`globalmatch.io.PointCloud` (anything with a ``points`` attribute that converts to
+    ``(N, 3)``). Raises ``ValueError`` / ``TypeError`` naming ``name``.
+    """
+    if isinstance(cloud, (str, os.PathLike)):
+        from globalmatch.io import read_ply, read_points
+
+        path = os.fspath(cloud)
+        if not os.path.isfile(path):
+            raise ValueError(f"`{name}`: no such file: {path}")
+        pts: object = (
+            read_ply(path).points if path.lower().endswith(".ply") else read_points(path, dim=3)
+        )
+    elif not isinstance(cloud, np.ndarray) and hasattr(cloud, "points"):
+        pts = np.asarray(cloud.points)
+    else:
+        pts = cloud
+    return _v.as_point_set(pts, name, 3)
 
 
 def radial_support(
@@ -83,6 +140,67 @@ def radial_support(
     return rows, cols, delta
 
 
+@dataclasses.dataclass
+class _Candidate:
+    """A pose of one linear problem: least-squares residual of its ``k`` pairs, the pose, the
+    pairs (indices into the problem's draw), the optimum of the sign LP it came from."""
+
+    residual: float
+    transform: NDArray[np.float64]
+    pairs: NDArray[np.int64]
+    lp_optimum: float
+
+
+def _rigid_candidates(
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    rows: NDArray[np.int64],
+    cols: NDArray[np.int64],
+    k: int,
+    signs: NDArray[np.float64],
+    n_refine: int,
+    n_candidates: int,
+    n_threads: int | None,
+) -> tuple[list[_Candidate], int]:
+    xc = x - x.mean(axis=0)
+    yc = y - y.mean(axis=0)
+    outer = (xc[rows][:, :, None] * yc[cols][:, None, :]).reshape(len(rows), 9)
+    values = signs.reshape(len(signs), 9) @ outer.T
+    shape = (len(x), len(y))
+    results = solve_assignment_batch(
+        values, support=(rows, cols), shape=shape, k=k, maximize=True, n_threads=n_threads
+    )
+    n_lps = len(results)
+    cands: list[_Candidate] = []
+    seen = set()
+    for res in results:
+        key = res.row_ind.tobytes() + res.col_ind.tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        t = fit_rigid(x[res.row_ind], y[res.col_ind])
+        r2 = float(np.mean(np.sum((apply_transform(t, x[res.row_ind]) - y[res.col_ind]) ** 2, 1)))
+        cands.append(_Candidate(r2, t, res.pairs, float(res.cost)))
+    cands.sort(key=lambda c: c.residual)
+    cands = cands[:n_candidates]
+    for _ in range(n_refine):
+        costs = np.stack(
+            [np.sum((apply_transform(c.transform, x[rows]) - y[cols]) ** 2, axis=1) for c in cands]
+        )
+        sols = solve_assignment_batch(
+            costs, support=(rows, cols), shape=shape, k=k, n_threads=n_threads
+        )
+        n_lps += len(sols)
+        for c, res in zip(cands, sols):
+            t = fit_rigid(x[res.row_ind], y[res.col_ind])
+            r2 = float(
+                np.mean(np.sum((apply_transform(t, x[res.row_ind]) - y[res.col_ind]) ** 2, 1))
+            )
+            c.residual, c.transform, c.pairs = r2, t, res.pairs
+    cands.sort(key=lambda c: c.residual)
+    return cands, n_lps
+
+
 def solve_rigid_lp(
     x: NDArray[np.float64],
     y: NDArray[np.float64],
@@ -92,80 +210,66 @@ def solve_rigid_lp(
     *,
     n_refine: int = 5,
     n_candidates: int = 8,
+    signs: Literal["all", "rotations"] = "all",
     n_threads: int | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], float, int]:
-    r"""One registration problem: the 512 sign-combination LPs of Eq. 30, then refinement.
+    r"""One registration problem: the sign-combination LPs of Eq. 30, then refinement.
 
     With both sets centred, a rigid match maximises :math:`\mathrm{tr}(R^\top X^\top P Y)`
     (``X`` p1 x 3, ``Y`` p2 x 3). Linearising over the 3 x 3 matrix
     :math:`M(P) = X^\top P Y` with a sign matrix :math:`S` gives the linear cost
     :math:`\sum_{ab} S_{ab} M_{ab}(P) = \sum_{ij} P_{ij}\, x_i^\top S\, y_j`, maximised over
-    exactly ``k`` pairs of the support for all 512 sign matrices in one batch. Each solution
-    gives a pose by Kabsch; the ``n_candidates`` best by the least-squares residual of their
-    ``k`` pairs are refined by alternating an exact ``k``-pair LP on the squared distances
-    :math:`\|R x_i + t - y_j\|^2` with Kabsch, ``n_refine`` times (a batch per round), and the
-    pose of least residual wins.
+    exactly ``k`` pairs of the support for every sign matrix in one batch (``signs="all"``:
+    the paper's 512; ``"rotations"``: the 96 that are the sign pattern of a rotation,
+    :data:`ROTATION_SIGNS`). Each solution gives a pose by Kabsch; the ``n_candidates`` best
+    by the least-squares residual of their ``k`` pairs are refined by alternating an exact
+    ``k``-pair LP on the squared distances :math:`\|R x_i + t - y_j\|^2` with Kabsch,
+    ``n_refine`` times (a batch per round), and the pose of least residual wins.
 
     Returns ``(transform (4x4), pairs (k, 2), residual (mean squared), n_lps)``.
     """
-    xc = x - x.mean(axis=0)
-    yc = y - y.mean(axis=0)
-    outer = (xc[rows][:, :, None] * yc[cols][:, None, :]).reshape(len(rows), 9)
-    values = SIGNS_3D.reshape(512, 9) @ outer.T
-    shape = (len(x), len(y))
-    results = solve_assignment_batch(
-        values, support=(rows, cols), shape=shape, k=k, maximize=True, n_threads=n_threads
-    )
-    n_lps = len(results)
-    cands = []
-    seen = set()
-    for res in results:
-        key = tuple(res.col_ind.tolist()) + tuple(res.row_ind.tolist())
-        if key in seen:
-            continue
-        seen.add(key)
-        t = fit_rigid(x[res.row_ind], y[res.col_ind])
-        r2 = float(np.mean(np.sum((apply_transform(t, x[res.row_ind]) - y[res.col_ind]) ** 2, 1)))
-        cands.append((r2, t, res.pairs))
-    cands.sort(key=lambda c: c[0])
-    cands = cands[:n_candidates]
-    for _ in range(n_refine):
-        costs = np.stack(
-            [np.sum((apply_transform(t, x[rows]) - y[cols]) ** 2, axis=1) for _, t, _ in cands]
-        )
-        sols = solve_assignment_batch(
-            costs, support=(rows, cols), shape=shape, k=k, n_threads=n_threads
-        )
-        n_lps += len(sols)
-        new = []
-        for res in sols:
-            t = fit_rigid(x[res.row_ind], y[res.col_ind])
-            r2 = float(
-                np.mean(np.sum((apply_transform(t, x[res.row_ind]) - y[res.col_ind]) ** 2, 1))
-            )
-            new.append((r2, t, res.pairs))
-        cands = new
-    best = min(cands, key=lambda c: c[0])
-    return best[1], best[2], best[0], n_lps
+    sign_set = _v.check_choice(signs, "signs", ("all", "rotations"))
+    mats = SIGNS_3D if sign_set == "all" else SIGNS_3D[ROTATION_SIGNS]
+    cands, n_lps = _rigid_candidates(x, y, rows, cols, k, mats, n_refine, n_candidates, n_threads)
+    best = cands[0]
+    return best.transform, best.pairs, best.residual, n_lps
+
+
+@dataclasses.dataclass
+class _Pose:
+    """A candidate pose refined at the working resolution, with its score and origin."""
+
+    transform: NDArray[np.float64]
+    score: float
+    lp_optimum: float
+    trial: int
 
 
 def register_rigid3d(
-    source: ArrayLike,
-    target: ArrayLike,
+    source: CloudLike,
+    target: CloudLike,
     *,
+    voxel_size: float | Literal["auto"] | None = "auto",
+    n_working: int = 1500,
     n_points: int = 100,
     n_target: int = 300,
     k_fraction: float = 0.9,
     support_fraction: float = 0.2,
     max_disparity: float | None = None,
+    signs: Literal["all", "rotations"] = "rotations",
     n_trials: int = 10,
+    early_stop: bool = True,
+    agree_angle: float = 1.0,
+    distinct_angle: float = 5.0,
+    min_margin: float = 0.1,
     vote_distance: float | None = None,
-    n_refine: int = 5,
+    n_refine: int = 3,
     refine: bool = True,
     trim: float = 0.3,
     n_neighbors: int = 10,
     max_iter: int = 50,
-    tol: float = 1e-7,
+    tol: float = 1e-6,
+    n_refine_points: int = 5000,
     inlier_threshold: float | None = None,
     rng: int | np.random.Generator | None = None,
     n_threads: int | None = None,
@@ -176,64 +280,113 @@ def register_rigid3d(
     Finds :math:`R \in SO(3)`, :math:`t` and correspondences minimising
     :math:`\sum_{(i,j) \in P} \|R x_i + t - y_j\|^2` over partial permutations ``P`` with
     exactly :math:`k = \lceil k_\text{fraction}\, p_1 \rceil` pairs on a support from a
-    disparity bound (outliers on both sides), without an initial guess:
+    disparity bound (outliers on both sides), without an initial guess. Works on raw scans as
+    they come (tens of thousands of points): the global stage runs at a working resolution
+    picked from the clouds, the refinement at full resolution.
 
-    1. **Voting.** ``n_trials`` times: draw ``n_points`` source and ``n_target`` target points
-       (``rng``), solve the problem (:func:`solve_rigid_lp`: 512 sign-combination LPs in one
-       batch, Eq. 30, then refinement), and give a vote to every source point of the draw
-       whose match lies within ``vote_distance`` under the trial's pose.
-    2. **Final problem** on the ``n_points`` most-voted source points (ties by index) against
-       a fresh draw of target points; its pose, by Kabsch on the ``k`` matches.
-    3. **Refinement** (``refine=True``): trimmed point-to-plane ICP on all points, normals
-       from the ``n_neighbors`` nearest target points, keeping the ``trim`` fraction of
-       smallest distances. If the refined final pose leaves a trimmed mean squared distance
-       above ``(spacing / 2)^2`` (``spacing``: median nearest-neighbour distance in
-       ``target``), the voting trials' poses are refined too and the one of least trimmed
-       distance is kept (a consensus safeguard beyond the paper; it costs one ICP per
-       trial and only runs when the final problem's pose is poor).
+    0. **Working resolution** (``voxel_size="auto"``): the voxel side that leaves about
+       ``n_working`` points of the larger cloud (:func:`auto_voxel_size`), applied to both
+       clouds; clouds already that small are used as they are.
+    1. **Voting.** Up to ``n_trials`` times: draw ``n_points`` source and ``n_target`` target
+       points of the working clouds (``rng``) and solve the problem (the sign-combination LPs
+       of Eq. 30 in one batch, then ``n_refine`` LP / Kabsch rounds on its best
+       candidates, :func:`solve_rigid_lp`). The trial's distinct candidate poses are refined
+       by a trimmed ICP at the working resolution and scored by the fraction of working
+       source points within ``score_distance`` (1.5 working spacings) of the target. Every
+       source point whose match lies within ``vote_distance`` under the trial's pose gets a
+       vote. **Early stopping** (``early_stop=True``): once the best poses of two
+       independent trials agree within ``agree_angle`` degrees (and a working spacing at the
+       centroid), the pose is confirmed and the voting stops; an easy pair costs two batches.
+    2. **Final problem** (only when no two trials agreed: the safeguard for hard cases) on
+       the ``n_points`` most-voted source points against a fresh target draw; its candidates
+       are refined and scored like the trials'. The pose of highest score wins.
+    3. **Refinement** (``refine=True``) at full resolution: trimmed point-to-plane ICP of up
+       to ``n_refine_points`` source points (a seeded draw) against the whole target (a
+       KD-tree; normals only where they are used), keeping the ``trim`` fraction of smallest
+       distances; point-to-point when a cloud is planar.
+
+    The cost of stages 1-3 does not grow with the scan size; reading, the voxel grid and the
+    KD-tree are linear or ``N log N``.
+
+    How to read the confidence (``result.confidence``, a :class:`Confidence`):
+
+    - ``score`` / ``runner_up``: the fitted fraction of the chosen pose and of the best pose
+      more than ``distinct_angle`` degrees away from it; ``margin = 1 - runner_up / score``.
+      A margin near 1 means no other pose explains the data; near 0, another pose does as
+      well (a symmetric object, too little overlap): the status is then ``"ambiguous"``
+      (``margin < min_margin``) and ``success`` is False, though the best pose is returned.
+    - ``inlier_fraction``: fraction of all source points within ``inlier_threshold`` of the
+      target after refinement (Open3D's ``fitness``); it bounds the overlap from below.
+    - ``lp_optimum``: the certified optimum of the winning sign combination's LP (Eq. 30).
+    - ``n_trials`` / ``agreeing_trials``: how many trials ran and how many found this pose.
 
     Parameters
     ----------
-    source, target : array_like, shapes (N, 3) and (M, 3)
-        The point sets (e.g. voxel-downsampled scans of 1-2 thousand points).
+    source, target : array_like (N, 3), path, ``open3d.geometry.PointCloud`` or PointCloud
+        The clouds (see :func:`as_cloud`): arrays, PLY or text files, Open3D clouds.
+    voxel_size : "auto", float or None, default "auto"
+        Working resolution of the global stage: ``"auto"`` (above), a voxel side in the
+        clouds' units, or None to use the clouds as given.
+    n_working : int, default 1500
+        Points of the larger working cloud with ``voxel_size="auto"``.
     n_points, n_target : int, default 100, 300
-        Sizes p1, p2 of each linear problem (the paper's sizes).
+        Sizes p1, p2 of each linear problem (the paper's sizes); clouds with fewer points use
+        all of them.
     k_fraction : float, default 0.9
         Pairs per problem, ``k = ceil(k_fraction * p1)`` (the paper's 0.9 p1).
     support_fraction, max_disparity
         The support: see :func:`radial_support`. If the support cannot hold ``k`` pairs, the
         bound is doubled until it can.
+    signs : "rotations" or "all", default "rotations"
+        The sign matrices of Eq. 30: the 96 sign patterns of rotations
+        (:data:`ROTATION_SIGNS`), or all 512 as in the paper (5.3x the LPs).
     n_trials : int, default 10
-        Voting rounds.
+        Most voting trials.
+    early_stop : bool, default True
+        Stop voting when two trials agree (above).
+    agree_angle, distinct_angle : float, default 1.0, 5.0
+        Degrees: two poses agree within ``agree_angle``; poses more than ``distinct_angle``
+        apart are different answers (for the runner-up).
+    min_margin : float, default 0.1
+        ``margin`` below which the status is ``"ambiguous"``.
     vote_distance : float, optional
         Distance for a vote; default twice the median nearest-neighbour spacing of the
         target draw.
-    n_refine : int, default 5
+    n_refine : int, default 3
         LP / Kabsch alternations in each problem.
     refine, trim, n_neighbors, max_iter, tol
-        The final trimmed point-to-plane ICP (``trim=0.3``: the smallest 30 % of distances).
+        The final trimmed ICP (``trim=0.3``: the smallest 30 % of distances; normals from
+        ``n_neighbors`` target points; stops when a step turns by less than ``tol`` radians).
+    n_refine_points : int, default 5000
+        Source points of the full-resolution refinement (all when fewer).
     inlier_threshold : float, optional
-        Distance for ``result.inliers``; default 3 times the median nearest-neighbour
-        spacing of ``target``.
+        Distance for ``result.correspondences``; default 3 times the median nearest-neighbour
+        spacing of ``target`` (full resolution).
     rng : None, int or numpy.random.Generator
         Source of the random draws: None (seed 0), an int seed or a Generator; the same
         input and seed give the same result.
     n_threads : int, optional
         Threads of the batch LP solver.
     callback : callable, optional
-        ``callback(done, total)`` after each of the ``n_trials + 1`` linear problems (voting
-        trials, then the final problem), e.g. to show progress.
+        ``callback(done, total)`` after each linear problem (``total = n_trials + 1``; with
+        early stopping the last call jumps to ``total``), e.g. to show progress.
 
     Returns
     -------
     RegistrationResult
-        ``transform`` (4 x 4, source to target); ``correspondences``: the refinement's final
-        pairs (or the final problem's matches with ``refine=False``).
+        ``transform`` (4 x 4, source to target, Open3D's convention: ``transformation`` too);
+        ``correspondences`` (``correspondence_set``): ``(n, 2)`` int64 ``(source index,
+        target index)`` of every source point whose nearest target point lies within
+        ``inlier_threshold`` under ``transform`` (indices into the full clouds); ``status``
+        ``"converged"``, ``"ambiguous"`` or ``"iteration_limit"``; ``confidence``;
+        ``voxel_size``; ``stage_times``.
 
     Raises
     ------
     TypeError, ValueError
-        Points that are not (N, 3), empty, non-finite; options out of range.
+        Points that are not (N, 3), empty, non-finite (NaN), fewer than 3, all on one line or
+        at one point; options out of range. Clouds whose sizes differ by more than 10x (mm
+        against m, say) give a ``UserWarning`` that says so, not an error.
 
     Examples
     --------
@@ -243,72 +396,168 @@ def register_rigid3d(
     >>> rng = np.random.default_rng(0)
     >>> src = rng.normal(size=(200, 3)) * [3, 2, 1]
     >>> R = Rotation.from_euler("zyx", [150, -40, 70], degrees=True).as_matrix()
-    >>> res = register_rigid3d(src, src @ R.T + [1, 2, 3], n_trials=2, rng=0)
-    >>> bool(np.allclose(res.transform[:3, :3], R, atol=1e-6))
-    True
+    >>> res = register_rigid3d(src, src @ R.T + [1, 2, 3], rng=0)
+    >>> bool(np.allclose(res.transform[:3, :3], R, atol=1e-6)), res.status
+    (True, 'converged')
     """
     t0 = time.perf_counter()
-    src = _v.as_point_set(source, "source", 3)
-    dst = _v.as_point_set(target, "target", 3)
+    timer = StageTimer()
+    src = as_cloud(source, "source")
+    dst = as_cloud(target, "target")
+    if isinstance(voxel_size, str):
+        if voxel_size != "auto":
+            raise ValueError(
+                f"`voxel_size` must be 'auto', None or a number > 0, got {voxel_size!r}"
+            )
+    elif voxel_size is not None:
+        voxel_size = _v.check_positive(voxel_size, "voxel_size")
+    n_working = _v.check_count(n_working, "n_working", minimum=10)
     n_points = _v.check_count(n_points, "n_points", minimum=3)
     n_target = _v.check_count(n_target, "n_target", minimum=3)
     k_fraction = _v.check_fraction(k_fraction, "k_fraction")
     support_fraction = _v.check_fraction(support_fraction, "support_fraction")
     if max_disparity is not None:
         max_disparity = _v.check_positive(max_disparity, "max_disparity")
+    sign_set = _v.check_choice(signs, "signs", ("all", "rotations"))
     n_trials = _v.check_count(n_trials, "n_trials", minimum=0)
+    early_stop = _v.check_bool(early_stop, "early_stop")
+    agree_angle = _v.check_positive(agree_angle, "agree_angle")
+    distinct_angle = _v.check_positive(distinct_angle, "distinct_angle")
+    min_margin = _v.check_positive(min_margin, "min_margin", allow_zero=True)
     n_refine = _v.check_count(n_refine, "n_refine", minimum=0)
     refine = _v.check_bool(refine, "refine")
     trim = _v.check_fraction(trim, "trim")
     n_neighbors = _v.check_count(n_neighbors, "n_neighbors", minimum=3)
     max_iter = _v.check_count(max_iter, "max_iter", minimum=1)
     tol = _v.check_positive(tol, "tol")
+    n_refine_points = _v.check_count(n_refine_points, "n_refine_points", minimum=6)
     n_threads = _v.check_n_threads(n_threads)
     if callback is not None and not callable(callback):
         raise TypeError(f"`callback` must be callable or None, got {type(callback).__name__}")
     gen = _v.as_rng(rng)
-    if len(src) < 3 or len(dst) < 3:
-        raise ValueError(
-            f"`source` and `target` need at least 3 points each, got {len(src)} and {len(dst)}"
-        )
-    tree = cKDTree(dst)
-    spacing = float(np.median(tree.query(dst, k=2)[0][:, 1]))
-    if spacing == 0:
+    planar = _check_shape(src, "source") | _check_shape(dst, "target")
+    notes = _scale_note(src, dst)
+    timer.lap("read")
+
+    # 0. working resolution
+    src_w, dst_w, used_voxel = _working_clouds(src, dst, voxel_size, n_working, notes)
+    tree_w = cKDTree(dst_w)
+    spacing_w = _spacing(dst_w, tree_w, gen)
+    if spacing_w == 0:
         raise ValueError("`target` is degenerate: its points coincide")
-    if inlier_threshold is None:
-        inlier_threshold = 3.0 * spacing
-    inlier_threshold = _v.check_positive(inlier_threshold, "inlier_threshold")
-    p1, p2 = min(n_points, len(src)), min(n_target, len(dst))
-    k = max(3, int(np.ceil(k_fraction * p1)))
-    k = min(k, p1, p2)
-    timer = StageTimer()
+    normals_w = None if planar else LazyNormals(dst_w, tree_w, n_neighbors)
+    p1, p2 = min(n_points, len(src_w)), min(n_target, len(dst_w))
+    k = min(max(3, int(np.ceil(k_fraction * p1))), p1, p2)
+    if p1 < n_points or p2 < n_target:
+        notes.append(f"problems of {p1} x {p2} points (the clouds have no more)")
     problem = _SampledProblem(
-        src, dst, k, spacing, max_disparity, support_fraction, n_refine, n_threads
+        src_w,
+        dst_w,
+        k,
+        spacing_w,
+        max_disparity,
+        support_fraction,
+        SIGNS_3D if sign_set == "all" else SIGNS_3D[ROTATION_SIGNS],
+        n_refine,
+        n_threads,
     )
-    # 1. voting
-    timer.restart()
-    votes, trial_poses = _vote(problem, gen, p1, p2, n_trials, vote_distance, callback)
+    scorer = _Scorer(src_w, dst_w, tree_w, normals_w, spacing_w, trim, distinct_angle)
+    timer.lap("working")
+
+    # 1. voting with early stopping
+    total = n_trials + 1
+    votes = np.zeros(len(src_w), dtype=np.int64)
+    poses: list[_Pose] = []
+    trial_best: list[_Pose] = []
+    agreed = False
+    for trial in range(n_trials):
+        ix = np.sort(gen.choice(len(src_w), p1, replace=False))
+        jy = np.sort(gen.choice(len(dst_w), p2, replace=False))
+        cands = problem(ix, jy)
+        new = scorer.refine(cands, trial)
+        poses.extend(new)
+        best = max(new, key=lambda p: p.score)
+        _add_votes(votes, src_w, dst_w, jy, cands[0], vote_distance)
+        if callback is not None:
+            callback(trial + 1, total)
+        if early_stop and any(_agree(best, b, agree_angle, spacing_w, src_w) for b in trial_best):
+            trial_best.append(best)
+            agreed = True
+            break
+        trial_best.append(best)
     timer.lap("voting")
 
-    # 2. final problem on the most-voted points
-    ix = np.sort(np.argsort(-votes, kind="stable")[:p1])
-    jy = np.sort(gen.choice(len(dst), p2, replace=False))
-    transform, pairs = problem(ix, jy)
+    # 2. the final problem on the most-voted points, when the trials did not agree
+    if not agreed:
+        ix = np.sort(np.argsort(-votes, kind="stable")[:p1])
+        jy = np.sort(gen.choice(len(dst_w), p2, replace=False))
+        poses.extend(scorer.refine(problem(ix, jy), n_trials))
+        timer.lap("final")
     if callback is not None:
-        callback(n_trials + 1, n_trials + 1)
-    timer.lap("final")
+        callback(total, total)
+    chosen = max(poses, key=lambda p: p.score)  # first of the best on ties
+    runner, runner_angle = 0.0, float("nan")
+    for p in poses:
+        ang = rotation_angle(p.transform[:3, :3].T @ chosen.transform[:3, :3])
+        if ang > distinct_angle and p.score > runner:
+            runner, runner_angle = p.score, ang
+    margin = 1.0 - runner / chosen.score if chosen.score > 0 else 0.0
+    agreeing = sum(
+        _agree(chosen, b, agree_angle, spacing_w, src_w) or b is chosen for b in trial_best
+    )
 
-    # 3. refinement, and the choice among the final pose and the voting trials' poses
-    status, nit = "converged", 0
+    # 3. refinement at full resolution
+    transform, nit, converged = chosen.transform, 0, True
+    tree = cKDTree(dst)
+    spacing = _spacing(dst, tree, gen)
     if refine:
-        transform, pairs, nit, ok = _refine(
-            src, dst, tree, [transform, *trial_poses], spacing, trim, n_neighbors, max_iter, tol
-        )
-        status = "converged" if ok else "iteration_limit"
-        timer.lap("refine")
+        sub = src
+        if len(src) > n_refine_points:
+            sub = src[np.sort(gen.choice(len(src), n_refine_points, replace=False))]
+        normals = None if planar else LazyNormals(dst, tree, n_neighbors)
+        scale = float(np.sqrt(np.mean(np.sum((dst - dst.mean(axis=0)) ** 2, axis=1))))
+        transform, _, nit, converged = trimmed_icp(
+            sub, dst, tree, transform, normals=normals, trim=trim, max_iter=max_iter,
+            tol=tol, scale=scale,
+        )  # fmt: skip
+    timer.lap("refine")
+    if inlier_threshold is None:
+        inlier_threshold = 3.0 * spacing if spacing > 0 else 3.0 * spacing_w
+    inlier_threshold = _v.check_positive(inlier_threshold, "inlier_threshold")
+    dist, j = tree.query(apply_transform(transform, src), distance_upper_bound=inlier_threshold)
+    near = np.flatnonzero(np.isfinite(dist))
+    pairs = np.column_stack([near, j[near]]).astype(np.int64)
     inliers, rmse = correspondence_metrics(src, dst, transform, pairs, inlier_threshold)
+    confidence = Confidence(
+        lp_optimum=chosen.lp_optimum,
+        score=chosen.score,
+        runner_up=runner,
+        runner_up_angle=runner_angle,
+        margin=margin,
+        inlier_fraction=len(near) / len(src),
+        n_poses=len(poses),
+        n_trials=len(trial_best),
+        agreeing_trials=int(agreeing),
+        score_distance=scorer.distance,
+    )
+    if margin < min_margin:
+        status = "ambiguous"
+        notes.append(
+            f"a pose {runner_angle:.0f} deg away fits {runner:.0%} of the points against "
+            f"{chosen.score:.0%}"
+        )
+    else:
+        status = "converged" if converged else "iteration_limit"
     stage_times = timer.times
     stage_times["total"] = time.perf_counter() - t0
+    stop = "early stop" if agreed else "no early stop"
+    message = (
+        f"{status}: {problem.n_lps} LPs ({len(trial_best)} voting trials, {stop}), margin "
+        f"{margin:.2f}, {len(near) / len(src):.0%} of the source within "
+        f"{inlier_threshold:.3g}, {nit} refinement iterations"
+    )
+    if notes:
+        message += "; " + "; ".join(notes)
     return RegistrationResult(
         transform=transform,
         correspondences=pairs,
@@ -317,19 +566,97 @@ def register_rigid3d(
         inlier_threshold=inlier_threshold,
         status=status,
         success=status == "converged",
-        message=(
-            f"{status}: {problem.n_lps} LPs ({n_trials} voting trials + final problem), "
-            f"{nit} refinement iterations, {int(inliers.sum())} inliers"
-        ),
+        message=message,
         stage_times=stage_times,
         n_lps=problem.n_lps,
         method="globalmatch-rigid3d",
+        voxel_size=used_voxel,
+        confidence=confidence,
+        n_source=len(src),
     )
 
 
+def _check_shape(points: NDArray[np.float64], name: str) -> bool:
+    """Raise for a cloud that fixes no rigid pose (fewer than 3 points, one point, one line);
+    return True for a planar one."""
+    if len(points) < 3:
+        raise ValueError(
+            f"`{name}` needs at least 3 points for a rigid registration, got {len(points)}"
+        )
+    centred = points - points.mean(axis=0)
+    sv = np.linalg.svd(centred[:: max(1, len(points) // 20000)], compute_uv=False)
+    if sv[0] == 0:
+        raise ValueError(f"`{name}` is degenerate: its points coincide")
+    if sv[1] <= 1e-9 * sv[0]:
+        raise ValueError(
+            f"`{name}` points are collinear: the rotation about their line is not determined"
+        )
+    return bool(sv[2] <= 1e-9 * sv[0])
+
+
+def _rms_radius(points: NDArray[np.float64]) -> float:
+    return float(np.sqrt(np.mean(np.sum((points - points.mean(axis=0)) ** 2, axis=1))))
+
+
+def _scale_note(src: NDArray[np.float64], dst: NDArray[np.float64]) -> list[str]:
+    rs, rt = _rms_radius(src), _rms_radius(dst)
+    ratio = max(rs, rt) / max(min(rs, rt), 1e-300)
+    if ratio <= 10.0:
+        return []
+    text = (
+        f"`source` and `target` differ in size by {ratio:.0f}x (RMS radius {rs:.3g} against "
+        f"{rt:.3g}): a rigid motion cannot map one onto the other; are they in different "
+        "units (mm and m)? Rescale one first"
+    )
+    warnings.warn(text, UserWarning, stacklevel=3)
+    return [text]
+
+
+def _working_clouds(
+    src: NDArray[np.float64],
+    dst: NDArray[np.float64],
+    voxel_size: float | str | None,
+    n_working: int,
+    notes: list[str],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float | None]:
+    if voxel_size is None:
+        return src, dst, None
+    if voxel_size == "auto":
+        if max(len(src), len(dst)) <= 1.2 * n_working:
+            return src, dst, None
+        big = src if len(src) >= len(dst) else dst
+        size = auto_voxel_size(big, n_working)
+    else:
+        size = float(voxel_size)
+    src_w, dst_w = voxel_downsample(src, size), voxel_downsample(dst, size)
+    if min(len(src_w), len(dst_w)) < 10:
+        # One cloud collapsed (a far smaller cloud, other units): give each its own grid.
+        notes.append(f"voxel {size:.3g} left {len(src_w)} and {len(dst_w)} points")
+        src_w = _own_grid(src, n_working)
+        dst_w = _own_grid(dst, n_working)
+    return src_w, dst_w, size
+
+
+def _own_grid(points: NDArray[np.float64], n_working: int) -> NDArray[np.float64]:
+    if len(points) <= 1.2 * n_working:
+        return points
+    return voxel_downsample(points, auto_voxel_size(points, n_working))
+
+
+def _spacing(points: NDArray[np.float64], tree: cKDTree, gen: np.random.Generator) -> float:
+    """Median nearest-neighbour distance, from at most 2000 query points."""
+    if len(points) < 2:
+        return 0.0
+    q = points
+    if len(points) > 2000:
+        # A fixed sub-grid of the points, not a draw: the spacing must not use up `gen`.
+        q = points[np.linspace(0, len(points) - 1, 2000).astype(np.int64)]
+    return float(np.median(tree.query(q, k=2)[0][:, 1]))
+
+
 class _SampledProblem:
-    """The linear problem of a draw ``(ix, jy)`` of source and target points: its support is
-    widened until it holds ``k`` pairs; counts the LPs solved."""
+    """The linear problem of a draw ``(ix, jy)`` of working source and target points: its
+    support is widened until it holds ``k`` pairs; counts the LPs solved."""
 
     def __init__(
         self,
@@ -339,17 +666,17 @@ class _SampledProblem:
         spacing: float,
         max_disparity: float | None,
         support_fraction: float,
+        signs: NDArray[np.float64],
         n_refine: int,
         n_threads: int | None,
     ) -> None:
         self.src, self.dst, self.k, self.spacing = src, dst, k, spacing
         self.max_disparity, self.support_fraction = max_disparity, support_fraction
-        self.n_refine, self.n_threads = n_refine, n_threads
+        self.signs, self.n_refine, self.n_threads = signs, n_refine, n_threads
         self.n_lps = 0
 
-    def __call__(
-        self, ix: NDArray[np.int64], jy: NDArray[np.int64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    def __call__(self, ix: NDArray[np.int64], jy: NDArray[np.int64]) -> list[_Candidate]:
+        """The problem's candidates, best first, with pairs as indices of the working clouds."""
         x, y = self.src[ix], self.dst[jy]
         delta = self.max_disparity
         while True:
@@ -357,72 +684,84 @@ class _SampledProblem:
                 x, y, max_disparity=delta, support_fraction=self.support_fraction
             )
             try:
-                t, pairs, _, n = solve_rigid_lp(
-                    x, y, rows, cols, self.k, n_refine=self.n_refine, n_threads=self.n_threads
+                cands, n = _rigid_candidates(
+                    x, y, rows, cols, self.k, self.signs, self.n_refine, 8, self.n_threads
                 )
                 break
             except InfeasibleError:
                 delta = 2.0 * used if used > 0 else self.spacing
         self.n_lps += n
-        return t, np.column_stack([ix[pairs[:, 0]], jy[pairs[:, 1]]])
+        for c in cands:
+            c.pairs = np.column_stack([ix[c.pairs[:, 0]], jy[c.pairs[:, 1]]])
+        return cands
 
 
-def _vote(
-    problem: _SampledProblem,
-    gen: np.random.Generator,
-    p1: int,
-    p2: int,
-    n_trials: int,
-    vote_distance: float | None,
-    callback: Callable[[int, int], None] | None,
-) -> tuple[NDArray[np.int64], list[NDArray[np.float64]]]:
-    """Solve ``n_trials`` random draws; a source point gets a vote when its match lies within
-    ``vote_distance`` under the draw's pose. Returns the votes and the poses."""
-    src, dst = problem.src, problem.dst
-    votes = np.zeros(len(src), dtype=np.int64)
-    poses = []
-    for _ in range(n_trials):
-        ix = np.sort(gen.choice(len(src), p1, replace=False))
-        jy = np.sort(gen.choice(len(dst), p2, replace=False))
-        t, pairs = problem(ix, jy)
-        poses.append(t)
-        if callback is not None:
-            callback(len(poses), n_trials + 1)
-        vd = vote_distance
-        if vd is None:
-            vd = 2.0 * float(np.median(cKDTree(dst[jy]).query(dst[jy], k=2)[0][:, 1]))
-        res = np.linalg.norm(apply_transform(t, src[pairs[:, 0]]) - dst[pairs[:, 1]], axis=1)
-        np.add.at(votes, pairs[res <= vd, 0], 1)
-    return votes, poses
+class _Scorer:
+    """Refines candidate poses by a trimmed ICP at the working resolution and scores them by
+    the fraction of working source points within ``distance`` of the target."""
+
+    def __init__(
+        self,
+        src: NDArray[np.float64],
+        dst: NDArray[np.float64],
+        tree: cKDTree,
+        normals: LazyNormals | None,
+        spacing: float,
+        trim: float,
+        distinct_angle: float,
+        n_distinct: int = 3,
+    ) -> None:
+        self.src, self.dst, self.tree, self.normals = src, dst, tree, normals
+        self.distance = 1.5 * spacing
+        self.trim, self.distinct_angle, self.n_distinct = trim, distinct_angle, n_distinct
+        self.scale = _rms_radius(dst)
+
+    def refine(self, cands: list[_Candidate], trial: int) -> list[_Pose]:
+        picked: list[_Candidate] = []
+        for c in cands:  # best residual first; skip those within a few degrees of a pick
+            if all(
+                rotation_angle(c.transform[:3, :3].T @ p.transform[:3, :3]) > self.distinct_angle
+                for p in picked
+            ):
+                picked.append(c)
+            if len(picked) == self.n_distinct:
+                break
+        out = []
+        for c in picked:
+            t, _, _, _ = trimmed_icp(
+                self.src, self.dst, self.tree, c.transform, normals=self.normals,
+                trim=self.trim, max_iter=30, tol=1e-5, scale=self.scale,
+            )  # fmt: skip
+            d, _ = self.tree.query(apply_transform(t, self.src), distance_upper_bound=self.distance)
+            out.append(_Pose(t, float(np.mean(np.isfinite(d))), c.lp_optimum, trial))
+        return out
 
 
-def _refine(
+def _add_votes(
+    votes: NDArray[np.int64],
     src: NDArray[np.float64],
     dst: NDArray[np.float64],
-    tree: cKDTree,
-    starts: list[NDArray[np.float64]],
-    spacing: float,
-    trim: float,
-    n_neighbors: int,
-    max_iter: int,
-    tol: float,
-) -> tuple[NDArray[np.float64], NDArray[np.int64], int, bool]:
-    """Trimmed point-to-plane ICP from the first start, then from the others until one leaves
-    a trimmed mean squared distance of at most ``(spacing / 2)^2``; the best one is kept.
-    Returns its pose, pairs, iterations and whether it converged."""
-    normals = estimate_normals(dst, n_neighbors)
-    n_keep = max(6, int(np.ceil(trim * len(src))))
-    best = None
-    for start in starts:
-        t, prs, it, ok = refine_point_to_plane(
-            src, dst, start, trim=trim, max_iter=max_iter, tol=tol, tree=tree, normals=normals
-        )
-        d = np.sort(tree.query(apply_transform(t, src))[0])[:n_keep]
-        score = float(np.mean(d**2))
-        if best is None or score < best[0] - 1e-15:
-            best = (score, t, prs, it, ok)
-        if score <= (0.5 * spacing) ** 2:
-            break  # the final pose is good: no need to look at the trials
-    if best is None:  # pragma: no cover - the final pose is always a start
-        raise ValueError("`starts` must hold at least one pose")
-    return best[1], best[2], best[3], best[4]
+    jy: NDArray[np.int64],
+    cand: _Candidate,
+    vote_distance: float | None,
+) -> None:
+    """A vote for every source point of the draw whose match lies within ``vote_distance``
+    under the draw's best pose."""
+    vd = vote_distance
+    if vd is None:
+        vd = 2.0 * float(np.median(cKDTree(dst[jy]).query(dst[jy], k=2)[0][:, 1]))
+    pairs = cand.pairs
+    res = np.linalg.norm(apply_transform(cand.transform, src[pairs[:, 0]]) - dst[pairs[:, 1]], 1)
+    np.add.at(votes, pairs[res <= vd, 0], 1)
+
+
+def _agree(
+    a: _Pose, b: _Pose, angle: float, spacing: float, src: NDArray[np.float64]
+) -> bool:
+    """Two poses agree: rotations within ``angle`` degrees and the source centroid moved to
+    within one working spacing."""
+    if rotation_angle(a.transform[:3, :3].T @ b.transform[:3, :3]) > angle:
+        return False
+    c = src.mean(axis=0)
+    return bool(np.linalg.norm(apply_transform(a.transform, c[None]) - apply_transform(
+        b.transform, c[None])) <= spacing)  # fmt: skip
