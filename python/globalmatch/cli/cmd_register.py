@@ -1,11 +1,14 @@
 """The ``globalmatch register`` and ``globalmatch register2d`` subcommands (file I/O only).
 
 ``globalmatch register source.ply target.ply --out transform.txt [--aligned out.ply]
-[--plot before_after.png] [--voxel 0.004] [--seed 0] [--trials 10] [--json]``
+[--plot before_after.png] [--voxel auto|none|SIZE] [--seed 0] [--trials 10] [--json]``
     3D rigid registration from any initial pose
-    (:func:`globalmatch.registration.register_rigid3d`). Reads PLY (ASCII or binary) or text
-    point lists (``.txt``, ``.xyz``, ``.csv``); writes the 4 x 4 source-to-target transform as
-    text, optionally the aligned source cloud and a before/after picture.
+    (:func:`globalmatch.registration.register_rigid3d`) of raw scans as they are: the working
+    resolution is picked from the clouds (``--voxel auto``, the default). Reads PLY (ASCII or
+    binary) or text point lists (``.txt``, ``.xyz``, ``.csv``); writes the 4 x 4
+    source-to-target transform as text, optionally the aligned source cloud and a
+    before/after picture. Prints the status (``converged`` / ``ambiguous`` /
+    ``iteration_limit``) and the confidence; exit code 0 in every case.
 
 ``globalmatch register2d model.txt target.txt --out transform.txt [--k K] [--aligned out.txt]
 [--plot before_after.png] [--json]``
@@ -44,8 +47,9 @@ def add_parser(commands: Any) -> None:
     reg.add_argument("--aligned", help="write the transformed source cloud here (.ply or text)")
     reg.add_argument("--plot", metavar="PNG", help="save a before/after picture (matplotlib)")
     reg.add_argument(
-        "--voxel", type=float, default=None,
-        help="voxel-downsample both clouds first (same units as the clouds)",
+        "--voxel", type=_voxel, default="auto", metavar="auto|none|SIZE",
+        help="working resolution of the global stage: auto (default: picked from the clouds), "
+        "none (the clouds as given) or a voxel side in the clouds' units",
     )  # fmt: skip
     reg.add_argument("--seed", type=int, default=0, help="seed of the random draws (default 0)")
     reg.add_argument("--trials", type=int, default=10, help="voting trials (default 10)")
@@ -65,6 +69,22 @@ def add_parser(commands: Any) -> None:
     r2.add_argument("--plot", metavar="PNG", help="save a before/after picture (matplotlib)")
     r2.add_argument("--json", action="store_true", help="print a JSON summary")
     r2.set_defaults(func=_cmd_register2d)
+
+
+def _voxel(text: str) -> float | str | None:
+    if text == "auto":
+        return "auto"
+    if text == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected auto, none or a voxel size > 0, got {text!r}"
+        ) from None
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a voxel size > 0, got {text}")
+    return value
 
 
 def _read(path: str, dim: int) -> np.ndarray:
@@ -123,12 +143,11 @@ def _plot(path: str, source: np.ndarray, target: np.ndarray, moved: np.ndarray) 
 
 
 def _cmd_register(args: argparse.Namespace) -> int:
-    from globalmatch.registration import apply_transform, register_rigid3d, voxel_downsample
+    import warnings
+
+    from globalmatch.registration import apply_transform, register_rigid3d
 
     src, dst = _read(args.source, 3), _read(args.target, 3)
-    full_src = src
-    if args.voxel is not None:
-        src, dst = voxel_downsample(src, args.voxel), voxel_downsample(dst, args.voxel)
     from tqdm import tqdm
 
     with tqdm(total=args.trials + 1, desc="registering", unit="LP set", leave=False) as bar:
@@ -136,14 +155,37 @@ def _cmd_register(args: argparse.Namespace) -> int:
         def progress(done: int, total: int) -> None:
             bar.update(done - bar.n)
 
-        res = register_rigid3d(src, dst, rng=args.seed, n_trials=args.trials, callback=progress)
+        with warnings.catch_warnings():
+            # A scale mismatch is reported in the summary line (res.message), once.
+            warnings.simplefilter("ignore", UserWarning)
+            res = register_rigid3d(
+                src, dst, voxel_size=args.voxel, rng=args.seed, n_trials=args.trials,
+                callback=progress,
+            )  # fmt: skip
     np.savetxt(args.out, res.transform, fmt="%.17g")
-    moved = apply_transform(res.transform, full_src)
+    moved = apply_transform(res.transform, src)
     if args.aligned:
         _write(args.aligned, moved)
     if args.plot:
-        _plot(args.plot, src, dst, apply_transform(res.transform, src))
-    _summary(res, args, {"n_source": len(src), "n_target": len(dst)})
+        _plot(args.plot, src, dst, moved)
+    conf = res.confidence
+    extra: dict[str, Any] = {"n_source": len(src), "n_target": len(dst),
+                             "voxel_size": res.voxel_size, "message": res.message}  # fmt: skip
+    if conf is not None:
+        extra.update(
+            margin=conf.margin, score=conf.score, runner_up=conf.runner_up,
+            inlier_fraction=conf.inlier_fraction, lp_optimum=conf.lp_optimum,
+            trials=conf.n_trials,
+        )  # fmt: skip
+    _summary(res, args, extra)
+    if not args.json and conf is not None:
+        print(
+            f"confidence: margin {conf.margin:.2f} (score {conf.score:.2f}, runner-up "
+            f"{conf.runner_up:.2f}), {conf.inlier_fraction:.0%} of the source within "
+            f"{res.inlier_threshold:.3g} of the target, {conf.n_trials} trials"
+        )
+        if res.status != "converged" or "differ in size" in res.message:
+            print(f"warning: {res.message}")
     return 0
 
 

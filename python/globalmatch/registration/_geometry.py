@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
@@ -12,6 +14,7 @@ from globalmatch.registration.result import apply_transform
 __all__ = [
     "LazyNormals",
     "auto_voxel_size",
+    "dense_points",
     "estimate_normals",
     "fit_affine",
     "fit_rigid",
@@ -126,9 +129,7 @@ def voxel_downsample(points: object, voxel_size: float) -> NDArray[np.float64]:
     """
     pts = _v.as_point_set(points, "points")
     size = _v.check_positive(voxel_size, "voxel_size")
-    _, inverse, counts = np.unique(
-        _voxel_keys(pts, size), return_inverse=True, return_counts=True
-    )
+    _, inverse, counts = np.unique(_voxel_keys(pts, size), return_inverse=True, return_counts=True)
     inverse = inverse.ravel()
     sums = np.zeros((len(counts), pts.shape[1]))
     for axis in range(pts.shape[1]):
@@ -139,6 +140,26 @@ def voxel_downsample(points: object, voxel_size: float) -> NDArray[np.float64]:
 def occupied_voxels(points: NDArray[np.float64], voxel_size: float) -> int:
     """Number of cubic voxels of side ``voxel_size`` that hold at least one point."""
     return len(np.unique(_voxel_keys(points, voxel_size)))
+
+
+def dense_points(
+    points: NDArray[np.float64], voxel_size: float, min_density: float
+) -> NDArray[np.bool_]:
+    """Mask of the points whose voxel holds at least ``min_density`` times the typical count.
+
+    The typical count is the median, over the points, of the number of points in their voxel.
+    A surface scanned densely fills its voxels with many points, scattered outliers leave one
+    or two in each: those voxels are dropped. Only applied when the typical count is at least
+    10 (a sparse cloud keeps every point).
+    """
+    _, inverse, counts = np.unique(
+        _voxel_keys(points, voxel_size), return_inverse=True, return_counts=True
+    )
+    per_point = counts[inverse.ravel()]
+    typical = float(np.median(per_point))
+    if typical < 10 or min_density <= 0:
+        return np.ones(len(points), dtype=bool)
+    return np.asarray(per_point >= min_density * typical)
 
 
 def auto_voxel_size(points: object, n_points: int = 1500, *, max_iter: int = 12) -> float:
@@ -276,7 +297,7 @@ def trimmed_icp(
     tree: cKDTree,
     transform: NDArray[np.float64],
     *,
-    normals: LazyNormals | None,
+    normals: Callable[[NDArray[np.int64]], NDArray[np.float64]] | None,
     trim: float,
     max_iter: int,
     tol: float,
@@ -298,7 +319,8 @@ def trimmed_icp(
     for it in range(1, max_iter + 1):
         moved = apply_transform(t_cur, source)
         dist, j = tree.query(moved)
-        keep = np.argsort(dist, kind="stable")[:n_keep]
+        keep = np.sort(np.argpartition(dist, n_keep - 1)[:n_keep]) if n_keep < len(dist) else (
+            np.arange(len(dist)))  # fmt: skip
         p, q = moved[keep], target[j[keep]]
         if normals is None:
             step = fit_rigid(p, q)

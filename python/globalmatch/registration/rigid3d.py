@@ -19,7 +19,7 @@ from globalmatch.errors import InfeasibleError
 from globalmatch.registration._geometry import (
     LazyNormals,
     auto_voxel_size,
-    fit_rigid,
+    dense_points,
     rotation_angle,
     trimmed_icp,
     voxel_downsample,
@@ -151,6 +151,26 @@ class _Candidate:
     lp_optimum: float
 
 
+def _fit_rigid_batch(
+    xs: NDArray[np.float64], ys: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Kabsch for a batch of paired sets ``xs``, ``ys`` (B, k, 3): the poses (B, 4, 4) and the
+    mean squared residuals (B,)."""
+    cx, cy = xs.mean(axis=1), ys.mean(axis=1)
+    h = np.einsum("bki,bkj->bij", xs - cx[:, None], ys - cy[:, None])
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("bji,bkj->bik", vt, u)))
+    d[d == 0] = 1.0
+    fix = np.ones((len(xs), 3))
+    fix[:, 2] = d
+    r = np.einsum("bji,bj,bkj->bik", vt, fix, u)
+    out = np.tile(np.eye(4), (len(xs), 1, 1))
+    out[:, :3, :3] = r
+    out[:, :3, 3] = cy - np.einsum("bij,bj->bi", r, cx)
+    moved = np.einsum("bij,bkj->bki", r, xs) + out[:, None, :3, 3]
+    return out, np.mean(np.sum((moved - ys) ** 2, axis=2), axis=1)
+
+
 def _rigid_candidates(
     x: NDArray[np.float64],
     y: NDArray[np.float64],
@@ -161,6 +181,7 @@ def _rigid_candidates(
     n_refine: int,
     n_candidates: int,
     n_threads: int | None,
+    distinct_angle: float = 0.0,
 ) -> tuple[list[_Candidate], int]:
     xc = x - x.mean(axis=0)
     yc = y - y.mean(axis=0)
@@ -171,18 +192,18 @@ def _rigid_candidates(
         values, support=(rows, cols), shape=shape, k=k, maximize=True, n_threads=n_threads
     )
     n_lps = len(results)
-    cands: list[_Candidate] = []
-    seen = set()
-    for res in results:
-        key = res.row_ind.tobytes() + res.col_ind.tobytes()
-        if key in seen:
-            continue
-        seen.add(key)
-        t = fit_rigid(x[res.row_ind], y[res.col_ind])
-        r2 = float(np.mean(np.sum((apply_transform(t, x[res.row_ind]) - y[res.col_ind]) ** 2, 1)))
-        cands.append(_Candidate(r2, t, res.pairs, float(res.cost)))
-    cands.sort(key=lambda c: c.residual)
-    cands = cands[:n_candidates]
+    ri = np.stack([res.row_ind for res in results])
+    ci = np.stack([res.col_ind for res in results])
+    _, first = np.unique(np.hstack([ri, ci]), axis=0, return_index=True)
+    first = np.sort(first)  # the distinct matchings, in sign order
+    poses, r2 = _fit_rigid_batch(x[ri[first]], y[ci[first]])
+    order = first[np.argsort(r2, kind="stable")]
+    where = {int(b): a for a, b in enumerate(first)}
+    cands = []
+    for b in order:
+        a = where[int(b)]
+        cands.append(_Candidate(float(r2[a]), poses[a], results[b].pairs, float(results[b].cost)))
+    cands = _distinct(cands, n_candidates, distinct_angle)
     for _ in range(n_refine):
         costs = np.stack(
             [np.sum((apply_transform(c.transform, x[rows]) - y[cols]) ** 2, axis=1) for c in cands]
@@ -191,14 +212,26 @@ def _rigid_candidates(
             costs, support=(rows, cols), shape=shape, k=k, n_threads=n_threads
         )
         n_lps += len(sols)
-        for c, res in zip(cands, sols):
-            t = fit_rigid(x[res.row_ind], y[res.col_ind])
-            r2 = float(
-                np.mean(np.sum((apply_transform(t, x[res.row_ind]) - y[res.col_ind]) ** 2, 1))
-            )
-            c.residual, c.transform, c.pairs = r2, t, res.pairs
+        poses, r2 = _fit_rigid_batch(
+            x[np.stack([res.row_ind for res in sols])], y[np.stack([res.col_ind for res in sols])]
+        )
+        for i, (c, res) in enumerate(zip(cands, sols)):
+            c.residual, c.transform, c.pairs = float(r2[i]), poses[i], res.pairs
     cands.sort(key=lambda c: c.residual)
     return cands, n_lps
+
+
+def _distinct(cands: list[_Candidate], n: int, angle: float) -> list[_Candidate]:
+    """The first ``n`` candidates (in order) that lie more than ``angle`` degrees from every
+    one taken before them."""
+    picked: list[_Candidate] = []
+    for c in cands:
+        r = c.transform[:3, :3]
+        if all(rotation_angle(r.T @ p.transform[:3, :3]) > angle for p in picked):
+            picked.append(c)
+            if len(picked) == n:
+                break
+    return picked
 
 
 def solve_rigid_lp(
@@ -251,6 +284,7 @@ def register_rigid3d(
     *,
     voxel_size: float | Literal["auto"] | None = "auto",
     n_working: int = 1500,
+    min_density: float = 0.2,
     n_points: int = 100,
     n_target: int = 300,
     k_fraction: float = 0.9,
@@ -268,7 +302,7 @@ def register_rigid3d(
     trim: float = 0.3,
     n_neighbors: int = 10,
     max_iter: int = 50,
-    tol: float = 1e-6,
+    tol: float = 1e-3,
     n_refine_points: int = 5000,
     inlier_threshold: float | None = None,
     rng: int | np.random.Generator | None = None,
@@ -355,8 +389,10 @@ def register_rigid3d(
     n_refine : int, default 3
         LP / Kabsch alternations in each problem.
     refine, trim, n_neighbors, max_iter, tol
-        The final trimmed ICP (``trim=0.3``: the smallest 30 % of distances; normals from
-        ``n_neighbors`` target points; stops when a step turns by less than ``tol`` radians).
+        The trimmed ICPs (``trim=0.3``: the smallest 30 % of distances; normals from the
+        ``n_neighbors`` nearest working target points). The final one stops when a step
+        moves the cloud by less than ``tol`` times the target's point spacing (turn times RMS
+        radius, and shift), or after ``max_iter`` steps (status ``"iteration_limit"``).
     n_refine_points : int, default 5000
         Source points of the full-resolution refinement (all when fewer).
     inlier_threshold : float, optional
@@ -412,6 +448,7 @@ def register_rigid3d(
     elif voxel_size is not None:
         voxel_size = _v.check_positive(voxel_size, "voxel_size")
     n_working = _v.check_count(n_working, "n_working", minimum=10)
+    min_density = _v.check_positive(min_density, "min_density", allow_zero=True)
     n_points = _v.check_count(n_points, "n_points", minimum=3)
     n_target = _v.check_count(n_target, "n_target", minimum=3)
     k_fraction = _v.check_fraction(k_fraction, "k_fraction")
@@ -440,7 +477,7 @@ def register_rigid3d(
     timer.lap("read")
 
     # 0. working resolution
-    src_w, dst_w, used_voxel = _working_clouds(src, dst, voxel_size, n_working, notes)
+    src_w, dst_w, used_voxel = _working_clouds(src, dst, voxel_size, n_working, min_density, notes)
     tree_w = cKDTree(dst_w)
     spacing_w = _spacing(dst_w, tree_w, gen)
     if spacing_w == 0:
@@ -460,8 +497,10 @@ def register_rigid3d(
         SIGNS_3D if sign_set == "all" else SIGNS_3D[ROTATION_SIGNS],
         n_refine,
         n_threads,
+        distinct_angle,
     )
     scorer = _Scorer(src_w, dst_w, tree_w, normals_w, spacing_w, trim, distinct_angle)
+    scale_w = scorer.scale
     timer.lap("working")
 
     # 1. voting with early stopping
@@ -514,11 +553,10 @@ def register_rigid3d(
         sub = src
         if len(src) > n_refine_points:
             sub = src[np.sort(gen.choice(len(src), n_refine_points, replace=False))]
-        normals = None if planar else LazyNormals(dst, tree, n_neighbors)
-        scale = float(np.sqrt(np.mean(np.sum((dst - dst.mean(axis=0)) ** 2, axis=1))))
+        normals = None if planar else _NormalsFrom(dst, tree_w, normals_w)
         transform, _, nit, converged = trimmed_icp(
             sub, dst, tree, transform, normals=normals, trim=trim, max_iter=max_iter,
-            tol=tol, scale=scale,
+            tol=tol * spacing / scale_w, scale=scale_w,
         )  # fmt: skip
     timer.lap("refine")
     if inlier_threshold is None:
@@ -617,6 +655,7 @@ def _working_clouds(
     dst: NDArray[np.float64],
     voxel_size: float | str | None,
     n_working: int,
+    min_density: float,
     notes: list[str],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float | None]:
     if voxel_size is None:
@@ -626,8 +665,19 @@ def _working_clouds(
             return src, dst, None
         big = src if len(src) >= len(dst) else dst
         size = auto_voxel_size(big, n_working)
+        for _ in range(2 if min_density > 0 else 0):
+            # Drop sparse voxels (scattered outliers), then pick the grid again on what is
+            # left, so that the working clouds hold about n_working surface points; twice,
+            # as the first grid is coarse where outliers fill the volume.
+            src = src[dense_points(src, size, min_density)]
+            dst = dst[dense_points(dst, size, min_density)]
+            big = src if len(src) >= len(dst) else dst
+            size = auto_voxel_size(big, n_working)
     else:
         size = float(voxel_size)
+        if min_density > 0:
+            src = src[dense_points(src, size, min_density)]
+            dst = dst[dense_points(dst, size, min_density)]
     src_w, dst_w = voxel_downsample(src, size), voxel_downsample(dst, size)
     if min(len(src_w), len(dst_w)) < 10:
         # One cloud collapsed (a far smaller cloud, other units): give each its own grid.
@@ -669,7 +719,9 @@ class _SampledProblem:
         signs: NDArray[np.float64],
         n_refine: int,
         n_threads: int | None,
+        distinct_angle: float,
     ) -> None:
+        self.distinct_angle = distinct_angle
         self.src, self.dst, self.k, self.spacing = src, dst, k, spacing
         self.max_disparity, self.support_fraction = max_disparity, support_fraction
         self.signs, self.n_refine, self.n_threads = signs, n_refine, n_threads
@@ -685,8 +737,9 @@ class _SampledProblem:
             )
             try:
                 cands, n = _rigid_candidates(
-                    x, y, rows, cols, self.k, self.signs, self.n_refine, 8, self.n_threads
-                )
+                    x, y, rows, cols, self.k, self.signs, self.n_refine, 8, self.n_threads,
+                    self.distinct_angle,
+                )  # fmt: skip
                 break
             except InfeasibleError:
                 delta = 2.0 * used if used > 0 else self.spacing
@@ -696,9 +749,27 @@ class _SampledProblem:
         return cands
 
 
+class _NormalsFrom:
+    """Normals of full-resolution points: those of their nearest working point (smoothed over
+    the working neighbourhood, so noise at full resolution does not tilt them)."""
+
+    def __init__(
+        self, points: NDArray[np.float64], tree_w: cKDTree, normals_w: LazyNormals | None
+    ) -> None:
+        self.points, self.tree_w, self.normals_w = points, tree_w, normals_w
+
+    def __call__(self, idx: NDArray[np.int64]) -> NDArray[np.float64]:
+        if self.normals_w is None:  # pragma: no cover - only built for non-planar clouds
+            raise ValueError("no normals for a planar cloud")
+        _, jw = self.tree_w.query(self.points[idx])
+        return self.normals_w(np.asarray(jw, dtype=np.int64))
+
+
 class _Scorer:
     """Refines candidate poses by a trimmed ICP at the working resolution and scores them by
-    the fraction of working source points within ``distance`` of the target."""
+    the fraction of working source points that lie on the target surface: nearest target
+    point within ``distance`` (1.5 spacings) and distance to its tangent plane within
+    ``plane_distance`` (a quarter spacing; planar clouds: Euclidean only)."""
 
     def __init__(
         self,
@@ -712,28 +783,31 @@ class _Scorer:
         n_distinct: int = 3,
     ) -> None:
         self.src, self.dst, self.tree, self.normals = src, dst, tree, normals
-        self.distance = 1.5 * spacing
+        # The ICP of a candidate runs on at most 600 source points (a fixed stride).
+        self.sub = src[:: max(1, len(src) // 600)]
+        self.distance, self.plane_distance = 1.5 * spacing, 0.25 * spacing
         self.trim, self.distinct_angle, self.n_distinct = trim, distinct_angle, n_distinct
         self.scale = _rms_radius(dst)
 
+    def score(self, transform: NDArray[np.float64]) -> float:
+        moved = apply_transform(transform, self.src)
+        d, j = self.tree.query(moved, distance_upper_bound=self.distance)
+        near = np.flatnonzero(np.isfinite(d))
+        if self.normals is None or len(near) == 0:
+            return len(near) / len(self.src)
+        off = np.einsum("ij,ij->i", moved[near] - self.dst[j[near]], self.normals(j[near]))
+        return float(np.count_nonzero(np.abs(off) <= self.plane_distance)) / len(self.src)
+
     def refine(self, cands: list[_Candidate], trial: int) -> list[_Pose]:
-        picked: list[_Candidate] = []
-        for c in cands:  # best residual first; skip those within a few degrees of a pick
-            if all(
-                rotation_angle(c.transform[:3, :3].T @ p.transform[:3, :3]) > self.distinct_angle
-                for p in picked
-            ):
-                picked.append(c)
-            if len(picked) == self.n_distinct:
-                break
+        # best residual first; skip those within a few degrees of one taken
+        picked = _distinct(cands, self.n_distinct, self.distinct_angle)
         out = []
         for c in picked:
             t, _, _, _ = trimmed_icp(
-                self.src, self.dst, self.tree, c.transform, normals=self.normals,
-                trim=self.trim, max_iter=30, tol=1e-5, scale=self.scale,
+                self.sub, self.dst, self.tree, c.transform, normals=self.normals,
+                trim=self.trim, max_iter=30, tol=1e-4, scale=self.scale,
             )  # fmt: skip
-            d, _ = self.tree.query(apply_transform(t, self.src), distance_upper_bound=self.distance)
-            out.append(_Pose(t, float(np.mean(np.isfinite(d))), c.lp_optimum, trial))
+            out.append(_Pose(t, self.score(t), c.lp_optimum, trial))
         return out
 
 
@@ -755,9 +829,7 @@ def _add_votes(
     np.add.at(votes, pairs[res <= vd, 0], 1)
 
 
-def _agree(
-    a: _Pose, b: _Pose, angle: float, spacing: float, src: NDArray[np.float64]
-) -> bool:
+def _agree(a: _Pose, b: _Pose, angle: float, spacing: float, src: NDArray[np.float64]) -> bool:
     """Two poses agree: rotations within ``angle`` degrees and the source centroid moved to
     within one working spacing."""
     if rotation_angle(a.transform[:3, :3].T @ b.transform[:3, :3]) > angle:
