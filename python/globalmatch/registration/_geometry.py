@@ -105,7 +105,8 @@ def rotation_angle(r: NDArray[np.float64]) -> float:
 def _voxel_keys(points: NDArray[np.float64], size: float) -> NDArray[np.int64]:
     """One int64 per point naming its voxel, in the lexicographic order of the voxel's integer
     coordinates (so sorting keys sorts voxels as ``np.unique(..., axis=0)`` would)."""
-    cells = np.floor((points - points.min(axis=0)) / size).astype(np.int64)
+    cells = np.floor(points / size).astype(np.int64)  # the grid through the origin
+    cells -= cells.min(axis=0)
     span = cells.max(axis=0) + 1
     if float(np.prod(span.astype(np.float64))) >= 2.0**62:
         # Too many cells for one int64: rank the rows instead (slower, same order).
@@ -162,7 +163,9 @@ def dense_points(
     return np.asarray(per_point >= min_density * typical)
 
 
-def auto_voxel_size(points: object, n_points: int = 1500, *, max_iter: int = 12) -> float:
+def auto_voxel_size(
+    points: object, n_points: int = 1500, *, max_iter: int = 12, start: float | None = None
+) -> float:
     r"""The voxel side that leaves about ``n_points`` points after :func:`voxel_downsample`.
 
     Starts from the extent (the bounding-box diagonal over :math:`\sqrt{n}`, the spacing of
@@ -170,6 +173,7 @@ def auto_voxel_size(points: object, n_points: int = 1500, *, max_iter: int = 12)
     :math:`\sqrt{\text{count} / n}` until the count is within 10 % of ``n_points`` (a
     surface's count grows as :math:`1/v^2`; the update also converges for curves and
     volumes). Each step is one pass over the points, so the cost is linear in their number.
+    ``start`` replaces the first guess (a size known to be close saves steps).
 
     Examples
     --------
@@ -185,7 +189,7 @@ def auto_voxel_size(points: object, n_points: int = 1500, *, max_iter: int = 12)
     extent = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
     if extent == 0 or len(pts) <= n:
         return 0.0
-    size = extent / np.sqrt(n)
+    size = extent / np.sqrt(n) if start is None or not start > 0 else float(start)
     best = (np.inf, size)
     for _ in range(max_iter):
         count = occupied_voxels(pts, size)
@@ -302,11 +306,16 @@ def trimmed_icp(
     max_iter: int,
     tol: float,
     scale: float,
+    spread: float | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], int, bool]:
     r"""Trimmed ICP of ``source`` onto ``target`` (its KD-tree ``tree``) from ``transform``.
 
     Each iteration pairs every moved source point with its nearest target point and keeps the
-    ``ceil(trim * n)`` closest pairs; with ``normals`` it solves the linearised point-to-plane
+    ``ceil(trim * n)`` closest pairs (with ``spread``: every pair within a distance fixed at
+    the first iteration, ``spread`` times the ``trim`` quantile of the distances, which keeps
+    all the pairs of the overlap when noise spreads them, without the bias of keeping only
+    the closest ones);
+    with ``normals`` it solves the linearised point-to-plane
     least squares, without (coplanar clouds, where the normals leave the in-plane motion
     free) the point-to-point one by Kabsch. It stops when a step turns by less than ``tol``
     radians and shifts by less than ``tol * scale``.
@@ -315,12 +324,21 @@ def trimmed_icp(
     """
     t_cur = transform.copy()
     n_keep = min(len(source), max(6, int(np.ceil(trim * len(source)))))
+    limit = np.inf
     pairs = np.zeros((0, 2), dtype=np.int64)
     for it in range(1, max_iter + 1):
         moved = apply_transform(t_cur, source)
         dist, j = tree.query(moved)
-        keep = np.sort(np.argpartition(dist, n_keep - 1)[:n_keep]) if n_keep < len(dist) else (
-            np.arange(len(dist)))  # fmt: skip
+        if n_keep >= len(dist):
+            keep = np.arange(len(dist))
+        else:
+            part = np.argpartition(dist, n_keep - 1)
+            if spread is None:
+                keep = np.sort(part[:n_keep])
+            else:
+                if it == 1:
+                    limit = spread * float(dist[part[n_keep - 1]])
+                keep = np.flatnonzero(dist <= limit)
         p, q = moved[keep], target[j[keep]]
         if normals is None:
             step = fit_rigid(p, q)

@@ -302,7 +302,7 @@ def register_rigid3d(
     trim: float = 0.3,
     n_neighbors: int = 10,
     max_iter: int = 50,
-    tol: float = 1e-3,
+    tol: float = 1e-2,
     n_refine_points: int = 5000,
     inlier_threshold: float | None = None,
     rng: int | np.random.Generator | None = None,
@@ -513,7 +513,13 @@ def register_rigid3d(
         ix = np.sort(gen.choice(len(src_w), p1, replace=False))
         jy = np.sort(gen.choice(len(dst_w), p2, replace=False))
         cands = problem(ix, jy)
-        new = scorer.refine(cands, trial)
+
+        def confirms(pose: _Pose) -> bool:
+            return early_stop and any(
+                _agree(pose, b, agree_angle, spacing_w, src_w) for b in trial_best
+            )
+
+        new = scorer.refine(cands, trial, confirms)
         poses.extend(new)
         best = max(new, key=lambda p: p.score)
         _add_votes(votes, src_w, dst_w, jy, cands[0], vote_distance)
@@ -554,10 +560,17 @@ def register_rigid3d(
         if len(src) > n_refine_points:
             sub = src[np.sort(gen.choice(len(src), n_refine_points, replace=False))]
         normals = None if planar else _NormalsFrom(dst, tree_w, normals_w)
-        transform, _, nit, converged = trimmed_icp(
-            sub, dst, tree, transform, normals=normals, trim=trim, max_iter=max_iter,
+        # Trimmed first (robust from the working pose), then every pair within 3 times the
+        # trim quantile of the distances (unbiased under noise).
+        transform, _, nit, _ = trimmed_icp(
+            sub, dst, tree, transform, normals=normals, trim=trim, max_iter=10,
             tol=tol * spacing / scale_w, scale=scale_w,
         )  # fmt: skip
+        transform, _, nit2, converged = trimmed_icp(
+            sub, dst, tree, transform, normals=normals, trim=trim, max_iter=max_iter,
+            tol=tol * spacing / scale_w, scale=scale_w, spread=3.0,
+        )  # fmt: skip
+        nit += nit2
     timer.lap("refine")
     if inlier_threshold is None:
         inlier_threshold = 3.0 * spacing if spacing > 0 else 3.0 * spacing_w
@@ -580,10 +593,13 @@ def register_rigid3d(
     )
     if margin < min_margin:
         status = "ambiguous"
-        notes.append(
-            f"a pose {runner_angle:.0f} deg away fits {runner:.0%} of the points against "
-            f"{chosen.score:.0%}"
-        )
+        if chosen.score == 0:
+            notes.append("no pose puts any working source point on the target")
+        else:
+            notes.append(
+                f"a pose {runner_angle:.0f} deg away fits {runner:.0%} of the points against "
+                f"{chosen.score:.0%}"
+            )
     else:
         status = "converged" if converged else "iteration_limit"
     stage_times = timer.times
@@ -672,7 +688,7 @@ def _working_clouds(
             src = src[dense_points(src, size, min_density)]
             dst = dst[dense_points(dst, size, min_density)]
             big = src if len(src) >= len(dst) else dst
-            size = auto_voxel_size(big, n_working)
+            size = auto_voxel_size(big, n_working, start=size)
     else:
         size = float(voxel_size)
         if min_density > 0:
@@ -783,8 +799,8 @@ class _Scorer:
         n_distinct: int = 3,
     ) -> None:
         self.src, self.dst, self.tree, self.normals = src, dst, tree, normals
-        # The ICP of a candidate runs on at most 600 source points (a fixed stride).
-        self.sub = src[:: max(1, len(src) // 600)]
+        # The ICP of a candidate runs on at most 500 source points (a fixed stride).
+        self.sub = src[:: max(1, len(src) // 500)]
         self.distance, self.plane_distance = 1.5 * spacing, 0.25 * spacing
         self.trim, self.distinct_angle, self.n_distinct = trim, distinct_angle, n_distinct
         self.scale = _rms_radius(dst)
@@ -798,8 +814,15 @@ class _Scorer:
         off = np.einsum("ij,ij->i", moved[near] - self.dst[j[near]], self.normals(j[near]))
         return float(np.count_nonzero(np.abs(off) <= self.plane_distance)) / len(self.src)
 
-    def refine(self, cands: list[_Candidate], trial: int) -> list[_Pose]:
-        # best residual first; skip those within a few degrees of one taken
+    def refine(
+        self,
+        cands: list[_Candidate],
+        trial: int,
+        confirms: Callable[[_Pose], bool] | None = None,
+    ) -> list[_Pose]:
+        """The distinct candidates (best residual first, none within ``distinct_angle`` of
+        one taken), refined and scored. When the first one ``confirms`` an earlier pose, the
+        others are left out: the earlier trials' candidates already stand for them."""
         picked = _distinct(cands, self.n_distinct, self.distinct_angle)
         out = []
         for c in picked:
@@ -808,6 +831,8 @@ class _Scorer:
                 trim=self.trim, max_iter=30, tol=1e-4, scale=self.scale,
             )  # fmt: skip
             out.append(_Pose(t, self.score(t), c.lp_optimum, trial))
+            if confirms is not None and len(out) == 1 and confirms(out[0]):
+                break
         return out
 
 
