@@ -37,6 +37,75 @@ def test_register_ply_recovers_a_planted_pose(tmp_path, rng, capsys):
     assert json.loads(out)["status"] == "converged"
 
 
+def _blob(rng, n):
+    v = rng.normal(size=(n, 3))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    bump = 1 + 0.25 * np.sin(3 * v[:, 0] + 1) * np.cos(2 * v[:, 1]) + 0.15 * v[:, 2] ** 3
+    return v * bump[:, None] * [3.0, 2.0, 1.2]
+
+
+def _pose(seed):
+    t = np.eye(4)
+    t[:3, :3] = Rotation.random(random_state=seed).as_matrix()
+    t[:3, 3] = [0.5, -1, 2]
+    return t
+
+
+def _angle(a, b):
+    return np.degrees(np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1)))
+
+
+def test_register_large_clouds_with_no_options(tmp_path, rng, capsys):
+    # A raw-scan-sized pair: the default --voxel auto picks a working grid.
+    t = _pose(4)
+    write_ply(tmp_path / "s.ply", _blob(rng, 20000))
+    write_ply(tmp_path / "t.ply", apply_transform(t, _blob(rng, 20000)), format="ascii")
+    code, out, err = run(
+        ["register", tmp_path / "s.ply", tmp_path / "t.ply", "--out", tmp_path / "T.txt"], capsys
+    )
+    assert code == 0, err
+    assert _angle(np.loadtxt(tmp_path / "T.txt"), t) < 0.5
+    lines = out.strip().splitlines()
+    assert lines[0].startswith("converged:") and lines[1].startswith("confidence: margin")
+    code, out, err = run(
+        ["register", tmp_path / "s.ply", tmp_path / "t.ply", "--out", tmp_path / "T.txt",
+         "--json"], capsys,
+    )  # fmt: skip
+    info = json.loads(out)
+    assert info["voxel_size"] > 0 and info["status"] == "converged"
+    assert 0.1 <= info["margin"] <= 1 and info["inlier_fraction"] > 0.9
+
+
+def test_register_voxel_none_and_a_size(tmp_path, rng, capsys):
+    src = _blob(rng, 3000)
+    t = _pose(5)
+    write_points(tmp_path / "s.txt", src)
+    write_points(tmp_path / "t.txt", apply_transform(t, src))
+    for voxel, want in (("none", None), ("0.2", 0.2)):
+        code, out, err = run(
+            ["register", tmp_path / "s.txt", tmp_path / "t.txt", "--out", tmp_path / "T.txt",
+             "--voxel", voxel, "--json"], capsys,
+        )  # fmt: skip
+        assert code == 0, err
+        assert json.loads(out)["voxel_size"] == want
+        assert _angle(np.loadtxt(tmp_path / "T.txt"), t) < 0.5
+
+
+def test_register_a_symmetric_object_says_ambiguous(tmp_path, rng, capsys):
+    def cylinder(n):
+        th = rng.uniform(0, 2 * np.pi, n)
+        return np.column_stack([np.cos(th), np.sin(th), rng.uniform(-1.5, 1.5, n)])
+
+    write_points(tmp_path / "s.txt", cylinder(2000))
+    write_points(tmp_path / "t.txt", apply_transform(_pose(6), cylinder(2000)))
+    code, out, err = run(
+        ["register", tmp_path / "s.txt", tmp_path / "t.txt", "--out", tmp_path / "T.txt"], capsys
+    )
+    assert code == 0, err  # a status, not an error
+    assert out.startswith("ambiguous:")
+    assert "warning: ambiguous" in out
+
+
 def test_register2d_text_lists(tmp_path, rng, capsys):
     model = rng.uniform(0, 10, (12, 2))
     a = np.array([[-0.8, -0.7], [0.6, -0.9]])
@@ -54,6 +123,7 @@ def test_register2d_text_lists(tmp_path, rng, capsys):
 def test_register_errors_are_one_line(tmp_path, capsys):
     (tmp_path / "bad.ply").write_text("not a ply\n")
     write_points(tmp_path / "line.txt", [[0, 0], [1, 1], [2, 2], [3, 3]])
+    write_points(tmp_path / "line3.txt", [[0, 0, 0], [1, 1, 1], [2, 2, 2], [3, 3, 3]])
     cases = [
         (["register", tmp_path / "bad.ply", tmp_path / "bad.ply", "--out", tmp_path / "x"],
          "not a PLY file"),
@@ -64,6 +134,12 @@ def test_register_errors_are_one_line(tmp_path, capsys):
         (["register2d", tmp_path / "bad.ply", tmp_path / "line.txt", "--out", tmp_path / "x"],
          "PLY file holds 3D points"),
         (["register"], "the following arguments are required"),
+        (["register", tmp_path / "bad.ply", tmp_path / "bad.ply", "--out", tmp_path / "x",
+          "--voxel", "-1"], "expected a voxel size > 0"),
+        (["register", tmp_path / "bad.ply", tmp_path / "bad.ply", "--out", tmp_path / "x",
+          "--voxel", "big"], "expected auto, none or a voxel size > 0"),
+        (["register", tmp_path / "line3.txt", tmp_path / "line3.txt", "--out", tmp_path / "x"],
+         "`source` points are collinear"),
     ]  # fmt: skip
     for argv, message in cases:
         code, _, err = run(argv, capsys)

@@ -150,11 +150,14 @@ def _cmd_register(args: argparse.Namespace) -> int:
     src, dst = _read(args.source, 3), _read(args.target, 3)
     from tqdm import tqdm
 
-    with tqdm(total=args.trials + 1, desc="registering", unit="LP set", leave=False) as bar:
+    bars: list[Any] = []  # the bar starts with the first problem, after the input checks
 
-        def progress(done: int, total: int) -> None:
-            bar.update(done - bar.n)
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            bars.append(tqdm(total=total, desc="registering", unit="LP set", leave=False))
+        bars[0].update(done - bars[0].n)
 
+    try:
         with warnings.catch_warnings():
             # A scale mismatch is reported in the summary line (res.message), once.
             warnings.simplefilter("ignore", UserWarning)
@@ -162,6 +165,9 @@ def _cmd_register(args: argparse.Namespace) -> int:
                 src, dst, voxel_size=args.voxel, rng=args.seed, n_trials=args.trials,
                 callback=progress,
             )  # fmt: skip
+    finally:
+        for bar in bars:
+            bar.close()
     np.savetxt(args.out, res.transform, fmt="%.17g")
     moved = apply_transform(res.transform, src)
     if args.aligned:
