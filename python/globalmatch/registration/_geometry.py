@@ -295,6 +295,18 @@ def _rotation_from_vector(w: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.eye(3) + np.sin(theta) * kx + (1 - np.cos(theta)) * kx @ kx
 
 
+def _least_squares(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``argmin ||a x - b||`` by the normal equations (6 x 6 here), or by SVD when they are
+    badly conditioned."""
+    ata = a.T @ a
+    try:
+        if np.linalg.cond(ata) < 1e10:
+            return np.asarray(np.linalg.solve(ata, a.T @ b))
+    except np.linalg.LinAlgError:
+        pass
+    return np.asarray(np.linalg.lstsq(a, b, rcond=None)[0])
+
+
 def trimmed_icp(
     source: NDArray[np.float64],
     target: NDArray[np.float64],
@@ -349,7 +361,7 @@ def trimmed_icp(
             nrm = normals(j[keep])
             a = np.column_stack([np.cross(p, nrm), nrm])
             b = np.einsum("ij,ij->i", q - p, nrm)
-            x, *_ = np.linalg.lstsq(a, b, rcond=None)
+            x = _least_squares(a, b)
             r, t = _rotation_from_vector(x[:3]), x[3:]
             theta = float(np.linalg.norm(x[:3]))
             step = np.eye(4)

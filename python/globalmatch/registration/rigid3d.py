@@ -205,9 +205,10 @@ def _rigid_candidates(
         cands.append(_Candidate(float(r2[a]), poses[a], results[b].pairs, float(results[b].cost)))
     cands = _distinct(cands, n_candidates, distinct_angle)
     for _ in range(n_refine):
-        costs = np.stack(
-            [np.sum((apply_transform(c.transform, x[rows]) - y[cols]) ** 2, axis=1) for c in cands]
-        )
+        rot = np.stack([c.transform[:3, :3] for c in cands])
+        shift = np.stack([c.transform[:3, 3] for c in cands])
+        moved = np.einsum("bij,mj->bmi", rot, x[rows]) + shift[:, None, :]
+        costs = np.sum((moved - y[cols][None]) ** 2, axis=2)
         sols = solve_assignment_batch(
             costs, support=(rows, cols), shape=shape, k=k, n_threads=n_threads
         )
@@ -685,8 +686,13 @@ def _working_clouds(
             # Drop sparse voxels (scattered outliers), then pick the grid again on what is
             # left, so that the working clouds hold about n_working surface points; twice,
             # as the first grid is coarse where outliers fill the volume.
-            src = src[dense_points(src, size, min_density)]
-            dst = dst[dense_points(dst, size, min_density)]
+            keep_s, keep_d = (
+                dense_points(src, size, min_density),
+                dense_points(dst, size, min_density),
+            )
+            if keep_s.mean() > 0.98 and keep_d.mean() > 0.98:
+                break  # nothing scattered to drop (a clean scan): keep the grid
+            src, dst = src[keep_s], dst[keep_d]
             big = src if len(src) >= len(dst) else dst
             size = auto_voxel_size(big, n_working, start=size)
     else:
@@ -773,12 +779,15 @@ class _NormalsFrom:
         self, points: NDArray[np.float64], tree_w: cKDTree, normals_w: LazyNormals | None
     ) -> None:
         self.points, self.tree_w, self.normals_w = points, tree_w, normals_w
+        self.nearest = np.full(len(points), -1, dtype=np.int64)
 
     def __call__(self, idx: NDArray[np.int64]) -> NDArray[np.float64]:
         if self.normals_w is None:  # pragma: no cover - only built for non-planar clouds
             raise ValueError("no normals for a planar cloud")
-        _, jw = self.tree_w.query(self.points[idx])
-        return self.normals_w(np.asarray(jw, dtype=np.int64))
+        todo = np.unique(idx[self.nearest[idx] < 0])
+        if len(todo):
+            self.nearest[todo] = self.tree_w.query(self.points[todo])[1]
+        return self.normals_w(self.nearest[idx])
 
 
 class _Scorer:
@@ -828,7 +837,7 @@ class _Scorer:
         for c in picked:
             t, _, _, _ = trimmed_icp(
                 self.sub, self.dst, self.tree, c.transform, normals=self.normals,
-                trim=self.trim, max_iter=30, tol=1e-4, scale=self.scale,
+                trim=self.trim, max_iter=20, tol=1e-3, scale=self.scale,
             )  # fmt: skip
             out.append(_Pose(t, self.score(t), c.lp_optimum, trial))
             if confirms is not None and len(out) == 1 and confirms(out[0]):
