@@ -837,7 +837,7 @@ class _Scorer:
         for c in picked:
             t, _, _, _ = trimmed_icp(
                 self.sub, self.dst, self.tree, c.transform, normals=self.normals,
-                trim=self.trim, max_iter=20, tol=1e-3, scale=self.scale,
+                trim=self.trim, max_iter=30, tol=1e-4, scale=self.scale,
             )  # fmt: skip
             out.append(_Pose(t, self.score(t), c.lp_optimum, trial))
             if confirms is not None and len(out) == 1 and confirms(out[0]):
