@@ -268,7 +268,7 @@ CASES = {
 }
 
 
-def bench_3d(data: Path, n_poses: int, cases: list[str], peers: bool) -> None:
+def bench_3d(data: Path, n_poses: int, cases: list[str], peers: bool, hard_poses: int) -> None:
     src0, dst0, truth = raw_bunny(data)
     skips: dict[str, str] = {}
     methods = {
@@ -288,9 +288,11 @@ def bench_3d(data: Path, n_poses: int, cases: list[str], peers: bool) -> None:
         log({"bench": "bunny-raw", "method": name, "skipped": why})
     for case in cases:
         noise, outliers = CASES[case]
+        # The peers take 10-30 s per call with outliers: fewer poses there.
+        n_case = min(n_poses, hard_poses) if outliers > 0 else n_poses
         rng = np.random.default_rng(12345)
         stats = {m: {"rot": [], "trans": [], "time": [], "status": []} for m in methods}
-        for trial in range(n_poses):
+        for trial in range(n_case):
             r0 = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
             init = np.eye(4)
             init[:3, :3], init[:3, 3] = r0, rng.normal(size=3) * 0.1
@@ -316,7 +318,7 @@ def bench_3d(data: Path, n_poses: int, cases: list[str], peers: bool) -> None:
                               for m, s in stats.items()), flush=True)  # fmt: skip
         print(
             f"\n### {case}: bun045 -> bun000 raw ({len(src0)} -> {len(dst0)} points before "
-            f"corruption), {n_poses} random poses\n\n| method | success (< 5 deg) | median rot "
+            f"corruption), {n_case} random poses\n\n| method | success (< 5 deg) | median rot "
             "err (deg) | median trans err (mm) | median time (s) | ambiguous |\n"
             "|---|---|---|---|---|---|"
         )
@@ -501,6 +503,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", default=",".join(CASES),
                     help=f"comma-separated 3d cases of: {', '.join(CASES)}")  # fmt: skip
     ap.add_argument("--no-peers", action="store_true", help="3d without the peers")
+    ap.add_argument("--hard-poses", type=int, default=10,
+                    help="at most this many poses in the cases with outliers (3d)")  # fmt: skip
     ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
     data = data_dir()
@@ -511,7 +515,8 @@ def main(argv=None) -> int:
         bench_lp(data, 3 if args.quick else 7)
     if "3d" in parts:
         cases = [c.strip() for c in args.cases.split(",") if c.strip()]
-        bench_3d(data, args.poses or (4 if args.quick else 20), cases, not args.no_peers)
+        bench_3d(data, args.poses or (4 if args.quick else 20), cases, not args.no_peers,
+                 args.hard_poses)  # fmt: skip
     if "cli" in parts:
         bench_cli(data, args.poses or (3 if args.quick else 20))
     if "2d" in parts:

@@ -2,8 +2,8 @@
 
 Every result that holds a matching has ``pairs`` ((k, 2) int64; one per block for results over
 several blocks) and the same pairs as ``row_ind`` / ``col_ind``; ``status`` is one of the
-words of :data:`globalmatch.solvers.outcome.STATUSES` (registration: ``converged`` or
-``iteration_limit``), ``success`` is ``status == "optimal"`` (registration: ``"converged"``);
+words of :data:`globalmatch.solvers.outcome.STATUSES` (registration: ``converged``,
+``iteration_limit`` or, in 3D, ``ambiguous``), ``success`` is ``status == "optimal"`` (registration: ``"converged"``);
 solvers report ``time`` in seconds, pipelines ``stage_times``; ``x``, where present, is a 0/1
 vector. The matchings themselves are checked against oracles in the other test modules; here
 each result is also checked against an independent fact of its instance (a brute-force
@@ -225,7 +225,7 @@ def test_result_contract(name):
     else:
         check_pairs(res.pairs, res.row_ind, res.col_ind)
     if name.startswith("register_"):
-        assert res.status in ("converged", "iteration_limit")
+        assert res.status in ("converged", "iteration_limit", "ambiguous")
         assert res.success == (res.status == "converged")
     else:
         assert res.status in STATUSES

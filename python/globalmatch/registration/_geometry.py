@@ -148,7 +148,8 @@ def dense_points(
 ) -> NDArray[np.bool_]:
     """Mask of the points whose voxel holds at least ``min_density`` times the typical count.
 
-    The typical count is the median, over the points, of the number of points in their voxel.
+    The typical count is the 90th percentile, over the points, of the number of points in
+    their voxel.
     A surface scanned densely fills its voxels with many points, scattered outliers leave one
     or two in each: those voxels are dropped. Only applied when the typical count is at least
     10 (a sparse cloud keeps every point).
@@ -157,7 +158,9 @@ def dense_points(
         _voxel_keys(points, voxel_size), return_inverse=True, return_counts=True
     )
     per_point = counts[inverse.ravel()]
-    typical = float(np.median(per_point))
+    # The 90th percentile over the points: the count of the dense (surface) voxels even when
+    # most points are scattered (a median would be an outlier voxel's count past 50 %).
+    typical = float(np.quantile(per_point, 0.9))
     if typical < 10 or min_density <= 0:
         return np.ones(len(points), dtype=bool)
     return np.asarray(per_point >= min_density * typical)

@@ -109,8 +109,9 @@ class RegistrationResult:
         Homogeneous transform mapping source points to target points:
         ``target ~ source @ transform[:d, :d].T + transform[:d, d]``.
     correspondences : ndarray of int64, shape (n, 2)
-        Pairs ``(source index, target index)`` found by the method (for the 3D registration
-        with refinement: the final nearest-neighbour pairs of the refinement).
+        Pairs ``(source index, target index)`` found by the method (3D: every source point
+        whose nearest target point lies within ``inlier_threshold`` under ``transform``,
+        Open3D's ``correspondence_set``).
     inliers : ndarray of bool, shape (n,)
         ``inliers[t]``: the residual ``||T(source[i]) - target[j]||`` of pair ``t`` is at most
         ``inlier_threshold``.
@@ -140,6 +141,8 @@ class RegistrationResult:
         given).
     confidence : Confidence or None
         How sure the 3D registration is (None for the other methods).
+    n_source : int or None
+        Number of source points (3D; for ``fitness``).
 
     The Open3D names are there too: ``transformation`` (``transform``),
     ``correspondence_set`` (``correspondences``), ``inlier_rmse`` (``rmse``) and ``fitness``

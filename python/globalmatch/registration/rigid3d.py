@@ -478,7 +478,9 @@ def register_rigid3d(
     timer.lap("read")
 
     # 0. working resolution
-    src_w, dst_w, used_voxel = _working_clouds(src, dst, voxel_size, n_working, min_density, notes)
+    src_w, dst_w, used_voxel, src_f, dst_f = _working_clouds(
+        src, dst, voxel_size, n_working, min_density, notes
+    )
     tree_w = cKDTree(dst_w)
     spacing_w = _spacing(dst_w, tree_w, gen)
     if spacing_w == 0:
@@ -557,18 +559,21 @@ def register_rigid3d(
     tree = cKDTree(dst)
     spacing = _spacing(dst, tree, gen)
     if refine:
-        sub = src
-        if len(src) > n_refine_points:
-            sub = src[np.sort(gen.choice(len(src), n_refine_points, replace=False))]
-        normals = None if planar else _NormalsFrom(dst, tree_w, normals_w)
+        # On the full-resolution clouds less the scattered points that the density filter
+        # dropped (the same clouds for a clean scan).
+        tree_f = tree if dst_f is dst else cKDTree(dst_f)
+        sub = src_f
+        if len(src_f) > n_refine_points:
+            sub = src_f[np.sort(gen.choice(len(src_f), n_refine_points, replace=False))]
+        normals = None if planar else _NormalsFrom(dst_f, tree_w, normals_w)
         # Trimmed first (robust from the working pose), then every pair within 3 times the
         # trim quantile of the distances (unbiased under noise).
         transform, _, nit, _ = trimmed_icp(
-            sub, dst, tree, transform, normals=normals, trim=trim, max_iter=10,
+            sub, dst_f, tree_f, transform, normals=normals, trim=trim, max_iter=10,
             tol=tol * spacing / scale_w, scale=scale_w,
         )  # fmt: skip
         transform, _, nit2, converged = trimmed_icp(
-            sub, dst, tree, transform, normals=normals, trim=trim, max_iter=max_iter,
+            sub, dst_f, tree_f, transform, normals=normals, trim=trim, max_iter=max_iter,
             tol=tol * spacing / scale_w, scale=scale_w, spread=3.0,
         )  # fmt: skip
         nit += nit2
@@ -674,12 +679,16 @@ def _working_clouds(
     n_working: int,
     min_density: float,
     notes: list[str],
-) -> tuple[NDArray[np.float64], NDArray[np.float64], float | None]:
+) -> tuple[
+    NDArray[np.float64], NDArray[np.float64], float | None, NDArray[np.float64], NDArray[np.float64]
+]:
+    """The working clouds, the voxel size, and the full-resolution clouds without the points
+    the density filter dropped."""
     if voxel_size is None:
-        return src, dst, None
+        return src, dst, None, src, dst
     if voxel_size == "auto":
         if max(len(src), len(dst)) <= 1.2 * n_working:
-            return src, dst, None
+            return src, dst, None, src, dst
         big = src if len(src) >= len(dst) else dst
         size = auto_voxel_size(big, n_working)
         for _ in range(2 if min_density > 0 else 0):
@@ -706,7 +715,7 @@ def _working_clouds(
         notes.append(f"voxel {size:.3g} left {len(src_w)} and {len(dst_w)} points")
         src_w = _own_grid(src, n_working)
         dst_w = _own_grid(dst, n_working)
-    return src_w, dst_w, size
+    return src_w, dst_w, size, src, dst
 
 
 def _own_grid(points: NDArray[np.float64], n_working: int) -> NDArray[np.float64]:

@@ -4,7 +4,9 @@
   (the gap is closed); ``"time_limit"``, ``"node_limit"``, ``"iteration_limit"``: a limit was
   reached first (an outcome with the best solution found, never an exception);
   ``"interrupted"``: Ctrl-C; ``"heuristic"``: a solution without a proof of optimality;
-  ``"ambiguous"``: optimal, but another solution has the same objective.
+  ``"ambiguous"``: optimal, but another solution has the same objective (3D registration: a
+  pose more than a few degrees away fits about as well, see
+  :class:`globalmatch.registration.Confidence`).
 - ``success`` is ``status == "optimal"`` everywhere (registration: ``status == "converged"``).
 - A result that holds a matching has ``row_ind``, ``col_ind`` ((k,) int64) and ``pairs``
   ((k, 2) int64); a result over several blocks has one of each per block.
