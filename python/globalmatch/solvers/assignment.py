@@ -377,8 +377,9 @@ def solve_assignment(
 
     - ``curve=True``, or ``k`` given while the searches stay local: successive shortest
       paths from all free rows at once, as above. Local and fast while free columns abound.
-    - ``k`` given near the maximum (from 90 % of ``min(n_rows, n_cols)``, or once the
-      searches above have read 8 pairs per support pair): ``k`` pairs are a perfect
+    - ``k`` given near the maximum, from 500 rows and columns (from 90 % of
+      ``min(n_rows, n_cols)``, or once the searches above have read 8 pairs per support
+      pair): ``k`` pairs are a perfect
       matching of the problem with ``n_cols - k`` hub rows and ``n_rows - k`` hub columns
       joined to everything at cost 0. An epsilon-scaling auction on it (the hubs kept
       implicit) gives near-optimal prices; the few rows it leaves on the wrong side of the

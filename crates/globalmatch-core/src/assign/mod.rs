@@ -110,9 +110,9 @@ impl Assignment {
 ///   non-negative reduced costs, started lazily from the free rows in order of their
 ///   potential, stopped at the first free column; only the searched nodes are touched. The
 ///   `t`-th search yields the `t`-th marginal cost, hence the whole cost curve.
-/// * `Exact(Some(k))` without the curve from `0.9 min(n_rows, n_cols)` pairs (after a
-///   Hopcroft-Karp maximum matching, which also rejects a `k` above the maximum), or once
-///   the searches above have read 8 pairs per support pair: `k` pairs are a perfect
+/// * `Exact(Some(k))` without the curve, from 500 rows and columns, from `0.9 min(n_rows,
+///   n_cols)` pairs (after a Hopcroft-Karp maximum matching, which also rejects a `k` above
+///   the maximum), or once the searches above have read 8 pairs per support pair: `k` pairs are a perfect
 ///   matching of the problem with `n_cols - k` hub rows and `n_rows - k` hub columns joined
 ///   to everything at cost 0. An epsilon-scaling auction on it (the hubs kept implicit)
 ///   gives near-optimal prices; the rows it leaves on the wrong side of the hubs are placed

@@ -620,8 +620,9 @@ const ARR_BIDS: usize = 100;
 /// their searches have read this many pairs per support pair (and row): about the cost of
 /// the maximum matching and the auction, which the hubs path spends whatever `k` is.
 const HUB_SWITCH_READS: u64 = 8;
-/// Smaller problems start with successive shortest paths even near the maximum (faster up
-/// to a few hundred rows: 0.1 against 0.6 ms at 90 pairs of 100 x 300).
+/// Smaller problems keep successive shortest paths all the way, even near the maximum:
+/// faster up to a few hundred rows (0.1 against 0.6 ms at 90 pairs of 100 x 300; the 512
+/// registration LPs of 100 x 300 at k = 90 took 0.06 s against 0.12 s with the hand-over).
 const HUB_MIN_SIDE: usize = 500;
 
 /// Exactly `k <= maximum` pairs (`maximum` = the size of a maximum matching) without the
@@ -756,14 +757,14 @@ fn solve_known<G: CostGraph>(
     // successive shortest paths while they stay local, then the hubs if they do not.
     let mut switch_after = None;
     if let Constraint::Exact(Some(k)) = constraint {
-        if !dense && !want_curve && k > 0 {
+        if !dense && !want_curve && k > 0 && n1.min(n2) >= HUB_MIN_SIDE {
             match k_max {
-                Some(maximum) if n1.min(n2) >= HUB_MIN_SIDE => {
+                Some(maximum) => {
                     if let Some(a) = solve_k_near_maximum(g, sign, k, maximum, warm)? {
                         return Ok(a);
                     }
                 }
-                _ => switch_after = Some(HUB_SWITCH_READS * (g.nnz() as u64 + n1 as u64)),
+                None => switch_after = Some(HUB_SWITCH_READS * (g.nnz() as u64 + n1 as u64)),
             }
         }
     }
@@ -837,7 +838,7 @@ fn solve_known<G: CostGraph>(
                 if let (Some(limit), Constraint::Exact(Some(k))) = (switch_after, constraint) {
                     if s.arcs_read > limit && matched < k {
                         // The searches stopped being local: the hubs from here.
-                        let maximum = k_max.unwrap_or_else(|| maximum_matching_size(g));
+                        let maximum = maximum_matching_size(g);
                         if k > maximum {
                             return Err(infeasible_k(k, maximum));
                         }
