@@ -12,6 +12,7 @@
 //! rows, which the caller guarantees exists); `eps` then shrinks by [`SCALE`].
 
 use std::collections::BinaryHeap;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::graph::CostGraph;
 
@@ -25,6 +26,18 @@ const SCALE: f64 = 8.0;
 /// show. The caller then starts from zero prices. `sign` multiplies the costs (`-1` maximises). Needs every row to have a pair
 /// and the support to match every row.
 pub(super) fn prices<G: CostGraph>(g: &G, sign: f64, budget_per_arc: f64) -> Option<Vec<f64>> {
+    prices_until(g, sign, budget_per_arc, &AtomicBool::new(false))
+}
+
+/// [`prices`] that also gives up as soon as `stop` is set (checked every few thousand
+/// bids): run beside the maximum matching, which sets it when the rows cannot all be
+/// matched (the auction would not end then).
+pub(super) fn prices_until<G: CostGraph>(
+    g: &G,
+    sign: f64,
+    budget_per_arc: f64,
+    stop: &AtomicBool,
+) -> Option<Vec<f64>> {
     let (n1, n2) = (g.n_rows(), g.n_cols());
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for i in 0..n1 {
@@ -54,8 +67,13 @@ pub(super) fn prices<G: CostGraph>(g: &G, sign: f64, budget_per_arc: f64) -> Opt
         row_col.fill(NONE);
         free.clear();
         free.extend((0..n1 as u32).rev());
+        let mut bids = 0u32;
         while let Some(i) = free.pop() {
             if budget <= 0 || (first && budget < first_phase_end) {
+                return None;
+            }
+            bids = bids.wrapping_add(1);
+            if bids % 4096 == 0 && stop.load(Ordering::Relaxed) {
                 return None;
             }
             let iu = i as usize;

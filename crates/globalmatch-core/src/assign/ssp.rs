@@ -28,6 +28,7 @@ use super::{Assignment, Constraint};
 use crate::error::{Error, Result};
 use crate::graph::{transpose, CostGraph, CsrCost};
 use std::borrow::Cow;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 const NONE: u32 = u32::MAX;
 /// The best target of a free-mode search is a row's own dummy column ([`Solver::dummy_row`]).
@@ -567,20 +568,26 @@ impl<'g, G: CostGraph> Solver<'g, G> {
 
     /// The start of a run that matches every row one at a time. On square problems the
     /// column potentials come from `warm` (column duals of an earlier solve, in the internal
-    /// minimisation sign) or else from an epsilon-scaling auction; exact bidding follows.
+    /// minimisation sign), or from the auction already `computed` (its `None`: it gave up),
+    /// or else from an epsilon-scaling auction; exact bidding follows.
     /// With near-optimal potentials the searches that finish the run are few and short.
     /// Returns the number of rows matched.
-    fn start_row_complete(&mut self, warm: Option<&[f64]>) -> usize {
+    fn start_row_complete(
+        &mut self,
+        warm: Option<&[f64]>,
+        computed: Option<Option<Vec<f64>>>,
+    ) -> usize {
         let (n1, n2) = (self.g.n_rows(), self.g.n_cols());
         if n1 < AUCTION_MIN_ROWS && warm.is_none() {
             // Small problems: the rows one at a time from the row reduction, which is as
             // fast at that size and picks scipy's optimum among equal ones.
             return 0;
         }
-        let prices = match warm {
+        let prices = match (warm, computed) {
             _ if n1 != n2 => None,
-            Some(v) => Some(v.to_vec()),
-            None => auction::prices(self.g, self.sign, AUCTION_WORK),
+            (Some(v), _) => Some(v.to_vec()),
+            (None, Some(prices)) => prices,
+            (None, None) => auction::prices(self.g, self.sign, AUCTION_WORK),
         };
         match prices {
             Some(v) => {
@@ -651,6 +658,29 @@ fn solve_k_near_maximum<G: CostGraph>(
         return Err(infeasible_k(k, maximum));
     }
     Ok(Some(finish(s, exact, None)))
+}
+
+/// A maximum matching (its size and a row it leaves over) and, beside it on the other core,
+/// the auction's prices for the row-complete path of a square problem; the auction stops as
+/// soon as the matching leaves a row over, and its prices are then dropped (`None`).
+/// The inner option is the auction's own (`None`: it gave up).
+#[allow(clippy::type_complexity)]
+fn matching_beside_prices<G: CostGraph>(
+    g: &G,
+    sign: f64,
+) -> (usize, Option<usize>, Option<Option<Vec<f64>>>) {
+    let stop = AtomicBool::new(false);
+    let ((maximum, row), prices) = rayon::join(
+        || {
+            let found = maximum_matching(g);
+            if found.1.is_some() {
+                stop.store(true, Ordering::Relaxed);
+            }
+            found
+        },
+        || auction::prices_until(g, sign, AUCTION_WORK, &stop),
+    );
+    (maximum, row, row.is_none().then_some(prices))
 }
 
 /// [`crate::Error::InvalidInput`] (`cost`) when the costs are too large for the potentials of
@@ -728,6 +758,7 @@ fn solve_known<G: CostGraph>(
     let dense = n1 > 0 && g.dense_row(0).is_some();
     // A warm start on a square problem assumes every row can still be matched and skips
     // the maximum matching; if the searches run out, the problem is solved again cold.
+    let mut early_prices: Option<Option<Vec<f64>>> = None;
     let optimistic = warm.is_some()
         && n1 == n2
         && !want_curve
@@ -736,6 +767,11 @@ fn solve_known<G: CostGraph>(
         _ if dense => Some(n1.min(n2)),
         _ if known_max.is_some() => known_max,
         _ if optimistic => Some(n1),
+        Constraint::Exact(None) if !want_curve && n1 == n2 && n1 >= AUCTION_MIN_ROWS => {
+            let (maximum, _, prices) = matching_beside_prices(g, sign);
+            early_prices = prices;
+            Some(maximum)
+        }
         Constraint::Exact(None) if !want_curve => Some(maximum_matching_size(g)),
         // Near the top only: below, the searches stay local and cost less than the
         // matching (an infeasible k is then found when the searches run out).
@@ -799,7 +835,14 @@ fn solve_known<G: CostGraph>(
             });
         }
         if !optimistic {
-            if let (maximum, Some(row)) = maximum_matching(g) {
+            let (maximum, row) = if n1 == n2 && n1 >= AUCTION_MIN_ROWS && !want_curve {
+                let (maximum, row, prices) = matching_beside_prices(g, sign);
+                early_prices = prices;
+                (maximum, row)
+            } else {
+                maximum_matching(g)
+            };
+            if let Some(row) = row {
                 return Err(rows_infeasible(maximum, n1, row));
             }
         }
@@ -813,7 +856,7 @@ fn solve_known<G: CostGraph>(
     let mut total = 0.0;
     let mut matched = 0usize;
     if sequential {
-        matched = s.start_row_complete(warm);
+        matched = s.start_row_complete(warm, early_prices);
         total = s.matched_cost();
     }
     // Free mode runs until a search fails to pay (or finds nothing): that last search is what
