@@ -386,7 +386,8 @@ def solve_assignment(
       hubs are placed by exact shortest paths through them. At the maximum, the ``k=None``
       path.
     - ``k=None``: a maximum-cardinality matching (Hopcroft-Karp, :math:`O(m\sqrt{n})`)
-      gives the maximum first. When it matches every row (or every column: the transpose
+      gives the maximum first (on square problems the auction of the next path runs beside
+      it, on a second thread, and is dropped if rows are left over). When it matches every row (or every column: the transpose
       is solved), the problem is row-complete and takes the next path; otherwise the
       Dulmage-Mendelsohn split of that matching gives a row-complete and a column-complete
       part (every maximum matching is one of each), and both take the next path.

@@ -117,7 +117,9 @@ impl Assignment {
 ///   to everything at cost 0. An epsilon-scaling auction on it (the hubs kept implicit)
 ///   gives near-optimal prices; the rows it leaves on the wrong side of the hubs are placed
 ///   by exact shortest paths through them. At the maximum, the path of `Exact(None)`.
-/// * `Exact(None)` without the curve: a Hopcroft-Karp maximum matching first. If it matches
+/// * `Exact(None)` without the curve: a Hopcroft-Karp maximum matching first (on square
+///   problems the auction of the row-complete path runs beside it, `rayon::join`, and its
+///   prices are dropped if the matching leaves rows over). If it matches
 ///   every row (or every column: the transpose), the row-complete path; otherwise the
 ///   Dulmage-Mendelsohn split into a row-complete and a column-complete part.
 /// * Every row matched without the curve: dense graphs from 64 rows and columns by
