@@ -758,11 +758,12 @@ fn solve_known<G: CostGraph>(
     let dense = n1 > 0 && g.dense_row(0).is_some();
     // A warm start on a square problem assumes every row can still be matched and skips
     // the maximum matching; if the searches run out, the problem is solved again cold.
-    let mut early_prices: Option<Option<Vec<f64>>> = None;
     let optimistic = warm.is_some()
         && n1 == n2
         && !want_curve
         && matches!(constraint, Constraint::Exact(None) | Constraint::Rows);
+    // Auction prices computed beside the maximum matching ([`matching_beside_prices`]).
+    let mut early_prices: Option<Option<Vec<f64>>> = None;
     let k_max = match constraint {
         _ if dense => Some(n1.min(n2)),
         _ if known_max.is_some() => known_max,
