@@ -177,7 +177,8 @@ def _peers(voxel: float, skips: dict[str, str]):
             )
             return np.asarray(res.transformation)
 
-        def ransac(src, dst, seed):
+        def ransac_pose(src, dst, seed):
+            # Open3D's documented global registration (tutorial parameters), before refinement.
             o3d.utility.random.seed(seed)
             (ps, s, fs), (pd, d, fd) = prep(src), prep(dst)
             res = reg.registration_ransac_based_on_feature_matching(
@@ -187,7 +188,10 @@ def _peers(voxel: float, skips: dict[str, str]):
                  reg.CorrespondenceCheckerBasedOnDistance(1.5 * voxel)],
                 reg.RANSACConvergenceCriteria(100000, 0.999),
             )  # fmt: skip
-            return icp_full(ps, pd, res.transformation)
+            return ps, pd, res.transformation
+
+        def ransac(src, dst, seed):
+            return icp_full(*ransac_pose(src, dst, seed))
 
         def fgr(src, dst, seed):
             (ps, s, fs), (pd, d, fd) = prep(src), prep(dst)
@@ -203,17 +207,9 @@ def _peers(voxel: float, skips: dict[str, str]):
             import small_gicp
 
             def ransac_gicp(src, dst, seed):
-                o3d.utility.random.seed(seed)
-                (_, s, fs), (_, d, fd) = prep(src), prep(dst)
-                res = reg.registration_ransac_based_on_feature_matching(
-                    s, d, fs, fd, True, 1.5 * voxel,
-                    reg.TransformationEstimationPointToPoint(False), 3,
-                    [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
-                     reg.CorrespondenceCheckerBasedOnDistance(1.5 * voxel)],
-                    reg.RANSACConvergenceCriteria(100000, 0.999),
-                )  # fmt: skip
+                _, _, init = ransac_pose(src, dst, seed)
                 out = small_gicp.align(
-                    dst, src, np.asarray(res.transformation), registration_type="GICP",
+                    dst, src, np.asarray(init), registration_type="GICP",
                     downsampling_resolution=0.5 * voxel, max_correspondence_distance=2 * voxel,
                     num_threads=2,
                 )  # fmt: skip

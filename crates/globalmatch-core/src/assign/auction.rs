@@ -20,6 +20,43 @@ const NONE: u32 = u32::MAX;
 /// Factor by which `eps` shrinks between phases.
 const SCALE: f64 = 8.0;
 
+/// Least and largest of `sign * c` over the support (`(inf, -inf)` when it is empty).
+fn cost_bounds<G: CostGraph>(g: &G, sign: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..g.n_rows() {
+        g.for_each_in_row(i, |_, c| {
+            lo = lo.min(sign * c);
+            hi = hi.max(sign * c);
+        });
+    }
+    (lo, hi)
+}
+
+/// Row `i`'s least and second least reduced cost `sign * c_ij - v_j` and the column of the
+/// least (`NONE` for a row without pairs); one unit of `budget` per pair read.
+#[inline]
+fn two_least<G: CostGraph>(
+    g: &G,
+    i: usize,
+    sign: f64,
+    v: &[f64],
+    budget: &mut i64,
+) -> (f64, f64, u32) {
+    let (mut r1, mut r2, mut j1) = (f64::INFINITY, f64::INFINITY, NONE);
+    g.for_each_in_row(i, |j, c| {
+        *budget -= 1;
+        let r = sign * c - v[j];
+        if r < r1 {
+            r2 = r1;
+            r1 = r;
+            j1 = j as u32;
+        } else if r < r2 {
+            r2 = r;
+        }
+    });
+    (r1, r2, j1)
+}
+
 /// Column prices from an epsilon-scaling auction, or `None` when it gives up: when it has
 /// read `budget_per_arc` times as many pairs as the support holds, or a third of that in
 /// the first phase, where price wars on long chains of overlapping rows (banded supports)
@@ -39,13 +76,7 @@ pub(super) fn prices_until<G: CostGraph>(
     stop: &AtomicBool,
 ) -> Option<Vec<f64>> {
     let (n1, n2) = (g.n_rows(), g.n_cols());
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for i in 0..n1 {
-        g.for_each_in_row(i, |_, c| {
-            lo = lo.min(sign * c);
-            hi = hi.max(sign * c);
-        });
-    }
+    let (lo, hi) = cost_bounds(g, sign);
     if n1 == 0 || !lo.is_finite() {
         return Some(vec![0.0; n2]);
     }
@@ -77,18 +108,7 @@ pub(super) fn prices_until<G: CostGraph>(
                 return None;
             }
             let iu = i as usize;
-            let (mut r1, mut r2, mut j1) = (f64::INFINITY, f64::INFINITY, NONE);
-            g.for_each_in_row(iu, |j, c| {
-                budget -= 1;
-                let r = sign * c - v[j];
-                if r < r1 {
-                    r2 = r1;
-                    r1 = r;
-                    j1 = j as u32;
-                } else if r < r2 {
-                    r2 = r;
-                }
-            });
+            let (r1, r2, j1) = two_least(g, iu, sign, &v, &mut budget);
             if j1 == NONE {
                 return None;
             }
@@ -166,13 +186,8 @@ pub(super) fn prices_k<G: CostGraph>(
     warm: Option<&[f64]>,
 ) -> Option<(Vec<f64>, Vec<u32>)> {
     let (n1, n2) = (g.n_rows(), g.n_cols());
-    let (mut lo, mut hi) = (0.0f64, 0.0f64); // the hubs cost 0
-    for i in 0..n1 {
-        g.for_each_in_row(i, |_, c| {
-            lo = lo.min(sign * c);
-            hi = hi.max(sign * c);
-        });
-    }
+    let (lo, hi) = cost_bounds(g, sign);
+    let (lo, hi) = (lo.min(0.0), hi.max(0.0)); // the hubs cost 0
     let range = (hi - lo).max(f64::MIN_POSITIVE);
     let lone_gap = range;
     let persons = n1 + n2 - k;
@@ -237,18 +252,7 @@ pub(super) fn prices_k<G: CostGraph>(
             }
             if let Some(i) = free.pop() {
                 let iu = i as usize;
-                let (mut r1, mut r2, mut j1) = (f64::INFINITY, f64::INFINITY, NONE);
-                g.for_each_in_row(iu, |j, c| {
-                    budget -= 1;
-                    let r = sign * c - v[j];
-                    if r < r1 {
-                        r2 = r1;
-                        r1 = r;
-                        j1 = j as u32;
-                    } else if r < r2 {
-                        r2 = r;
-                    }
-                });
+                let (r1, r2, j1) = two_least(g, iu, sign, &v, &mut budget);
                 budget -= 2;
                 let hub_valid = |e: Priced| -e.neg_v == hub_v[e.node as usize];
                 let h = top_two(&mut hubs, hub_valid);

@@ -71,8 +71,9 @@ fn hopcroft_karp(adj: &Adjacency, n1: usize, n2: usize) -> (usize, Vec<u32>, Vec
                 dist[i] = u32::MAX;
             }
         }
-        // The layer of the shortest augmenting paths: rows beyond it are not expanded, and
-        // the search below ends paths at free columns from that layer only.
+        // The layer of the shortest augmenting paths: rows beyond it are not expanded (the
+        // search below may still end a path one layer later through a row labelled before
+        // the layer was known; any augmenting path is valid).
         let mut last = u32::MAX;
         let mut head = 0;
         while head < queue.len() {

@@ -776,6 +776,14 @@ fn solve_known<G: CostGraph>(
         Constraint::Exact(None) if !want_curve => Some(maximum_matching_size(g)),
         // Near the top only: below, the searches stay local and cost less than the
         // matching (an infeasible k is then found when the searches run out).
+        Constraint::Exact(Some(k))
+            if k == n1 && n1 == n2 && n1 >= AUCTION_MIN_ROWS && !want_curve =>
+        {
+            // Every row: as k = None.
+            let (maximum, _, prices) = matching_beside_prices(g, sign);
+            early_prices = prices;
+            Some(maximum)
+        }
         Constraint::Exact(Some(k)) if 10 * k >= 9 * n1.min(n2) && k > 0 => {
             Some(maximum_matching_size(g))
         }
@@ -796,6 +804,8 @@ fn solve_known<G: CostGraph>(
     if let Constraint::Exact(Some(k)) = constraint {
         if !dense && !want_curve && k > 0 && n1.min(n2) >= HUB_MIN_SIDE {
             match k_max {
+                // k = n_rows = n_cols with the prices already computed: the path below.
+                Some(_) if early_prices.is_some() => {}
                 Some(maximum) => {
                     if let Some(a) = solve_k_near_maximum(g, sign, k, maximum, warm)? {
                         return Ok(a);
