@@ -15,7 +15,7 @@ import numpy as np
 
 __all__ = ["MatchPanel", "plot_curve", "plot_matches", "plot_point_cloud", "plot_trinocular"]
 
-# One panel of plot_matches: (title, rows, cols, correct or None, unknown or None)
+#: One panel of :func:`plot_matches`: ``(title, rows, cols, correct or None, unknown or None)``.
 MatchPanel = tuple[str, Any, Any, Any, Any]
 
 

@@ -1,7 +1,9 @@
 """The ``globalmatch register`` and ``globalmatch register2d`` subcommands (file I/O only).
 
-``globalmatch register source.ply target.ply --out transform.txt [--aligned out.ply]
-[--plot before_after.png] [--voxel auto|none|SIZE] [--seed 0] [--trials 10] [--json]``
+``globalmatch register``
+    ``globalmatch register source.ply target.ply --out transform.txt [--aligned out.ply]
+    [--plot before_after.png] [--voxel auto|none|SIZE] [--seed 0] [--trials 10] [--json]``
+
     3D rigid registration from any initial pose
     (:func:`globalmatch.registration.register_rigid3d`) of raw scans as they are: the working
     resolution is picked from the clouds (``--voxel auto``, the default). Reads PLY (ASCII or
@@ -10,8 +12,10 @@
     before/after picture. Prints the status (``converged`` / ``ambiguous`` /
     ``iteration_limit``) and the confidence; exit code 0 in every case.
 
-``globalmatch register2d model.txt target.txt --out transform.txt [--k K] [--aligned out.txt]
-[--plot before_after.png] [--json]``
+``globalmatch register2d``
+    ``globalmatch register2d model.txt target.txt --out transform.txt [--k K] [--aligned out.txt]
+    [--plot before_after.png] [--json]``
+
     2D affine registration of a model to a target with clutter
     (:func:`globalmatch.registration.register_affine2d`); writes the 3 x 3 transform.
 

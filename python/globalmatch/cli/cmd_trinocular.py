@@ -1,8 +1,10 @@
 """The ``globalmatch trinocular`` subcommand (file I/O only).
 
-``globalmatch trinocular a.png b.png c.png --cameras P1.txt P2.txt P3.txt [--points p1.txt
-p2.txt p3.txt] [--features N] [--band PX] [--weight L] [--patch N] [--time-limit S]
-[--out triplets.csv] [--plot picture.png] [--json]``
+``globalmatch trinocular``
+    ``globalmatch trinocular a.png b.png c.png --cameras P1.txt P2.txt P3.txt [--points p1.txt
+    p2.txt p3.txt] [--features N] [--band PX] [--weight L] [--patch N] [--time-limit S]
+    [--out triplets.csv] [--plot picture.png] [--json]``
+
     Calibrated trinocular matching (:func:`globalmatch.images.three_view.match_trinocular`): the
     matchings of views 1-2 and 2-3 and the implied one of views 1-3, solved globally with a
     proven lower bound. Cameras are 3 x 4 projection matrices in text files; points are text

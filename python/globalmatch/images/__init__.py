@@ -6,13 +6,13 @@ views. They compose the solvers of :mod:`globalmatch.solvers`.
   box) returning a :class:`globalmatch.Support`.
 - :mod:`globalmatch.images.costs`: patch correlation, squared and descriptor distances on a
   support.
-- :mod:`globalmatch.images.two_view`: :func:`match_images`, :func:`select_matches`,
-  :func:`choose_k`.
+- :mod:`globalmatch.images.two_view`: :func:`~globalmatch.images.two_view.match_images`, :func:`~globalmatch.images.two_view.select_matches`,
+  :func:`~globalmatch.images.two_view.choose_k`.
 - :mod:`globalmatch.images.guided`: descriptor matching without known geometry (kNN support,
   ratio cost), robust geometry, guided global re-matching.
-- :mod:`globalmatch.images.sequence`: :func:`match_sequence`, tracks and Tomasi-Kanade
+- :mod:`globalmatch.images.sequence`: :func:`~globalmatch.images.sequence.match_sequence`, tracks and Tomasi-Kanade
   factorization.
-- :mod:`globalmatch.images.three_view`: :func:`match_trinocular` (calibrated trinocular
+- :mod:`globalmatch.images.three_view`: :func:`~globalmatch.images.three_view.match_trinocular` (calibrated trinocular
   matching with a quadratic cost).
 
 The submodules import on first use (scikit-image and OpenCV load only when needed).

@@ -47,7 +47,7 @@ The result carries the model (:class:`Geometry`: ``"homography"`` or ``"fundamen
 3 x 3 matrix, the inlier mask over the final matches). When too few tentative matches
 exist for a model (4 for a homography, 8 for a fundamental matrix) or too few inliers
 support it (``min_inliers``), no guided round runs, the matches are left out (no confident
-garbage) and :attr:`Geometry.message` and the result's ``warnings`` say why (the images may
+garbage) and ``Geometry.message`` and the result's ``warnings`` say why (the images may
 not overlap).
 
 Interop: points may be given as lists of ``cv2.KeyPoint`` (their ``pt``, ``size`` and

@@ -320,7 +320,7 @@ def register_rigid3d(
     picked from the clouds, the refinement at full resolution.
 
     0. **Working resolution** (``voxel_size="auto"``): the voxel side that leaves about
-       ``n_working`` points of the larger cloud (:func:`auto_voxel_size`), applied to both
+       ``n_working`` points of the larger cloud (:func:`~globalmatch.registration.auto_voxel_size`), applied to both
        clouds; clouds already that small are used as they are.
     1. **Voting.** Up to ``n_trials`` times: draw ``n_points`` source and ``n_target`` target
        points of the working clouds (``rng``) and solve the problem (the sign-combination LPs
@@ -343,7 +343,7 @@ def register_rigid3d(
     The cost of stages 1-3 does not grow with the scan size; reading, the voxel grid and the
     KD-tree are linear or ``N log N``.
 
-    How to read the confidence (``result.confidence``, a :class:`Confidence`):
+    How to read the confidence (``result.confidence``, a :class:`~globalmatch.registration.Confidence`):
 
     - ``score`` / ``runner_up``: the fitted fraction of the chosen pose and of the best pose
       more than ``distinct_angle`` degrees away from it; ``margin = 1 - runner_up / score``.

@@ -327,7 +327,7 @@ def solve_assignment(
         costs: nothing for ``k`` well below the maximum (the same run), up to tens of times
         one solve when ``k`` nears the maximum or for ``"rows"`` and ``"free"``, where the
         last augmenting paths are global searches. ``choose_k``'s ``"auto"`` and ``"knee"``
-        rules in :mod:`globalmatch.matching` need only one or two solves, not the curve.
+        rules in :mod:`globalmatch.images.two_view` need only one or two solves, not the curve.
     warm_start : AssignmentResult, optional
         The result of an earlier solve of a problem of the same shape, ``constraint`` and
         ``maximize``, whose costs or support changed a little (consecutive frames, guided

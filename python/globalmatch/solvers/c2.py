@@ -45,13 +45,13 @@ def minimize_c2(
     fun : callable
         ``fun(q) -> (value, gradient)`` for ``q`` of shape (n_vars,) (float64, values in
         [0, 1]); the gradient has shape (n_vars,). Variables are the blocks' support pairs in
-        order, as in :class:`QuadraticProblem`.
+        order, as in :class:`~globalmatch.QuadraticProblem`.
     blocks : sequence of Block
     hessian_bound : float
         :math:`L \ge 0` bounding the largest eigenvalue of the Hessian of ``J`` on the
         polytope. Too small a bound is detected only when a step fails to descend.
     rng, n_starts, max_iter, time_limit
-        As :func:`solve_quadratic`.
+        As :func:`~globalmatch.solve_quadratic`.
     lower_bound : float, optional
         A known lower bound on the minimum; the result is ``"optimal"`` when it is met.
 

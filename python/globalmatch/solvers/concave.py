@@ -19,7 +19,7 @@ __all__ = ["ConcaveProblem", "concavify"]
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
 class ConcaveProblem:
-    r"""The concavified objective :math:`J_\varepsilon` of a :class:`QuadraticProblem`.
+    r"""The concavified objective :math:`J_\varepsilon` of a :class:`~globalmatch.QuadraticProblem`.
 
     :math:`J_\varepsilon(q) = J(q) - \sum_i \varepsilon_i q_i^2 + \sum_i \varepsilon_i q_i`,
     equal to :math:`J` wherever :math:`q \in \{0, 1\}^n` (every vertex), with Hessian

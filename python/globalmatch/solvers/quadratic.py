@@ -162,7 +162,7 @@ def solve_quadratic(
     max_iter : int, default 1000
         Frank-Wolfe steps per start.
     eps : {"diagonal", "eigen"} or array_like, default "diagonal"
-        Concavification used by Frank-Wolfe (see :func:`concavify`), or the weights.
+        Concavification used by Frank-Wolfe (see :func:`~globalmatch.concavify`), or the weights.
     local_search : bool, default True
         Pair-exchange local search between Frank-Wolfe phases.
     reformulate : bool, default True
