@@ -21,7 +21,7 @@ sys.path.insert(0, str(HERE / "_ext"))
 
 project = "globalmatch"
 author = "globalmatch developers"
-copyright = "globalmatch developers"  # noqa: A001 - Sphinx's name
+copyright = "globalmatch developers"
 release = _version("globalmatch")  # the installed package: the version in Cargo.toml
 version = release  # the inventory records it; tests/test_docs_inventory.py compares it
 
@@ -83,7 +83,7 @@ sphinx_gallery_conf = {
     "only_warn_on_example_error": False,
     "show_memory": False,
     "matplotlib_animations": False,
-    "image_scrapers": ("matplotlib",),
+    "image_scrapers": ("gm_scraper.figures",),
     "reset_modules": ("matplotlib",),
     "capture_repr": (),
 }

@@ -53,7 +53,9 @@ def inventory() -> tuple[Path, dict[str, dict[str, object]]]:
 
 def test_every_public_name_is_in_the_reference(inventory):
     _, data = inventory
-    documented = {name for kind, entries in data.items() if kind.startswith("py:") for name in entries}
+    documented = {
+        name for kind, entries in data.items() if kind.startswith("py:") for name in entries
+    }
     modules, names = public_names()
     assert len(names) > 100  # the walk saw the package, not an empty shell
     missing_modules = [m for m in modules if m not in data.get("py:module", {})]

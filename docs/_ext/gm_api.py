@@ -121,7 +121,9 @@ def collect(package: str = PACKAGE) -> Reference:
 
 
 # The end of a first sentence: a full stop before a capital, not after an abbreviation.
-_SENTENCE_END = re.compile(r"(?<!e\.g)(?<!i\.e)(?<!Fig)(?<!Eq)(?<!Sec)(?<!Secs)(?<!vs)\.\s+(?=[A-Z(])")
+_SENTENCE_END = re.compile(
+    r"(?<!e\.g)(?<!i\.e)(?<!Fig)(?<!Eq)(?<!Sec)(?<!Secs)(?<!vs)\.\s+(?=[A-Z(])"
+)
 
 
 def attr_docs(modname: str) -> dict[str, list[str]]:
@@ -229,10 +231,19 @@ def add_aliases(app: Sphinx, env: Any) -> None:
                 type="gm_api",
             )
             continue
-        if n.fullname not in domain.objects:
-            domain.objects[n.fullname] = ObjectEntry(
-                entry.docname, entry.node_id, entry.objtype, aliased=True
-            )
+        if n.fullname == n.target:
+            continue
+        # The name itself, and for a class every documented member under the alias too
+        # (``globalmatch.QuadraticProblem.from_qap``).
+        prefix = n.target + "."
+        members = [name for name in domain.objects if name.startswith(prefix)]
+        for name in [n.target, *members]:
+            alias = n.fullname + name[len(n.target) :]
+            if alias not in domain.objects:
+                found = domain.objects[name]
+                domain.objects[alias] = ObjectEntry(
+                    found.docname, found.node_id, found.objtype, aliased=True
+                )
 
 
 def setup(app: Sphinx) -> dict[str, Any]:
