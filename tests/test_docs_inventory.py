@@ -76,3 +76,24 @@ def test_reference_is_of_this_version_and_its_pages_exist(inventory):
         page = path.parent / uri.split("#")[0]
         assert page.is_file(), page
         assert uri.split("#")[1] in page.read_text(encoding="utf-8")
+
+
+def test_every_gallery_example_drew_its_picture(inventory):
+    """Each gallery script ran in the build and drew at least one picture; only those that
+    read ``$GLOBALMATCH_DATA`` may skip, and only where it is not set."""
+    path, _ = inventory
+    scripts = sorted(
+        (Path(__file__).resolve().parents[1] / "examples" / "gallery").glob("plot_*.py")
+    )
+    assert len(scripts) >= 8
+    images = path.parent / "_images"
+    missing = [
+        s.name
+        for s in scripts
+        if not (images / f"sphx_glr_{s.stem}_001.png").is_file()
+        and not (
+            "GLOBALMATCH_DATA" in s.read_text(encoding="utf-8")
+            and not os.environ.get("GLOBALMATCH_DATA")
+        )
+    ]
+    assert not missing, f"gallery examples without a picture: {missing}"
