@@ -1,10 +1,15 @@
 """Every name in every public ``__all__`` is in the built API reference.
 
-Reads the Sphinx inventory (``objects.inv``) of a built documentation: the one named by
-``$GLOBALMATCH_DOCS_INVENTORY`` (CI builds the docs first and sets it, so a missing file is a
-failure there), else ``docs/_build/html/objects.inv`` when it exists; without either the test
-skips. The public surface is walked here on its own (not through the docs' extension), from
-the installed package.
+Reads the Sphinx inventory (``objects.inv``) of a built documentation, the one named by
+``$GLOBALMATCH_DOCS_INVENTORY``: CI builds the docs first and sets it (a missing file is then a
+failure); without it the test skips, so that a stale local build never fails a test run. By
+hand::
+
+    sphinx-build -W -n -b html docs docs/_build/html
+    GLOBALMATCH_DOCS_INVENTORY=docs/_build/html/objects.inv pytest tests/test_docs_inventory.py
+
+The public surface is walked here on its own (not through the docs' extension), from the
+installed package.
 """
 
 from __future__ import annotations
@@ -18,8 +23,6 @@ from pathlib import Path
 import pytest
 
 import globalmatch
-
-DEFAULT = Path(__file__).resolve().parents[1] / "docs" / "_build" / "html" / "objects.inv"
 
 
 def public_names() -> tuple[list[str], list[str]]:
@@ -41,11 +44,11 @@ def public_names() -> tuple[list[str], list[str]]:
 def inventory() -> tuple[Path, dict[str, dict[str, object]]]:
     inventory = pytest.importorskip("sphinx.util.inventory")
     given = os.environ.get("GLOBALMATCH_DOCS_INVENTORY")
-    path = Path(given) if given else DEFAULT
+    if not given:
+        pytest.skip("GLOBALMATCH_DOCS_INVENTORY is not set (CI builds the docs and sets it)")
+    path = Path(given)
     if not path.is_file():
-        if given:
-            pytest.fail(f"GLOBALMATCH_DOCS_INVENTORY={given} does not exist")
-        pytest.skip("the docs are not built (sphinx-build -b html docs docs/_build/html)")
+        pytest.fail(f"GLOBALMATCH_DOCS_INVENTORY={given} does not exist")
     with path.open("rb") as stream:
         data = inventory.InventoryFile.load(stream, "", posixpath.join)
     return path, data
