@@ -86,4 +86,10 @@ sphinx_gallery_conf = {
     "image_scrapers": ("gm_scraper.figures",),
     "reset_modules": ("matplotlib",),
     "capture_repr": (),
+    # Names of globalmatch in the examples' code link to the API reference, and each function
+    # or class there lists the examples that use it.
+    "doc_module": ("globalmatch",),
+    "reference_url": {"globalmatch": None},
+    "backreferences_dir": "api/backrefs",
+    "prefer_full_module": {r"globalmatch\..*"},
 }

@@ -149,13 +149,19 @@ def summary(n: Name) -> str:
     return first + "."
 
 
+def _examples(n: Name) -> list[str]:
+    """The gallery examples that use the name (sphinx-gallery's backreferences)."""
+    return [f".. minigallery:: {n.fullname}", "   :add-heading: Examples using ``{n.name}``", ""]
+
+
 def _directive(n: Name) -> list[str]:
     if n.kind == "class":
-        return [f".. autoclass:: {n.fullname}", "   :members:", "   :inherited-members:", ""]
+        lines = [f".. autoclass:: {n.fullname}", "   :members:", "   :inherited-members:", ""]
+        return lines + _examples(n)
     if n.kind == "exception":
         return [f".. autoexception:: {n.fullname}", "   :members:", ""]
     if n.kind == "function":
-        return [f".. autofunction:: {n.fullname}", ""]
+        return [f".. autofunction:: {n.fullname}", "", *_examples(n)]
     # Constants and type aliases: their ``#:`` doc comment (autodata cannot format a
     # ``tuple[...]`` alias), then the alias or a short value.
     lines = [f".. py:data:: {n.name}", ""]
