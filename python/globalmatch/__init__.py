@@ -19,7 +19,8 @@ Main entry points: :func:`solve_assignment`, :func:`solve_assignment_batch` (man
 at once), :class:`SparseCost`, :class:`AssignmentResult`; :func:`k_best_assignments` (the n best
 matchings); :class:`QuadraticProblem` over :class:`Block` s, :func:`concavify` and
 :func:`solve_quadratic` (quadratic criteria, globally, with a lower bound and gap);
-:class:`TrinocularProblem` and :func:`solve_trinocular` (three views in a chain); errors:
+:class:`TrinocularProblem` and :func:`solve_trinocular` (three views in a chain);
+:func:`match_graphs` (graph matching with outliers, with a lower bound and gap); errors:
 :class:`GlobalmatchError`, :class:`InfeasibleError`; the supports they take:
 :class:`Support`.
 
@@ -49,6 +50,8 @@ from globalmatch.solvers import (
     AssignmentResult,
     Block,
     ConcaveProblem,
+    GraphMatchingProblem,
+    GraphMatchingResult,
     KBestResult,
     QuadraticProblem,
     QuadraticResult,
@@ -58,9 +61,11 @@ from globalmatch.solvers import (
     TrinocularResult,
     concavify,
     k_best_assignments,
+    match_graphs,
     minimize_c2,
     solve_assignment,
     solve_assignment_batch,
+    solve_graph_matching,
     solve_quadratic,
     solve_trinocular,
 )
@@ -82,6 +87,8 @@ __all__ = [
     "Block",
     "ConcaveProblem",
     "GlobalmatchError",
+    "GraphMatchingProblem",
+    "GraphMatchingResult",
     "InfeasibleError",
     "KBestResult",
     "QuadraticProblem",
@@ -93,9 +100,11 @@ __all__ = [
     "__version__",
     "concavify",
     "k_best_assignments",
+    "match_graphs",
     "minimize_c2",
     "solve_assignment",
     "solve_assignment_batch",
+    "solve_graph_matching",
     "solve_quadratic",
     "solve_trinocular",
 ]

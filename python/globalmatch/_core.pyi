@@ -208,3 +208,34 @@ def solve_trinocular(
     node_iterations: int,
 ) -> TrinocularOutput:
     """Exact trinocular matching (Lagrangian bound + branch-and-bound); GIL released."""
+
+class GraphMatchingOutput(TypedDict):
+    vars: NDArray[np.int64]
+    objective: float
+    lower_bound: float
+    root_bound: float
+    status: str
+    nodes: int
+    iterations: int
+    seconds: float
+
+def solve_graph_matching(
+    n_rows: int,
+    n_cols: int,
+    rows: NDArray[np.int64],
+    cols: NDArray[np.int64],
+    unary: NDArray[np.float64],
+    pair_u: NDArray[np.int64],
+    pair_v: NDArray[np.int64],
+    pair_cost: NDArray[np.float64],
+    *,
+    mode: str,
+    k: int | None,
+    time_limit: float | None,
+    node_limit: int | None,
+    tol: float,
+    root_iterations: int,
+    node_iterations: int,
+    branch: bool,
+) -> GraphMatchingOutput:
+    """Graph matching by dual ascent and branch-and-bound; GIL released."""

@@ -646,6 +646,78 @@ fn solve_trinocular<'py>(
     Ok(d)
 }
 
+fn to_usize(a: &[i64], name: &str) -> PyResult<Vec<usize>> {
+    a.iter()
+        .map(|&x| {
+            usize::try_from(x).map_err(|_| {
+                PyValueError::new_err(format!("`{name}` must hold non-negative indices, got {x}"))
+            })
+        })
+        .collect()
+}
+
+/// Graph matching by dual ascent and branch-and-bound; see `globalmatch.match_graphs`.
+#[pyfunction]
+#[pyo3(signature = (n_rows, n_cols, rows, cols, unary, pair_u, pair_v, pair_cost, *, mode, k,
+                    time_limit, node_limit, tol, root_iterations, node_iterations, branch))]
+#[allow(clippy::too_many_arguments)]
+fn solve_graph_matching<'py>(
+    py: Python<'py>,
+    n_rows: usize,
+    n_cols: usize,
+    rows: PyReadonlyArray1<'py, i64>,
+    cols: PyReadonlyArray1<'py, i64>,
+    unary: PyReadonlyArray1<'py, f64>,
+    pair_u: PyReadonlyArray1<'py, i64>,
+    pair_v: PyReadonlyArray1<'py, i64>,
+    pair_cost: PyReadonlyArray1<'py, f64>,
+    mode: &str,
+    k: Option<usize>,
+    time_limit: Option<f64>,
+    node_limit: Option<usize>,
+    tol: f64,
+    root_iterations: usize,
+    node_iterations: usize,
+    branch: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let constraint = parse_options(mode, k, false, false)?.constraint;
+    let rows = to_usize(slice(&rows, "support")?, "support")?;
+    let cols = to_usize(slice(&cols, "support")?, "support")?;
+    let pu = to_usize(slice(&pair_u, "pairwise")?, "pairwise")?;
+    let pv = to_usize(slice(&pair_v, "pairwise")?, "pairwise")?;
+    let unary = slice(&unary, "unary")?;
+    let pc = slice(&pair_cost, "pairwise")?;
+    let opts = quad::GmOptions {
+        limits: Limits {
+            time_limit,
+            node_limit,
+            tol,
+        },
+        root_iters: root_iterations,
+        node_iters: node_iterations,
+        branch,
+    };
+    let interrupt = || Python::attach(|py| py.check_signals().is_err());
+    let s = run(py, move || {
+        let p = quad::GraphMatchProblem::new(
+            n_rows, n_cols, &rows, &cols, unary, &pu, &pv, pc, constraint,
+        )?;
+        let stop = Stopper::new(time_limit, &interrupt);
+        quad::solve_graph_matching(&p, &opts, &stop)
+    })?;
+    let d = PyDict::new(py);
+    let vars: Vec<i64> = s.vars.iter().map(|&v| v as i64).collect();
+    d.set_item("vars", vars.into_pyarray(py))?;
+    d.set_item("objective", s.objective)?;
+    d.set_item("lower_bound", s.lower_bound)?;
+    d.set_item("root_bound", s.root_bound)?;
+    d.set_item("status", s.status.as_str())?;
+    d.set_item("nodes", s.nodes)?;
+    d.set_item("iterations", s.iterations)?;
+    d.set_item("seconds", s.seconds)?;
+    Ok(d)
+}
+
 /// The compiled core of globalmatch (use the `globalmatch` package, not this module).
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -658,6 +730,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(concavify_eps, m)?)?;
     m.add_function(wrap_pyfunction!(minimize_general, m)?)?;
     m.add_function(wrap_pyfunction!(solve_trinocular, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_graph_matching, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -13,12 +13,21 @@
   (:class:`QuadraticResult`).
 - :class:`TrinocularProblem`, :func:`solve_trinocular`: three views in a chain (``P12``,
   ``P23`` and the compound ``P13 = P12 P23``), exactly (:class:`TrinocularResult`).
+- :func:`match_graphs`, :class:`GraphMatchingProblem`, :func:`solve_graph_matching`: graph
+  matching with outliers on a sparse support, with a Lagrangian lower bound
+  (:class:`GraphMatchingResult`).
 """
 
 from globalmatch.solvers.assignment import AssignmentResult, SparseCost, solve_assignment
 from globalmatch.solvers.batch import solve_assignment_batch
 from globalmatch.solvers.c2 import minimize_c2
 from globalmatch.solvers.concave import ConcaveProblem, concavify
+from globalmatch.solvers.graph_matching import (
+    GraphMatchingProblem,
+    GraphMatchingResult,
+    match_graphs,
+    solve_graph_matching,
+)
 from globalmatch.solvers.kbest import KBestResult, k_best_assignments
 from globalmatch.solvers.quadratic import QuadraticResult, solve_quadratic
 from globalmatch.solvers.quadratic_problem import Block, QuadraticProblem
@@ -29,6 +38,8 @@ __all__ = [
     "AssignmentResult",
     "Block",
     "ConcaveProblem",
+    "GraphMatchingProblem",
+    "GraphMatchingResult",
     "KBestResult",
     "QuadraticProblem",
     "QuadraticResult",
@@ -38,9 +49,11 @@ __all__ = [
     "TrinocularResult",
     "concavify",
     "k_best_assignments",
+    "match_graphs",
     "minimize_c2",
     "solve_assignment",
     "solve_assignment_batch",
+    "solve_graph_matching",
     "solve_quadratic",
     "solve_trinocular",
 ]

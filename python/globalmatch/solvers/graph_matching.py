@@ -1,0 +1,575 @@
+r"""Graph matching with outliers, certified: :func:`match_graphs`.
+
+The problem (the ``.dd`` file semantics of libmpopt / gmbench): variables are the pairs of a
+sparse support ("assignments"), each row takes at most one column and each column at most one
+row (or exactly ``k`` pairs), and
+
+.. math:: J(x) = \sum_v u_v x_v + \sum_t w_t\, x_{a_t} x_{b_t}
+
+with unary costs ``u`` and pairwise costs ``w`` between assignments of two different rows and
+columns. :class:`GraphMatchingProblem` holds it sparsely; nothing of size
+``(n1 n2) x (n1 n2)`` is ever built.
+
+:func:`build_graph_matching` makes it from two point sets: a candidate support (the
+``n_candidates`` nearest descriptors or lowest unaries per row, or the caller's
+:class:`~globalmatch.Support`, or every pair when neither is given), edges on each side
+(Delaunay or k-nearest neighbours) and the edge length-and-angle affinity (see
+:func:`length_angle_cost`). :func:`solve_graph_matching` solves it in Rust: a Lagrangian
+decomposition into an exact linear assignment and one subproblem per edge, with dual ascent
+(MPLP star updates between LAP solves) for the lower bound, local search for the primal, and
+branch-and-bound on top while the gap stays open.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from globalmatch import _core
+from globalmatch import _validation as _v
+from globalmatch.solvers.outcome import Matching, Status, Succeeds, gap_and_message, readonly
+from globalmatch.solvers.sparsity import Support
+
+__all__ = [
+    "GraphMatchingProblem",
+    "GraphMatchingResult",
+    "build_graph_matching",
+    "graph_edges",
+    "length_angle_cost",
+    "match_graphs",
+    "solve_graph_matching",
+]
+
+Constraint = Literal["free", "k", "rows"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class GraphMatchingProblem:
+    """A sparse graph matching problem.
+
+    Parameters
+    ----------
+    support : Support
+        The assignments: pair ``v`` is ``(support.rows[v], support.cols[v])``.
+    unary : ndarray of float64, shape (m,)
+        Cost of selecting assignment ``v``.
+    pair_u, pair_v : ndarray of int64, shape (t,)
+        Assignment indices of each pairwise term (two different rows and columns; terms
+        within one row or column never count and are ignored by the solver).
+    pair_cost : ndarray of float64, shape (t,)
+        Cost paid when both assignments are selected (repeats are summed).
+    """
+
+    support: Support
+    unary: NDArray[np.float64]
+    pair_u: NDArray[np.int64]
+    pair_v: NDArray[np.int64]
+    pair_cost: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.support, Support):
+            raise TypeError(f"`support` must be a Support, got {type(self.support).__name__}")
+        m = len(self.support.rows)
+        unary = _v.as_value_array(self.unary, "unary")
+        if unary.shape != (m,):
+            raise ValueError(f"`unary` must have one value per support pair ({m}), got {unary.shape}")
+        pu = _v.as_index_array(self.pair_u, "pair_u")
+        pv = _v.as_index_array(self.pair_v, "pair_v")
+        pc = _v.as_value_array(self.pair_cost, "pair_cost")
+        if not (pu.shape == pv.shape == pc.shape):
+            raise ValueError(
+                "`pair_u`, `pair_v` and `pair_cost` must have equal lengths, got "
+                f"{pu.shape}, {pv.shape} and {pc.shape}"
+            )
+        if len(pu) and (pu.min() < 0 or pv.min() < 0 or max(pu.max(), pv.max()) >= m):
+            raise ValueError(f"`pair_u` and `pair_v` must be assignment indices in [0, {m})")
+        object.__setattr__(self, "unary", readonly(unary))
+        object.__setattr__(self, "pair_u", readonly(pu))
+        object.__setattr__(self, "pair_v", readonly(pv))
+        object.__setattr__(self, "pair_cost", readonly(pc))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(n1, n2)``."""
+        return self.support.shape
+
+    def value(self, pairs: ArrayLike) -> float:
+        """``J`` of a matching given as ``(k, 2)`` ``(row, col)`` pairs of the support."""
+        p = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        n2 = self.shape[1]
+        code = self.support.rows * n2 + self.support.cols
+        want = p[:, 0] * n2 + p[:, 1]
+        idx = np.searchsorted(code, want)
+        if len(want) and (np.any(idx >= len(code)) or np.any(code[np.minimum(idx, len(code) - 1)] != want)):
+            raise ValueError("`pairs` must be pairs of the support")
+        sel = np.zeros(len(code), dtype=bool)
+        sel[idx] = True
+        both = sel[self.pair_u] & sel[self.pair_v]
+        return float(self.unary[sel].sum() + self.pair_cost[both].sum())
+
+
+@dataclasses.dataclass(frozen=True, eq=False, repr=False)
+class GraphMatchingResult(Matching, Succeeds):
+    """What :func:`match_graphs` and :func:`solve_graph_matching` return.
+
+    Attributes
+    ----------
+    row_ind, col_ind : ndarray of int64, shape (k,)
+        The matched pairs, by increasing row (``pairs`` is the ``(k, 2)`` array).
+    objective : float
+        ``J`` of the matching.
+    lower_bound : float
+        A proven lower bound on the minimum of ``J``.
+    gap : float
+        ``(objective - lower_bound) / max(1, |objective|)``; 0 when optimal.
+    status : str
+        ``"optimal"`` (gap within ``tol``), ``"time_limit"``, ``"node_limit"``,
+        ``"iteration_limit"`` (dual ascent stalled without branching) or ``"interrupted"``.
+    root_bound : float
+        The bound after dual ascent at the root (before branching).
+    nodes, iterations : int
+        Branch-and-bound nodes bounded; dual-ascent iterations (LAP solve + sweep).
+    time : float
+        Seconds in the solver (building the problem not included).
+    problem : GraphMatchingProblem
+        The problem solved.
+    message : str
+    """
+
+    row_ind: NDArray[np.int64]
+    col_ind: NDArray[np.int64]
+    objective: float
+    lower_bound: float
+    gap: float
+    status: Status
+    root_bound: float
+    nodes: int
+    iterations: int
+    time: float
+    problem: GraphMatchingProblem
+    message: str
+
+    def __repr__(self) -> str:
+        return (
+            f"GraphMatchingResult(k={len(self.row_ind)}, objective={self.objective:.6g}, "
+            f"lower_bound={self.lower_bound:.6g}, gap={self.gap:.3g}, status={self.status!r}, "
+            f"time={self.time:.3g})"
+        )
+
+
+def solve_graph_matching(
+    problem: GraphMatchingProblem,
+    *,
+    constraint: Constraint = "free",
+    k: int | None = None,
+    time_limit: float | None = 10.0,
+    node_limit: int | None = None,
+    tol: float = 1e-4,
+    root_iterations: int = 500,
+    node_iterations: int = 60,
+    branch: bool = True,
+) -> GraphMatchingResult:
+    """Minimise ``J`` over the matchings of ``problem``, with a lower bound.
+
+    Parameters
+    ----------
+    problem : GraphMatchingProblem
+    constraint : {"free", "k", "rows"}
+        Any number of pairs (rows may stay unmatched), exactly ``k`` pairs (``k=None``: the
+        most the support admits), or every row matched.
+    k : int, optional
+        With ``constraint="k"``.
+    time_limit : float or None
+        Seconds; reaching it is an outcome (``status="time_limit"``).
+    node_limit : int, optional
+        Branch-and-bound nodes at most.
+    tol : float
+        Relative gap at which the search stops with ``status="optimal"``.
+    root_iterations, node_iterations : int
+        Dual-ascent iterations at the root and per branch-and-bound node at most (each stops
+        earlier once the bound stalls).
+    branch : bool
+        Branch-and-bound when the root gap stays open (else ``"iteration_limit"``).
+
+    Returns
+    -------
+    GraphMatchingResult
+
+    Raises
+    ------
+    InfeasibleError
+        When the support cannot hold the matchings of ``constraint``.
+    """
+    if not isinstance(problem, GraphMatchingProblem):
+        raise TypeError(f"`problem` must be a GraphMatchingProblem, got {type(problem).__name__}")
+    mode = _v.check_choice(constraint, "constraint", ("free", "k", "rows"))
+    if mode != "k" and k is not None:
+        raise ValueError(f"`k` must be None with constraint={mode!r}")
+    kk = None if k is None else _v.check_int(k, "k", 0)
+    tl = None if time_limit is None else _v.check_positive_float(time_limit, "time_limit")
+    nl = None if node_limit is None else _v.check_positive_int(node_limit, "node_limit")
+    t = _v.check_positive(tol, "tol", allow_zero=True)
+    sup = problem.support
+    out = _core.solve_graph_matching(
+        sup.shape[0],
+        sup.shape[1],
+        np.ascontiguousarray(sup.rows),
+        np.ascontiguousarray(sup.cols),
+        np.ascontiguousarray(problem.unary),
+        np.ascontiguousarray(problem.pair_u),
+        np.ascontiguousarray(problem.pair_v),
+        np.ascontiguousarray(problem.pair_cost),
+        mode=mode,
+        k=kk,
+        time_limit=tl,
+        node_limit=nl,
+        tol=t,
+        root_iterations=_v.check_positive_int(root_iterations, "root_iterations"),
+        node_iterations=_v.check_positive_int(node_iterations, "node_iterations"),
+        branch=_v.check_bool(branch, "branch"),
+    )
+    vars_ = np.asarray(out["vars"], dtype=np.int64)
+    rows = sup.rows[vars_]
+    order = np.argsort(rows, kind="stable")
+    status = out["status"]
+    objective = float(out["objective"])
+    lower = float(out["lower_bound"])
+    if status == "iteration_limit":
+        gap = max(0.0, objective - lower) / max(1.0, abs(objective))
+        message = f"dual ascent stalled without branching: best matching with its bound (gap {gap:.3g})"
+    else:
+        gap, message = gap_and_message(status, objective, lower, "matching")
+    return GraphMatchingResult(
+        row_ind=readonly(np.ascontiguousarray(rows[order])),
+        col_ind=readonly(np.ascontiguousarray(sup.cols[vars_][order])),
+        objective=objective,
+        lower_bound=lower,
+        gap=gap,
+        status=status,
+        root_bound=float(out["root_bound"]),
+        nodes=int(out["nodes"]),
+        iterations=int(out["iterations"]),
+        time=float(out["seconds"]),
+        problem=problem,
+        message=message,
+    )
+
+
+def graph_edges(points: ArrayLike, method: str = "delaunay", k: int = 6) -> NDArray[np.int64]:
+    """Undirected edges of a point set, ``(e, 2)`` int64 with ``i < j``, sorted.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+    method : {"delaunay", "knn"}
+        Delaunay triangulation (scipy/Qhull; collinear points fall back to k-NN), or the ``k``
+        nearest neighbours of every point (symmetrised).
+    k : int
+        Neighbours for ``"knn"``.
+    """
+    pts = _v.as_points(points, "points")
+    n = len(pts)
+    m = _v.check_choice(method, "edges", ("delaunay", "knn"))
+    if n < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs: NDArray[np.int64]
+    if m == "delaunay" and n >= 3:
+        from scipy.spatial import Delaunay, QhullError
+
+        try:
+            tri = Delaunay(pts)
+            s = tri.simplices.astype(np.int64)
+            pairs = np.concatenate([s[:, [0, 1]], s[:, [1, 2]], s[:, [0, 2]]])
+        except QhullError:
+            m = "knn"
+    if m == "knn" or n < 3:
+        from scipy.spatial import cKDTree
+
+        kk = min(_v.check_positive_int(k, "k"), n - 1)
+        _, nb = cKDTree(pts).query(pts, kk + 1)
+        nb = np.asarray(nb, dtype=np.int64).reshape(n, -1)[:, 1:]
+        pairs = np.stack([np.repeat(np.arange(n), nb.shape[1]), nb.ravel()], axis=1)
+    lo = np.minimum(pairs[:, 0], pairs[:, 1])
+    hi = np.maximum(pairs[:, 0], pairs[:, 1])
+    code = np.unique(lo[lo != hi] * n + hi[lo != hi])
+    return np.stack([code // n, code % n], axis=1).astype(np.int64)
+
+
+def length_angle_cost(
+    v1: NDArray[np.float64],
+    v2: NDArray[np.float64],
+    *,
+    sigma_length: float = 0.2,
+    sigma_angle: float = 1.0,
+) -> NDArray[np.float64]:
+    r"""Pairwise cost of matching edge vectors ``v1`` (image 1) to ``v2`` (image 2).
+
+    .. math::
+        w = -\exp\!\Big(-\tfrac12 \big(\tfrac{\ell_1 - \ell_2}{\sigma_\ell\,(\ell_1 + \ell_2)/2}\big)^2
+        - \tfrac12 \big(\tfrac{\Delta\theta}{\sigma_\theta}\big)^2\Big)
+
+    with edge lengths :math:`\ell` and the angle :math:`\Delta\theta \in (-\pi, \pi]` between
+    the two vectors (Leordeanu & Hebert 2005; Cho et al. 2010 use the same two terms). Costs
+    are in ``[-1, 0]``: a consistent pair of edges lowers ``J`` by up to 1. The relative length
+    makes it invariant to a common scale; the wide angle term (1 rad) tolerates the rotation
+    of the CMU hotel sequence (tighter angles scored worse there, measured).
+    """
+    l1 = np.hypot(v1[:, 0], v1[:, 1])
+    l2 = np.hypot(v2[:, 0], v2[:, 1])
+    rel = (l1 - l2) / np.maximum(0.5 * (l1 + l2), 1e-12)
+    ang = np.arctan2(v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0], (v1 * v2).sum(axis=1))
+    out: NDArray[np.float64] = -np.exp(
+        -0.5 * (rel / sigma_length) ** 2 - 0.5 * (ang / sigma_angle) ** 2
+    )
+    return out
+
+
+PairwiseFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
+
+
+def _candidate_support(
+    n1: int,
+    n2: int,
+    descriptors1: NDArray[np.float64] | None,
+    descriptors2: NDArray[np.float64] | None,
+    unary: NDArray[np.float64] | None,
+    n_candidates: int,
+) -> Support:
+    if descriptors1 is not None and descriptors2 is not None:
+        from scipy.spatial import cKDTree
+
+        kk = min(n_candidates, n2)
+        _, nb = cKDTree(descriptors2).query(descriptors1, kk)
+        nb = np.asarray(nb, dtype=np.int64).reshape(n1, -1)
+        rows = np.repeat(np.arange(n1, dtype=np.int64), nb.shape[1])
+        cols = nb.ravel()
+        # both ways: also the nearest rows of every column
+        kk1 = min(n_candidates, n1)
+        _, nb2 = cKDTree(descriptors1).query(descriptors2, kk1)
+        nb2 = np.asarray(nb2, dtype=np.int64).reshape(n2, -1)
+        rows = np.concatenate([rows, nb2.ravel()])
+        cols = np.concatenate([cols, np.repeat(np.arange(n2, dtype=np.int64), nb2.shape[1])])
+        return Support((n1, n2), rows, cols)
+    if unary is not None:
+        kk = min(n_candidates, n2)
+        cols = np.argsort(unary, axis=1, kind="stable")[:, :kk]
+        rows = np.repeat(np.arange(n1, dtype=np.int64), kk)
+        return Support((n1, n2), rows, cols.ravel())
+    rows = np.repeat(np.arange(n1, dtype=np.int64), n2)
+    cols = np.tile(np.arange(n2, dtype=np.int64), n1)
+    return Support((n1, n2), rows, cols)
+
+
+def build_graph_matching(
+    points1: ArrayLike,
+    points2: ArrayLike,
+    *,
+    descriptors1: ArrayLike | None = None,
+    descriptors2: ArrayLike | None = None,
+    unary: ArrayLike | None = None,
+    pairwise: str | PairwiseFn = "length_angle",
+    support: Support | None = None,
+    n_candidates: int = 10,
+    edges: str = "delaunay",
+    descriptor_weight: float = 1.0,
+    edge_terms: str = "first",
+) -> GraphMatchingProblem:
+    """The sparse problem of :func:`match_graphs` (see there for the parameters)."""
+    p1 = _v.as_points(points1, "points1")
+    p2 = _v.as_points(points2, "points2")
+    for name, p in (("points1", p1), ("points2", p2)):
+        if len(p) < 3:
+            raise ValueError(f"`{name}` must hold at least 3 points, got {len(p)}")
+        if len(np.unique(p, axis=0)) != len(p):
+            raise ValueError(f"`{name}` has duplicate points (edges between them have no direction)")
+    n1, n2 = len(p1), len(p2)
+    d1 = d2 = None
+    if (descriptors1 is None) != (descriptors2 is None):
+        raise ValueError("`descriptors1` and `descriptors2` must be given together")
+    if descriptors1 is not None and descriptors2 is not None:
+        d1 = _v.as_real_matrix(descriptors1, "descriptors1")
+        d2 = _v.as_real_matrix(descriptors2, "descriptors2")
+        for name, d, n in (("descriptors1", d1, n1), ("descriptors2", d2, n2)):
+            if d.shape[0] != n:
+                raise ValueError(f"`{name}` must have one row per point ({n}), got {d.shape[0]}")
+            if not np.all(np.isfinite(d)):
+                raise ValueError(f"`{name}` must be finite (NaN or inf found)")
+        if d1.shape[1] != d2.shape[1]:
+            raise ValueError(
+                f"`descriptors1` and `descriptors2` must have the same width, got {d1.shape[1]} and {d2.shape[1]}"
+            )
+    un = None
+    if unary is not None:
+        un = np.asarray(unary, dtype=np.float64)
+        if un.shape != (n1, n2):
+            raise ValueError(f"`unary` must have shape ({n1}, {n2}), got {un.shape}")
+        if not np.all(np.isfinite(un)):
+            raise ValueError("`unary` must be finite")
+    nc = _v.check_positive_int(n_candidates, "n_candidates")
+    if support is None:
+        sup = _candidate_support(n1, n2, d1, d2, un, nc)
+    else:
+        sup = _v.as_support_type(support, (n1, n2))
+    rows, cols = sup.rows, sup.cols
+    m = len(rows)
+    u = np.zeros(m)
+    if un is not None:
+        u += un[rows, cols]
+    if d1 is not None and d2 is not None:
+        u += float(descriptor_weight) * np.linalg.norm(d1[rows] - d2[cols], axis=1)
+    if callable(pairwise):
+        fn: PairwiseFn = pairwise
+    else:
+        _v.check_choice(pairwise, "pairwise", ("length_angle",))
+        fn = length_angle_cost
+    e1 = graph_edges(p1, edges)
+    e2 = graph_edges(p2, edges)
+    # Row starts of the support (sorted by row).
+    start = np.searchsorted(rows, np.arange(n1 + 1))
+    pu_parts, pv_parts = [], []
+    # Edges of graph 1: every candidate pair of its two end rows.
+    for a, b in e1:
+        ia = np.arange(start[a], start[a + 1])
+        ib = np.arange(start[b], start[b + 1])
+        if len(ia) == 0 or len(ib) == 0:
+            continue
+        uu = np.repeat(ia, len(ib))
+        vv = np.tile(ib, len(ia))
+        keep = cols[uu] != cols[vv]
+        pu_parts.append(uu[keep])
+        pv_parts.append(vv[keep])
+    # Edges of graph 2: every pair of assignments onto its two end columns.
+    order_c = np.lexsort((rows, cols))
+    cstart = np.searchsorted(cols[order_c], np.arange(n2 + 1))
+    if _v.check_choice(edge_terms, "edge_terms", ("both", "first")) == "first":
+        e2 = e2[:0]
+    for j, l in e2:
+        ja = order_c[cstart[j] : cstart[j + 1]]
+        lb = order_c[cstart[l] : cstart[l + 1]]
+        if len(ja) == 0 or len(lb) == 0:
+            continue
+        uu = np.repeat(ja, len(lb))
+        vv = np.tile(lb, len(ja))
+        keep = rows[uu] != rows[vv]
+        pu_parts.append(uu[keep])
+        pv_parts.append(vv[keep])
+    if pu_parts:
+        pu = np.concatenate(pu_parts)
+        pv = np.concatenate(pv_parts)
+        lo = np.minimum(pu, pv)
+        hi = np.maximum(pu, pv)
+        code = np.unique(lo * m + hi)
+        pu, pv = code // m, code % m
+    else:
+        pu = pv = np.zeros(0, dtype=np.int64)
+    v1 = p1[rows[pv]] - p1[rows[pu]]
+    v2 = p2[cols[pv]] - p2[cols[pu]]
+    w = np.asarray(fn(v1, v2), dtype=np.float64)
+    if w.shape != pu.shape:
+        raise ValueError(f"`pairwise` must return one cost per edge pair ({len(pu)}), got {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise ValueError("`pairwise` must return finite costs")
+    keep = np.abs(w) > 1e-3 * max(1.0, float(np.abs(w).max(initial=0.0)))
+    return GraphMatchingProblem(sup, u, pu[keep], pv[keep], w[keep])
+
+
+def match_graphs(
+    points1: ArrayLike,
+    points2: ArrayLike,
+    *,
+    descriptors1: ArrayLike | None = None,
+    descriptors2: ArrayLike | None = None,
+    unary: ArrayLike | None = None,
+    pairwise: str | PairwiseFn = "length_angle",
+    support: Support | None = None,
+    k: int | None = None,
+    time_limit: float | None = 10.0,
+    n_candidates: int = 10,
+    edges: str = "delaunay",
+    descriptor_weight: float = 1.0,
+    tol: float = 1e-4,
+    node_limit: int | None = None,
+) -> GraphMatchingResult:
+    """Match two point sets by their geometry (and descriptors), globally, with a proof.
+
+    Parameters
+    ----------
+    points1, points2 : array_like, shape (n1, 2), (n2, 2)
+        ``(x, y)`` points; at least 3 each, no duplicates.
+    descriptors1, descriptors2 : array_like, shape (n1, D), (n2, D), optional
+        Descriptors: the support is the ``n_candidates`` nearest descriptors of every point,
+        both ways, and the unary cost is ``descriptor_weight`` times the descriptor distance.
+    unary : array_like, shape (n1, n2), optional
+        Unary costs (added to the descriptor term); without descriptors the support is the
+        ``n_candidates`` lowest per row.
+    pairwise : "length_angle" or callable
+        Cost of two assignments ``(i, j)``, ``(k, l)`` from the edge vectors
+        ``v1 = p1[k] - p1[i]`` and ``v2 = p2[l] - p2[j]`` (arrays ``(t, 2)`` each):
+        :func:`length_angle_cost` by default. A term exists when ``(i, k)`` is an edge of
+        graph 1 (``edges``) and both are candidates, whatever ``(j, l)`` is in graph 2, so an
+        outlier that changes the second triangulation removes no term (``edge_terms="both"``
+        of :func:`build_graph_matching` adds the edges of graph 2 the same way: a looser
+        bound, measured). Costs below 1e-3 of the largest are dropped.
+    support : Support, optional
+        The allowed pairs (overrides the candidate search). Without support, descriptors or
+        unary, every pair is a candidate.
+    k : int, optional
+        Exactly ``k`` pairs; by default rows may stay unmatched (free).
+    time_limit : float or None
+        Seconds for the solve.
+    n_candidates : int
+        Candidates per point for the descriptor / unary support.
+    edges : {"delaunay", "knn"}
+        The graph on each side (:func:`graph_edges`).
+    descriptor_weight : float
+    tol : float
+        Relative gap at which the solve is optimal.
+    node_limit : int, optional
+
+    Returns
+    -------
+    GraphMatchingResult
+        ``pairs``, ``objective``, ``lower_bound``, ``gap``, ``status``, ``time``.
+
+    Raises
+    ------
+    ValueError
+        Fewer than 3 points, duplicate points, NaN in the descriptors, bad shapes.
+    InfeasibleError
+        When ``k`` pairs do not fit the support.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import globalmatch as gm
+    >>> rng = np.random.default_rng(0)
+    >>> p = rng.uniform(0, 100, (12, 2))
+    >>> res = gm.match_graphs(p, p[::-1] + 5.0)
+    >>> res.status, bool(np.all(res.col_ind == 11 - res.row_ind))
+    ('optimal', True)
+    """
+    problem = build_graph_matching(
+        points1,
+        points2,
+        descriptors1=descriptors1,
+        descriptors2=descriptors2,
+        unary=unary,
+        pairwise=pairwise,
+        support=support,
+        n_candidates=n_candidates,
+        edges=edges,
+        descriptor_weight=descriptor_weight,
+    )
+    return solve_graph_matching(
+        problem,
+        constraint="free" if k is None else "k",
+        k=k,
+        time_limit=time_limit,
+        tol=tol,
+        node_limit=node_limit,
+    )
+
