@@ -78,7 +78,10 @@ fn brute(inst: &Instance, constraint: Constraint) -> Option<f64> {
 }
 
 fn instance(n1: usize, n2: usize, seed: u64, density: f64, pair_density: f64) -> Instance {
-    let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407) | 1;
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407)
+        | 1;
     let mut rnd = move || {
         s ^= s << 13;
         s ^= s >> 7;
@@ -148,7 +151,11 @@ fn check(inst: &Instance, constraint: Constraint, opts: &GmOptions) -> Result<()
         "bound {} above the optimum {opt}",
         s.lower_bound
     );
-    prop_assert!(s.root_bound <= opt + tol, "root bound {} > {opt}", s.root_bound);
+    prop_assert!(
+        s.root_bound <= opt + tol,
+        "root bound {} > {opt}",
+        s.root_bound
+    );
     prop_assert!(s.objective >= opt - tol);
     prop_assert!(s.lower_bound <= s.objective + tol);
     let v = p.vertex_value(&s.vars);

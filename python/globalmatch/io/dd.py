@@ -155,7 +155,9 @@ def write_dd(
     ]
     lines += [
         f"e {a} {b} {float(w)!r}"
-        for a, b, w in zip(problem.pair_u.tolist(), problem.pair_v.tolist(), problem.pair_cost.tolist())
+        for a, b, w in zip(
+            problem.pair_u.tolist(), problem.pair_v.tolist(), problem.pair_cost.tolist()
+        )
     ]
     for key, pts in (("i0", points0), ("i1", points1)):
         if pts is not None:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -76,7 +76,9 @@ class GraphMatchingProblem:
         m = len(self.support.rows)
         unary = _v.as_value_array(self.unary, "unary")
         if unary.shape != (m,):
-            raise ValueError(f"`unary` must have one value per support pair ({m}), got {unary.shape}")
+            raise ValueError(
+                f"`unary` must have one value per support pair ({m}), got {unary.shape}"
+            )
         pu = _v.as_index_array(self.pair_u, "pair_u")
         pv = _v.as_index_array(self.pair_v, "pair_v")
         pc = _v.as_value_array(self.pair_cost, "pair_cost")
@@ -104,7 +106,9 @@ class GraphMatchingProblem:
         code = self.support.rows * n2 + self.support.cols
         want = p[:, 0] * n2 + p[:, 1]
         idx = np.searchsorted(code, want)
-        if len(want) and (np.any(idx >= len(code)) or np.any(code[np.minimum(idx, len(code) - 1)] != want)):
+        if len(want) and (
+            np.any(idx >= len(code)) or np.any(code[np.minimum(idx, len(code) - 1)] != want)
+        ):
             raise ValueError("`pairs` must be pairs of the support")
         sel = np.zeros(len(code), dtype=bool)
         sel[idx] = True
@@ -235,12 +239,14 @@ def solve_graph_matching(
     vars_ = np.asarray(out["vars"], dtype=np.int64)
     rows = sup.rows[vars_]
     order = np.argsort(rows, kind="stable")
-    status = out["status"]
+    status = cast(Status, out["status"])
     objective = float(out["objective"])
     lower = float(out["lower_bound"])
     if status == "iteration_limit":
         gap = max(0.0, objective - lower) / max(1.0, abs(objective))
-        message = f"dual ascent stalled without branching: best matching with its bound (gap {gap:.3g})"
+        message = (
+            f"dual ascent stalled without branching: best matching with its bound (gap {gap:.3g})"
+        )
     else:
         gap, message = gap_and_message(status, objective, lower, "matching")
     return GraphMatchingResult(
@@ -385,7 +391,9 @@ def build_graph_matching(
         if len(p) < 3:
             raise ValueError(f"`{name}` must hold at least 3 points, got {len(p)}")
         if len(np.unique(p, axis=0)) != len(p):
-            raise ValueError(f"`{name}` has duplicate points (edges between them have no direction)")
+            raise ValueError(
+                f"`{name}` has duplicate points (edges between them have no direction)"
+            )
     n1, n2 = len(p1), len(p2)
     d1 = d2 = None
     if (descriptors1 is None) != (descriptors2 is None):
@@ -447,9 +455,9 @@ def build_graph_matching(
     cstart = np.searchsorted(cols[order_c], np.arange(n2 + 1))
     if _v.check_choice(edge_terms, "edge_terms", ("both", "first")) == "first":
         e2 = e2[:0]
-    for j, l in e2:
+    for j, jj in e2:
         ja = order_c[cstart[j] : cstart[j + 1]]
-        lb = order_c[cstart[l] : cstart[l + 1]]
+        lb = order_c[cstart[jj] : cstart[jj + 1]]
         if len(ja) == 0 or len(lb) == 0:
             continue
         uu = np.repeat(ja, len(lb))
@@ -470,7 +478,9 @@ def build_graph_matching(
     v2 = p2[cols[pv]] - p2[cols[pu]]
     w = np.asarray(fn(v1, v2), dtype=np.float64)
     if w.shape != pu.shape:
-        raise ValueError(f"`pairwise` must return one cost per edge pair ({len(pu)}), got {w.shape}")
+        raise ValueError(
+            f"`pairwise` must return one cost per edge pair ({len(pu)}), got {w.shape}"
+        )
     if not np.all(np.isfinite(w)):
         raise ValueError("`pairwise` must return finite costs")
     keep = np.abs(w) > 1e-3 * max(1.0, float(np.abs(w).max(initial=0.0)))
@@ -572,4 +582,3 @@ def match_graphs(
         tol=tol,
         node_limit=node_limit,
     )
-

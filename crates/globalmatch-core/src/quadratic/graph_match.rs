@@ -206,7 +206,10 @@ impl GraphMatchProblem {
             if rows[w[0]] == rows[w[1]] && cols[w[0]] == cols[w[1]] {
                 return Err(Error::invalid(
                     "support",
-                    format!("has the pair ({}, {}) more than once", rows[w[0]], cols[w[0]]),
+                    format!(
+                        "has the pair ({}, {}) more than once",
+                        rows[w[0]], cols[w[0]]
+                    ),
                 ));
             }
         }
@@ -263,15 +266,9 @@ impl GraphMatchProblem {
             }
             let (sa, sb) = if ip < iq { (sp, sq) } else { (sq, sp) };
             let (ia, ib) = (row_of[sa], row_of[sb]);
-            terms.push((
-                ia,
-                ib,
-                (sa - start[ia]) as u32,
-                (sb - start[ib]) as u32,
-                w,
-            ));
+            terms.push((ia, ib, (sa - start[ia]) as u32, (sb - start[ib]) as u32, w));
         }
-        terms.sort_unstable_by(|x, y| (x.0, x.1, x.2, x.3).cmp(&(y.0, y.1, y.2, y.3)));
+        terms.sort_unstable_by_key(|x| (x.0, x.1, x.2, x.3));
         let mut edges = Vec::new();
         let mut incident = vec![Vec::new(); n_rows];
         let mut off = 0usize;
@@ -403,9 +400,12 @@ impl GraphMatchProblem {
     }
 }
 
-fn by_first(n: usize, ents: impl Iterator<Item = (u32, u32, f64)>) -> (Vec<usize>, Vec<(u32, f64)>) {
+fn by_first(
+    n: usize,
+    ents: impl Iterator<Item = (u32, u32, f64)>,
+) -> (Vec<usize>, Vec<(u32, f64)>) {
     let mut v: Vec<(u32, u32, f64)> = ents.collect();
-    v.sort_unstable_by(|p, q| (p.0, p.1).cmp(&(q.0, q.1)));
+    v.sort_unstable_by_key(|p| (p.0, p.1));
     let mut ptr = vec![0usize; n + 1];
     for t in &v {
         ptr[t.0 as usize + 1] += 1;
@@ -715,8 +715,8 @@ impl<'a> Solver<'a> {
             Err(e) => return Err(e),
         };
         st.t = a.k_dual;
-        for j in 0..p.n_cols {
-            st.v[j] = if col_taken[j] { 0.0 } else { a.col_dual[j].min(0.0) };
+        for (j, (vj, &taken)) in st.v.iter_mut().zip(&col_taken).enumerate() {
+            *vj = if taken { 0.0 } else { a.col_dual[j].min(0.0) };
         }
         let mut lab: Vec<usize> = (0..p.n_rows)
             .map(|i| st.fixed[i].unwrap_or(p.n_labels(i)))
@@ -812,9 +812,7 @@ impl<'a> Solver<'a> {
                         let nk = p.n_labels(k);
                         let ok_label = if cur_matched {
                             let ci = p.col[p.start[i] + lab[i]];
-                            p.col[p.start[k]..p.start[k + 1]]
-                                .binary_search(&ci)
-                                .ok()
+                            p.col[p.start[k]..p.start[k + 1]].binary_search(&ci).ok()
                         } else {
                             Some(nk)
                         };
@@ -851,7 +849,13 @@ impl<'a> Solver<'a> {
     }
 
     /// Dual ascent on `st` for at most `iters` iterations; returns the best bound reached.
-    fn ascend(&mut self, st: &mut State, iters: usize, stop: &Stopper<'_>, limits: &Limits) -> Result<f64> {
+    fn ascend(
+        &mut self,
+        st: &mut State,
+        iters: usize,
+        stop: &Stopper<'_>,
+        limits: &Limits,
+    ) -> Result<f64> {
         let mut best_bound = -INF;
         let mut history: Vec<f64> = Vec::new();
         for _ in 0..iters {
@@ -967,7 +971,9 @@ pub fn solve_graph_matching(
                     continue;
                 }
                 let o = s.poff[i];
-                let n_allowed = (0..=p.n_labels(i)).filter(|&x| node.state.allowed[o + x]).count();
+                let n_allowed = (0..=p.n_labels(i))
+                    .filter(|&x| node.state.allowed[o + x])
+                    .count();
                 if n_allowed < 2 {
                     continue;
                 }
@@ -1024,9 +1030,8 @@ pub fn solve_graph_matching(
                     }
                 }
                 // Rows that lost every label make the child empty.
-                let empty = (0..p.n_rows).any(|r| {
-                    (0..=p.n_labels(r)).all(|y| !st.allowed[s.poff[r] + y])
-                });
+                let empty =
+                    (0..p.n_rows).any(|r| (0..=p.n_labels(r)).all(|y| !st.allowed[s.poff[r] + y]));
                 if empty {
                     continue;
                 }
@@ -1048,7 +1053,11 @@ pub fn solve_graph_matching(
     if status == Status::Optimal && !closed(lower, s.best) {
         status = Status::IterationLimit;
     }
-    let lower_bound = if lower.is_finite() { lower.min(s.best) } else { s.best };
+    let lower_bound = if lower.is_finite() {
+        lower.min(s.best)
+    } else {
+        s.best
+    };
     let mut vars = Vec::new();
     for (i, &x) in s.best_lab.iter().enumerate() {
         if x < p.n_labels(i) {

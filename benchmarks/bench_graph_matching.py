@@ -1,0 +1,353 @@
+"""Graph matching with outliers (issue 15): match_graphs against pygmtools, pylibmgm and our
+Frank-Wolfe on the same objective.
+
+Run from the repository root (peers: ``pip install -e ".[bench]"``)::
+
+    python benchmarks/bench_graph_matching.py            # hotel, cars, Willow duck, memory
+    python benchmarks/bench_graph_matching.py --qaplib   # also QAPLIB n = 15..20 (60 s each)
+
+Data from ``$GLOBALMATCH_DATA`` (cmu_hotel, leordeanu_cars_motorbikes, willow_duck_winebottle,
+qaplib_small). Every method's matching is scored on the objective ``J`` of the problem that
+``build_graph_matching`` makes (pygmtools gets it as the affinity ``K = -W`` in its column-wise
+vec order, pylibmgm as assignments and edges); accuracy is the fraction of the inliers matched
+to their true partner. Writes ``bench_graph_matching.json`` and ``bench_graph_matching.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import globalmatch as gm
+from globalmatch.solvers.graph_matching import GraphMatchingProblem, build_graph_matching
+
+HERE = Path(__file__).resolve().parent
+
+
+def data_root() -> Path:
+    env = os.environ.get("GLOBALMATCH_DATA")
+    if not env:
+        raise SystemExit("set GLOBALMATCH_DATA to the shared data folder")
+    return Path(env)
+
+
+def with_outliers(p: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    lo, hi = p.min(0), p.max(0)
+    return np.vstack([p, rng.uniform(lo, hi, (n, 2))])
+
+
+def accuracy(pairs: np.ndarray, truth: dict[int, int]) -> float:
+    got = {int(i): int(j) for i, j in pairs}
+    return float(np.mean([got.get(i, -1) == j for i, j in truth.items()]))
+
+
+def pygm_affinity(problem: GraphMatchingProblem) -> np.ndarray:
+    n1, n2 = problem.shape
+    s = problem.support
+    idx = s.cols * n1 + s.rows  # pygmtools vectorises column-wise
+    k = np.zeros((n1 * n2, n1 * n2))
+    np.add.at(k, (idx[problem.pair_u], idx[problem.pair_v]), -0.5 * problem.pair_cost)
+    np.add.at(k, (idx[problem.pair_v], idx[problem.pair_u]), -0.5 * problem.pair_cost)
+    k[idx, idx] += -problem.unary
+    return k
+
+
+def on_support(problem: GraphMatchingProblem, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    n2 = problem.shape[1]
+    code = problem.support.rows * n2 + problem.support.cols
+    want = rows * n2 + cols
+    keep = np.isin(want, code)
+    return np.stack([rows[keep], cols[keep]], axis=1)
+
+
+def run_peers(problem: GraphMatchingProblem) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    n1, n2 = problem.shape
+    try:
+        import pygmtools as pygm
+
+        pygm.set_backend("numpy")
+        if n1 * n2 <= 10000:
+            k = pygm_affinity(problem)
+            for name, fn in (("RRWM", pygm.rrwm), ("IPFP", pygm.ipfp), ("SM", pygm.sm)):
+                t = time.perf_counter()
+                x = pygm.hungarian(fn(k, n1, n2))
+                dt = time.perf_counter() - t
+                r, c = np.nonzero(x)
+                pairs = on_support(problem, r, c)
+                out[f"pygmtools {name}"] = {"pairs": pairs, "time": dt}
+    except ImportError:
+        pass
+    try:
+        import pylibmgm
+
+        t = time.perf_counter()
+        s = problem.support
+        model = pylibmgm.GmModel(
+            pylibmgm.Graph(0, n1), pylibmgm.Graph(1, n2), len(s.rows), len(problem.pair_u)
+        )
+        for i, j, u in zip(s.rows.tolist(), s.cols.tolist(), problem.unary.tolist()):
+            model.add_assignment(i, j, u)
+        for a, b, w in zip(
+            problem.pair_u.tolist(), problem.pair_v.tolist(), problem.pair_cost.tolist()
+        ):
+            model.add_edge(a, b, w)
+        sol = pylibmgm.solver.solve_gm(model)
+        dt = time.perf_counter() - t
+        lab = np.asarray([-1 if v is None else v for v in sol.to_list_with_none()], dtype=np.int64)
+        r = np.flatnonzero(lab >= 0)
+        out["pylibmgm (fusion moves)"] = {"pairs": on_support(problem, r, lab[r]), "time": dt}
+    except ImportError:
+        pass
+    # our Frank-Wolfe on the same objective (Q = W / 2, c = unary)
+    import scipy.sparse as sp
+
+    m = len(problem.support.rows)
+    q = sp.coo_matrix(
+        (
+            np.concatenate([problem.pair_cost, problem.pair_cost]) / 2,
+            (
+                np.concatenate([problem.pair_u, problem.pair_v]),
+                np.concatenate([problem.pair_v, problem.pair_u]),
+            ),
+        ),
+        shape=(m, m),
+    ).tocsr()
+    qp = gm.QuadraticProblem([gm.Block(problem.support, constraint="free")], q, problem.unary)
+    t = time.perf_counter()
+    fw = gm.solve_quadratic(qp, method="frank_wolfe")
+    out["globalmatch Frank-Wolfe"] = {"pairs": fw.pairs[0], "time": time.perf_counter() - t}
+    for v in out.values():
+        v["objective"] = problem.value(v["pairs"])
+    return out
+
+
+def one_pair(
+    problem: GraphMatchingProblem, truth: dict[int, int], time_limit: float
+) -> dict[str, Any]:
+    t = time.perf_counter()
+    res = gm.solve_graph_matching(problem, time_limit=time_limit)
+    entry: dict[str, Any] = {
+        "match_graphs": {
+            "accuracy": accuracy(res.pairs, truth),
+            "objective": res.objective,
+            "lower_bound": res.lower_bound,
+            "gap": res.gap,
+            "status": res.status,
+            "time": time.perf_counter() - t,
+            "nodes": res.nodes,
+        }
+    }
+    for name, v in run_peers(problem).items():
+        entry[name] = {
+            "accuracy": accuracy(v["pairs"], truth),
+            "objective": v["objective"],
+            "time": v["time"],
+        }
+    return entry
+
+
+def hotel(time_limit: float, step: int) -> dict[str, Any]:
+    d = data_root() / "cmu_hotel" / "labels"
+    out: dict[str, Any] = {}
+    for gap in (10, 20, 30, 40, 50):
+        for f in range(0, 101 - gap, step):
+            rng = np.random.default_rng(1000 * f + gap)
+            p1 = with_outliers(np.loadtxt(d / f"hotel{f + 1}.txt") - 1.0, 15, rng)
+            p2 = with_outliers(np.loadtxt(d / f"hotel{f + gap + 1}.txt") - 1.0, 15, rng)
+            t = time.perf_counter()
+            problem = build_graph_matching(p1, p2)
+            build = time.perf_counter() - t
+            e = one_pair(problem, {i: i for i in range(30)}, time_limit)
+            e["build_time"] = build
+            e["gap"] = gap
+            out[f"{f}-{f + gap}"] = e
+            r = e["match_graphs"]
+            print(
+                f"hotel {f}-{f + gap}: acc {r['accuracy']:.2f} gap {r['gap']:.3g} {r['status']} "
+                f"{r['time']:.1f}s | "
+                + " ".join(
+                    f"{k} {v['accuracy']:.2f}"
+                    for k, v in e.items()
+                    if isinstance(v, dict) and k != "match_graphs"
+                ),
+                flush=True,
+            )
+    return out
+
+
+def cars(time_limit: float) -> dict[str, Any]:
+    """Leordeanu cars: unary = -(NCC of 21 x 21 patches) (the 73 extra feature columns are
+    undocumented), the 10 best per row as the support, geometry as pairwise."""
+    from scipy.io import loadmat
+
+    sys.path.insert(0, str(HERE))
+    from bench_hotel import landmark_patches, to_gray  # type: ignore[import-not-found]
+    from globalmatch.images.costs import patch_correlation
+
+    out: dict[str, Any] = {}
+    for path in sorted((data_root() / "leordeanu_cars_motorbikes").glob("*/pair_*.mat")):
+        m = loadmat(path)
+        nf = int(m["nF1"][0, 0])
+        p1 = m["features1"][:, [1, 0]] - 1.0
+        p2 = m["features2"][:, [1, 0]] - 1.0
+        x1 = landmark_patches(to_gray(m["I1"]), p1, 21)
+        x2 = landmark_patches(to_gray(m["I2"]), p2, 21)
+        n1, n2 = len(p1), len(p2)
+        rows = np.repeat(np.arange(n1, dtype=np.int64), n2)
+        cols = np.tile(np.arange(n2, dtype=np.int64), n1)
+        ncc = patch_correlation(x1, x2, rows, cols).reshape(n1, n2)
+        problem = build_graph_matching(p1, p2, unary=-ncc, n_candidates=10)
+        e = one_pair(problem, {i: i for i in range(nf)}, time_limit)
+        out[f"{path.parent.name}/{path.stem}"] = e
+        r = e["match_graphs"]
+        print(
+            f"{path.parent.name}/{path.stem}: acc {r['accuracy']:.2f} gap {r['gap']:.3g} "
+            f"{r['status']} {r['time']:.1f}s | "
+            + " ".join(f"{k} {v['accuracy']:.2f}" for k, v in e.items() if k != "match_graphs"),
+            flush=True,
+        )
+    return out
+
+
+def willow(time_limit: float) -> dict[str, Any]:
+    """Willow duck: 10 keypoints + 10 random outliers per image (seeded, in the bounding box)."""
+    from scipy.io import loadmat
+
+    files = sorted((data_root() / "willow_duck_winebottle" / "duck").glob("*.mat"))[:8]
+    pts = [loadmat(f)["pts_coord"].T.astype(float) for f in files]
+    out: dict[str, Any] = {}
+    for a in range(0, len(pts) - 1, 2):
+        b = a + 1
+        rng = np.random.default_rng(100 * a + b)
+        p1 = with_outliers(pts[a], 10, rng)
+        p2 = with_outliers(pts[b], 10, rng)
+        problem = build_graph_matching(p1, p2)
+        e = one_pair(problem, {i: i for i in range(10)}, time_limit)
+        out[f"{files[a].stem}-{files[b].stem}"] = e
+        r = e["match_graphs"]
+        print(
+            f"duck {files[a].stem}-{files[b].stem}: acc {r['accuracy']:.2f} gap {r['gap']:.3g} "
+            f"{r['status']} | "
+            + " ".join(f"{k} {v['accuracy']:.2f}" for k, v in e.items() if k != "match_graphs"),
+            flush=True,
+        )
+    return out
+
+
+def memory() -> dict[str, Any]:
+    rng = np.random.default_rng(0)
+    p1 = rng.uniform(0, 1000, (500, 2))
+    p2 = p1 + rng.normal(0, 2, (500, 2))
+    d1 = rng.normal(size=(500, 16))
+    d2 = d1 + rng.normal(0, 0.3, (500, 16))
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t = time.perf_counter()
+    res = gm.match_graphs(p1, p2, descriptors1=d1, descriptors2=d2, n_candidates=10, time_limit=10)
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    out = {
+        "peak_rss_mb": after / 1024,
+        "rss_growth_mb": (after - before) / 1024,
+        "time": time.perf_counter() - t,
+        "status": res.status,
+        "gap": res.gap,
+        "accuracy": float(np.mean(res.col_ind == res.row_ind)) * len(res.row_ind) / 500,
+    }
+    print(f"memory 500 x 500, 10-NN: {out}", flush=True)
+    return out
+
+
+def qaplib(time_limit: float) -> dict[str, Any]:
+    from globalmatch.io import read_instance
+
+    out: dict[str, Any] = {}
+    root = data_root() / "qaplib_small"
+    for dat in sorted((root / "qapdata").glob("*.dat")):
+        inst = read_instance(dat, root / "qapsoln" / f"{dat.stem}.sln")
+        a, b = inst.A, inst.B
+        n = len(a)
+        if not 15 <= n <= 20:
+            continue
+        rows = np.repeat(np.arange(n), n)
+        cols = np.tile(np.arange(n), n)
+        sup = gm.Support((n, n), rows, cols)
+        unary = np.outer(np.diag(a), np.diag(b)).ravel()
+        i, j = np.triu_indices(n, 1)
+        kk, ll = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        kk, ll = kk.ravel(), ll.ravel()
+        keep = kk != ll
+        kk, ll = kk[keep], ll[keep]
+        pu = (i[:, None] * n + kk[None, :]).ravel()
+        pv = (j[:, None] * n + ll[None, :]).ravel()
+        w = (a[i, j][:, None] * b[kk, ll][None, :] + a[j, i][:, None] * b[ll, kk][None, :]).ravel()
+        nz = w != 0
+        problem = GraphMatchingProblem(sup, unary, pu[nz], pv[nz], w[nz].astype(float))
+        res = gm.solve_graph_matching(problem, constraint="rows", time_limit=time_limit, tol=1e-9)
+        out[dat.stem] = {
+            "n": n,
+            "optimum": inst.optimum,
+            "objective": res.objective,
+            "lower_bound": res.lower_bound,
+            "root_bound": res.root_bound,
+            "status": res.status,
+            "time": res.time,
+        }
+        print(f"qaplib {dat.stem}: {out[dat.stem]}", flush=True)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--time-limit", type=float, default=10.0)
+    ap.add_argument("--step", type=int, default=20, help="frame step of the hotel pairs")
+    ap.add_argument("--qaplib", action="store_true")
+    ap.add_argument("--out", default="bench_graph_matching.json")
+    args = ap.parse_args(argv)
+    results: dict[str, Any] = {"date": time.strftime("%Y-%m-%d"), "machine": os.uname().machine}
+    results["hotel"] = hotel(args.time_limit, args.step)
+    results["cars"] = cars(args.time_limit)
+    results["willow_duck"] = willow(args.time_limit)
+    results["memory"] = memory()
+    if args.qaplib:
+        results["qaplib"] = qaplib(60.0)
+    summary: dict[str, Any] = {}
+    for part in ("hotel", "cars", "willow_duck"):
+        methods = {k for e in results[part].values() for k, v in e.items() if isinstance(v, dict)}
+        summary[part] = {
+            mth: float(np.mean([e[mth]["accuracy"] for e in results[part].values() if mth in e]))
+            for mth in sorted(methods)
+        }
+        cert = [e["match_graphs"]["gap"] <= 1e-3 for e in results[part].values()]
+        summary[part]["certified (gap <= 0.1 %)"] = f"{sum(cert)}/{len(cert)}"
+    results["summary"] = summary
+    print(json.dumps(summary, indent=1))
+    Path(args.out).write_text(json.dumps(results, indent=1, default=float))
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(8, 4))
+        names = [m for m in summary["hotel"] if not m.startswith("certified")]
+        ax.bar(range(len(names)), [summary["hotel"][m] for m in names])
+        ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
+        ax.set_ylabel("mean inlier accuracy")
+        ax.set_title("CMU hotel, 30 landmarks + 15 outliers per side, gaps 10-50")
+        fig.tight_layout()
+        fig.savefig(Path(args.out).with_suffix(".png"), dpi=100)
+    except ImportError:
+        pass
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,218 @@
+"""match_graphs / solve_graph_matching against brute force, ground truth and bad input; .dd files."""
+
+from __future__ import annotations
+
+import itertools
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import globalmatch as gm
+from globalmatch.io import read_dd, write_dd
+from globalmatch.solvers.graph_matching import (
+    GraphMatchingProblem,
+    build_graph_matching,
+    graph_edges,
+)
+
+
+def random_problem(rng: np.random.Generator, n1: int, n2: int) -> GraphMatchingProblem:
+    mask = rng.random((n1, n2)) < 0.7
+    rows, cols = np.nonzero(mask)
+    sup = gm.Support((n1, n2), rows, cols)
+    m = len(sup.rows)
+    unary = rng.integers(-5, 4, m).astype(float)
+    pu, pv = np.triu_indices(m, 1)
+    keep = rng.random(len(pu)) < 0.5
+    pu, pv = pu[keep], pv[keep]
+    return GraphMatchingProblem(sup, unary, pu, pv, rng.integers(-6, 5, len(pu)).astype(float))
+
+
+def brute_force(problem: GraphMatchingProblem) -> float:
+    """Least J over every partial matching of the support (rows may stay unmatched)."""
+    n1, _ = problem.shape
+    by_row = [np.flatnonzero(problem.support.rows == i) for i in range(n1)]
+    best = np.inf
+    for choice in itertools.product(*[[-1, *r.tolist()] for r in by_row]):
+        chosen = [v for v in choice if v >= 0]
+        cols = problem.support.cols[chosen]
+        if len(set(cols.tolist())) != len(cols):
+            continue
+        pairs = np.stack([problem.support.rows[chosen], cols], axis=1)
+        best = min(best, problem.value(pairs))
+    return float(best)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_bound_and_optimum_against_brute_force(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    problem = random_problem(rng, 4, 4)
+    opt = brute_force(problem)
+    res = gm.solve_graph_matching(problem, tol=1e-9)
+    assert res.lower_bound <= opt + 1e-7
+    assert res.root_bound <= opt + 1e-7
+    assert res.objective == pytest.approx(problem.value(res.pairs))
+    assert res.status == "optimal"
+    assert res.objective == pytest.approx(opt)
+    # without branching the bound is still a bound, and the status says it is not closed
+    res2 = gm.solve_graph_matching(problem, branch=False, root_iterations=2, tol=1e-9)
+    assert res2.lower_bound <= opt + 1e-7
+    if res2.status == "optimal":
+        assert res2.objective == pytest.approx(opt)
+
+
+def test_k_pairs_against_brute_force() -> None:
+    rng = np.random.default_rng(5)
+    problem = random_problem(rng, 4, 5)
+    n1, _ = problem.shape
+    by_row = [np.flatnonzero(problem.support.rows == i) for i in range(n1)]
+    best = np.inf
+    for choice in itertools.product(*[[-1, *r.tolist()] for r in by_row]):
+        chosen = [v for v in choice if v >= 0]
+        cols = problem.support.cols[chosen]
+        if len(chosen) != 3 or len(set(cols.tolist())) != 3:
+            continue
+        best = min(best, problem.value(np.stack([problem.support.rows[chosen], cols], axis=1)))
+    res = gm.solve_graph_matching(problem, constraint="k", k=3, tol=1e-9)
+    assert len(res.pairs) == 3
+    assert res.lower_bound <= best + 1e-7
+    assert res.objective == pytest.approx(best)
+
+
+def test_match_graphs_recovers_a_permuted_copy() -> None:
+    rng = np.random.default_rng(1)
+    p1 = rng.uniform(0, 200, (25, 2))
+    perm = rng.permutation(25)
+    p2 = p1[perm] * 1.1 + np.array([30.0, -10.0]) + rng.normal(0, 0.5, (25, 2))
+    res = gm.match_graphs(p1, p2)
+    truth = np.argsort(perm)  # p2[truth[i]] is p1[i]
+    assert res.status == "optimal"
+    assert np.mean(res.col_ind == truth[res.row_ind]) == 1.0
+    assert len(res.pairs) == 25
+    assert res.gap == 0.0 and res.success
+    assert res.lower_bound <= res.objective + 1e-9
+
+
+def test_descriptors_give_a_sparse_support() -> None:
+    rng = np.random.default_rng(2)
+    p1 = rng.uniform(0, 100, (40, 2))
+    d1 = rng.normal(size=(40, 8))
+    perm = rng.permutation(40)
+    p2, d2 = p1[perm], d1[perm] + rng.normal(0, 0.05, (40, 8))
+    problem = build_graph_matching(p1, p2, descriptors1=d1, descriptors2=d2, n_candidates=3)
+    assert len(problem.support.rows) <= 2 * 3 * 40
+    res = gm.match_graphs(p1, p2, descriptors1=d1, descriptors2=d2, n_candidates=3)
+    truth = np.argsort(perm)
+    assert np.all(res.col_ind == truth[res.row_ind])
+    assert res.lower_bound <= res.objective + 1e-9
+
+
+def test_graph_edges_delaunay_and_knn() -> None:
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    e = graph_edges(sq)
+    assert len(e) == 5  # 4 sides and one diagonal
+    line = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]])
+    e2 = graph_edges(line)  # collinear: Qhull fails, k-NN takes over
+    assert {(0, 1), (1, 2), (2, 3)} <= set(map(tuple, e2.tolist()))
+
+
+def test_bad_input() -> None:
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [2.0, 3.0]])
+    with pytest.raises(ValueError, match=r"points1.*at least 3"):
+        gm.match_graphs(p[:2], p)
+    with pytest.raises(ValueError, match=r"points2.*duplicate"):
+        gm.match_graphs(p, np.vstack([p, p[:1]]))
+    d = np.ones((4, 3))
+    dn = d.copy()
+    dn[1, 1] = np.nan
+    with pytest.raises(ValueError, match=r"descriptors1.*finite"):
+        gm.match_graphs(p, p, descriptors1=dn, descriptors2=d)
+    with pytest.raises(ValueError, match="together"):
+        gm.match_graphs(p, p, descriptors1=d)
+    # a support that holds at most 2 disjoint pairs cannot give k = 3
+    sup = gm.Support((4, 4), [0, 1, 2], [0, 0, 1])
+    with pytest.raises(gm.InfeasibleError):
+        gm.match_graphs(p, p, support=sup, k=3)
+    with pytest.raises(ValueError, match="pairwise"):
+        gm.match_graphs(p, p, pairwise="gaussian")
+    with pytest.raises(ValueError, match=r"pairwise.*one cost"):
+        gm.match_graphs(p, p, pairwise=lambda a, b: np.zeros(1))
+
+
+def test_dd_round_trip(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    problem = random_problem(rng, 4, 5)
+    path = tmp_path / "x.dd"
+    write_dd(path, problem, comment="test")
+    back = read_dd(path).problem
+    assert np.array_equal(back.support.rows, problem.support.rows)
+    assert np.array_equal(back.support.cols, problem.support.cols)
+    assert np.array_equal(back.unary, problem.unary)
+    assert np.array_equal(back.pair_u, problem.pair_u)
+    assert np.array_equal(back.pair_cost, problem.pair_cost)
+
+
+def test_dd_hand_written(tmp_path: Path) -> None:
+    # 2 x 2 points; assignment ids in a shuffled order; matching both costs 1 + 2 - 10 = -7,
+    # the crossed matching 0 + 0 = 0, one pair alone at best -1 (assignment 3).
+    text = """c hand-written
+p 2 2 4 1
+a 2 0 1 0
+a 0 0 0 1
+a 1 1 1 2
+a 3 1 0 -1
+e 0 1 -10
+i0 0 1.5 2.5
+i0 1 3 4
+"""
+    path = tmp_path / "h.dd"
+    path.write_text(text)
+    dd = read_dd(path)
+    problem = dd.problem
+    assert list(zip(problem.support.rows.tolist(), problem.support.cols.tolist())) == [
+        (0, 0),
+        (0, 1),
+        (1, 0),
+        (1, 1),
+    ]
+    assert dd.ids.tolist() == [0, 2, 3, 1]
+    assert problem.unary.tolist() == [1.0, 0.0, -1.0, 2.0]
+    assert np.allclose(dd.points0, [[1.5, 2.5], [3.0, 4.0]])
+    assert np.all(np.isnan(dd.points1))
+    res = gm.solve_graph_matching(problem)
+    assert res.objective == -7.0 and res.status == "optimal"
+    assert res.pairs.tolist() == [[0, 0], [1, 1]]
+    bad = tmp_path / "b.dd"
+    bad.write_text("p 2 2 1 0\na 0 0 5 1\n")
+    with pytest.raises(ValueError, match="out of range"):
+        read_dd(bad)
+    bad.write_text("p 2 2 2 0\na 0 0 0 1\n")
+    with pytest.raises(ValueError, match="announces 2 assignments"):
+        read_dd(bad)
+
+
+def _hotel_dir() -> Path | None:
+    root = os.environ.get("GLOBALMATCH_DATA")
+    if not root or not (Path(root) / "cmu_hotel" / "labels").is_dir():
+        return None
+    return Path(root) / "cmu_hotel" / "labels"
+
+
+@pytest.mark.skipif(_hotel_dir() is None, reason="needs $GLOBALMATCH_DATA/cmu_hotel")
+def test_real_hotel_with_outliers() -> None:
+    d = _hotel_dir()
+    assert d is not None
+    p1 = np.loadtxt(d / "hotel1.txt") - 1.0
+    p2 = np.loadtxt(d / "hotel11.txt") - 1.0
+    rng = np.random.default_rng(10)
+    lo, hi = p1.min(0), p1.max(0)
+    q1 = np.vstack([p1, rng.uniform(lo, hi, (15, 2))])
+    q2 = np.vstack([p2, rng.uniform(p2.min(0), p2.max(0), (15, 2))])
+    res = gm.match_graphs(q1, q2, time_limit=2.0)
+    got = dict(zip(res.row_ind.tolist(), res.col_ind.tolist()))
+    acc = np.mean([got.get(i, -1) == i for i in range(30)])
+    assert acc >= 0.8
+    assert res.lower_bound <= res.objective
+    assert res.problem.value(res.pairs) == pytest.approx(res.objective)
