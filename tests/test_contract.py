@@ -120,6 +120,8 @@ def run_baseline_matches():
 
 
 # name -> (run, kind, oracle): kind says which timing field the result carries.
+SQUARE = np.array([[0.0, 0.0], [4.0, 1.0], [1.0, 5.0], [6.0, 6.0], [2.0, 9.0]])
+
 SOLVERS = {
     "solve_assignment": (lambda: gm.solve_assignment(COST), "time", lambda r: r.cost == BEST),
     "solve_assignment/support": (
@@ -161,6 +163,20 @@ SOLVERS = {
         lambda: gm.solve_quadratic(chain().to_quadratic()),
         "time",
         lambda r: r.objective == -5.0 and r.solved_by == "trinocular" and r.method == "bnb",
+    ),
+    "match_graphs": (
+        lambda: gm.match_graphs(SQUARE, SQUARE[::-1] + 3.0),
+        "time",
+        lambda r: r.status == "optimal" and r.pairs.tolist() == [[i, 4 - i] for i in range(5)],
+    ),
+    "solve_graph_matching": (
+        lambda: gm.solve_graph_matching(
+            gm.GraphMatchingProblem(
+                gm.Support((2, 2), [0, 0, 1, 1], [0, 1, 0, 1]), [1.0, 0, -1, 2], [0], [3], [-10.0]
+            )
+        ),
+        "time",
+        lambda r: r.objective == -7.0 and r.pairs.tolist() == [[0, 0], [1, 1]],
     ),
     "minimize_c2": (
         lambda: gm.minimize_c2(c2_problem()[0], [c2_problem()[1]], hessian_bound=0.0),
