@@ -383,6 +383,7 @@ def build_graph_matching(
     edges: str = "delaunay",
     descriptor_weight: float = 1.0,
     edge_terms: str = "first",
+    n_neighbors: int = 6,
 ) -> GraphMatchingProblem:
     """The sparse problem of :func:`match_graphs` (see there for the parameters)."""
     p1 = _v.as_points(points1, "points1")
@@ -434,8 +435,8 @@ def build_graph_matching(
     else:
         _v.check_choice(pairwise, "pairwise", ("length_angle",))
         fn = length_angle_cost
-    e1 = graph_edges(p1, edges)
-    e2 = graph_edges(p2, edges)
+    e1 = graph_edges(p1, edges, n_neighbors)
+    e2 = graph_edges(p2, edges, n_neighbors)
     # Row starts of the support (sorted by row).
     start = np.searchsorted(rows, np.arange(n1 + 1))
     pu_parts, pv_parts = [], []

@@ -34,8 +34,8 @@
 //!
 //! Dual ascent alternates an exact LAP solve on `phi` (new `v`, `t`: the bound can only rise)
 //! with sweeps of star updates (MPLP, Globerson & Jaakkola 2007) on the row graph with unaries
-//! `psi`: a row collects the min-marginals of its edges, then hands back an equal share
-//! `psi_i / (deg_i + 1)` to each edge and keeps one share. Each step keeps or raises the bound.
+//! `psi`: a row collects the min-marginals of its edges, then hands back a share
+//! `psi_i / (deg_i + 4)` to each edge and keeps the rest (`4 / (deg_i + 4)`) for the LAP. Each step keeps or raises the bound.
 //! This is the decomposition family of Torresani et al. (2013) and Swoboda et al. (2017),
 //! with one exact LAP factor in place of per-column uniqueness factors.
 //!
@@ -59,6 +59,11 @@ use crate::heap::min_first_order;
 use crate::status::{Limits, Status, Stopper};
 
 const INF: f64 = f64::INFINITY;
+
+/// In a star update a row keeps `NODE_SHARE / (deg + NODE_SHARE)` of its belief (for the
+/// LAP) and gives `1 / (deg + NODE_SHARE)` to each edge. 1 is MPLP's split; 4 gave 3-20 %
+/// smaller gaps on CMU hotel with outliers (measured), 10-100 no better.
+const NODE_SHARE: f64 = 4.0;
 
 /// A graph matching problem over sparse assignments with unary and pairwise costs.
 #[derive(Debug, Clone)]
@@ -590,7 +595,7 @@ impl<'a> Solver<'a> {
                 }
             }
         }
-        let w = 1.0 / (deg as f64 + 1.0);
+        let w = 1.0 / (deg as f64 + NODE_SHARE);
         for &(e, side) in &p.incident[i] {
             let ed = &p.edges[e];
             let l = if side == 0 {
@@ -606,7 +611,7 @@ impl<'a> Solver<'a> {
         }
         for x in 0..=n {
             if st.allowed[o + x] {
-                st.psi[o + x] *= w;
+                st.psi[o + x] *= 1.0 - deg as f64 * w;
             }
         }
     }
