@@ -216,3 +216,36 @@ def test_real_hotel_with_outliers() -> None:
     assert acc >= 0.8
     assert res.lower_bound <= res.objective
     assert res.problem.value(res.pairs) == pytest.approx(res.objective)
+
+
+def test_from_affinity_and_from_quadratic_keep_the_objective() -> None:
+    rng = np.random.default_rng(7)
+    n1, n2 = 3, 4
+    k = rng.normal(size=(n1 * n2, n1 * n2))
+    with pytest.raises(ValueError, match="symmetric"):
+        gm.QuadraticProblem.from_affinity(k, n1, n2)
+    qp = gm.QuadraticProblem.from_affinity(k, n1, n2, symmetrize=True)
+    gp = GraphMatchingProblem.from_quadratic(qp)
+    ks = (k + k.T) / 2
+    for _ in range(20):
+        perm = rng.permutation(n2)[:n1]
+        x = np.zeros((n1, n2))
+        x[np.arange(n1), perm] = 1.0
+        score = x.ravel(order="F") @ ks @ x.ravel(order="F")  # pygmtools' column-wise vec
+        q = x.ravel()  # our row-major variables
+        assert qp.value(q) == pytest.approx(-score)
+        assert gp.value(np.stack([np.arange(n1), perm], axis=1)) == pytest.approx(-score)
+
+
+def test_from_qap_against_qap_cost() -> None:
+    from globalmatch.io import qap_cost
+
+    rng = np.random.default_rng(8)
+    a = rng.integers(0, 5, (5, 5)).astype(float)
+    b = rng.integers(0, 5, (5, 5)).astype(float)
+    gp = GraphMatchingProblem.from_qap(a, b)
+    best = min(qap_cost(a, b, np.array(p)) for p in itertools.permutations(range(5)))
+    res = gm.solve_graph_matching(gp, constraint="rows", tol=1e-9)
+    assert res.objective == pytest.approx(best)
+    assert res.status == "optimal"
+    assert res.objective == pytest.approx(qap_cost(a, b, res.col_ind))

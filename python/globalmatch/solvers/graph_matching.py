@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Literal, cast
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -93,6 +93,37 @@ class GraphMatchingProblem:
         object.__setattr__(self, "pair_u", readonly(pu))
         object.__setattr__(self, "pair_v", readonly(pv))
         object.__setattr__(self, "pair_cost", readonly(pc))
+
+    @classmethod
+    def from_quadratic(cls, problem: Any) -> GraphMatchingProblem:
+        """The same objective from a one-block :class:`~globalmatch.QuadraticProblem`:
+        ``unary = c + diag(Q)``, ``w_uv = 2 Q_uv`` (``u < v``). Its constraint family is not
+        kept: pass it to :func:`solve_graph_matching`."""
+        import scipy.sparse as sp
+
+        from globalmatch.solvers.quadratic_problem import QuadraticProblem
+
+        if not isinstance(problem, QuadraticProblem) or len(problem.blocks) != 1:
+            raise TypeError("`problem` must be a QuadraticProblem with one block")
+        blk = problem.blocks[0]
+        sup = Support(blk.shape, blk.rows, blk.cols)
+        order = np.lexsort((blk.cols, blk.rows))
+        pos = np.empty(len(order), dtype=np.int64)
+        pos[order] = np.arange(len(order))
+        q = sp.coo_array(problem.Q)
+        unary = np.asarray(problem.c, dtype=np.float64).copy()
+        d = q.row == q.col
+        np.add.at(unary, q.row[d], q.data[d])
+        up = q.row < q.col
+        return cls(sup, unary[order], pos[q.row[up]], pos[q.col[up]], 2.0 * q.data[up])
+
+    @classmethod
+    def from_qap(cls, A: ArrayLike, B: ArrayLike) -> GraphMatchingProblem:
+        """The Koopmans-Beckmann QAP of :meth:`QuadraticProblem.from_qap
+        <globalmatch.QuadraticProblem.from_qap>` (solve it with ``constraint="rows"``)."""
+        from globalmatch.solvers.quadratic_problem import QuadraticProblem
+
+        return cls.from_quadratic(QuadraticProblem.from_qap(A, B))
 
     @property
     def shape(self) -> tuple[int, int]:

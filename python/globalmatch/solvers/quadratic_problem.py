@@ -248,6 +248,49 @@ class QuadraticProblem:
         c = np.outer(np.diag(a), np.diag(b)).ravel()
         return cls((Block.full(n, n, constraint="rows"),), q, c)
 
+    @classmethod
+    def from_affinity(
+        cls,
+        K: Any,
+        n1: int,
+        n2: int,
+        *,
+        constraint: str = "free",
+        symmetrize: bool = False,
+    ) -> QuadraticProblem:
+        r"""A pygmtools-style affinity matrix as a minimisation.
+
+        ``K`` (``(n1 n2) x (n1 n2)``, dense or scipy.sparse) scores a matching ``X`` by
+        :math:`\mathrm{vec}(X)^T K\,\mathrm{vec}(X)`, **maximised**, with ``vec`` stacking the
+        columns of ``X`` (pygmtools' and MATLAB's order: entry ``j * n1 + i`` is the pair
+        ``(i, j)``). The problem is one full ``n1 x n2`` block in ``constraint`` (``"free"``:
+        rows may stay unmatched) with variable ``i * n2 + j`` for the pair ``(i, j)``,
+        ``Q = -K`` off the diagonal and ``c = -diag(K)``, so ``J = -score``.
+
+        Raises
+        ------
+        ValueError
+            ``K`` of the wrong shape, non-finite, or not symmetric without ``symmetrize``.
+        """
+        import scipy.sparse as sp
+
+        n1 = _v.check_positive_int(n1, "n1")
+        n2 = _v.check_positive_int(n2, "n2")
+        n = n1 * n2
+        k = _v.check_symmetric(
+            _v.as_square_operator(K, n, "K"), _v.check_bool(symmetrize, "symmetrize"), "K"
+        )
+        k = sp.coo_array(k)
+        # column-wise vec index a = j * n1 + i -> our row-major index i * n2 + j
+        a = np.arange(n)
+        ours = (a % n1) * n2 + a // n1
+        r, c_, v = ours[k.row], ours[k.col], -np.asarray(k.data, dtype=np.float64)
+        diag = r == c_
+        lin = np.zeros(n)
+        np.add.at(lin, r[diag], v[diag])
+        q = sp.coo_array((v[~diag], (r[~diag], c_[~diag])), shape=(n, n))
+        return cls((Block.full(n1, n2, constraint=constraint),), q, lin)
+
     def save(self, path: Any) -> None:
         """Write the problem to a ``.npz`` file (numpy's zip of arrays; read it with
         :meth:`load`). Stored: format version, per block its shape, pairs, constraint and

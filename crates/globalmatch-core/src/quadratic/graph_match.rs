@@ -746,9 +746,107 @@ impl<'a> Solver<'a> {
         Ok(Some(lab))
     }
 
-    /// Local search from `lab` (relabel to a free column or `eps`, swap two rows' columns),
-    /// then the incumbent update.
-    fn improve(&mut self, mut lab: Vec<usize>, st: &State) {
+    /// Local search, then linearised LAP moves while they lower `J`, then the incumbent update.
+    fn improve(&mut self, lab: Vec<usize>, st: &State) -> Result<()> {
+        let p = self.p;
+        let mut lab = self.local_search(lab, st);
+        let mut val = p.labeling_value(&lab);
+        if val < self.best + 0.02 * self.best.abs() {
+            // Linearised moves: the best matching for the unaries plus the pairwise costs
+            // to the other rows' current labels, kept while it lowers `J`.
+            for _ in 0..10 {
+                let Some(next) = self.linearised(&lab, st)? else {
+                    break;
+                };
+                let next = self.local_search(next, st);
+                let nv = p.labeling_value(&next);
+                if nv < val - 1e-12 * p.scale {
+                    lab = next;
+                    val = nv;
+                } else {
+                    break;
+                }
+            }
+        }
+        if val < self.best {
+            self.best = val;
+            self.best_lab = lab;
+        }
+        Ok(())
+    }
+
+    /// The LAP labeling of the unaries plus the pairwise costs to `lab`'s other labels.
+    fn linearised(&self, lab: &[usize], st: &State) -> Result<Option<Vec<usize>>> {
+        let p = self.p;
+        let mut col_taken = vec![false; p.n_cols];
+        let mut n_fixed_matched = 0usize;
+        for i in 0..p.n_rows {
+            if let Some(x) = st.fixed[i] {
+                if x < p.n_labels(i) {
+                    col_taken[p.col[p.start[i] + x]] = true;
+                    n_fixed_matched += 1;
+                }
+            }
+        }
+        let mut trip = Vec::new();
+        for i in 0..p.n_rows {
+            if st.fixed[i].is_some() {
+                continue;
+            }
+            let o = self.poff[i];
+            let n = p.n_labels(i);
+            let mut cost: Vec<f64> = p.unary[p.start[i]..p.start[i + 1]].to_vec();
+            cost.push(0.0);
+            for &(e, side) in &p.incident[i] {
+                let ed = &p.edges[e];
+                for (x, c) in cost.iter_mut().enumerate() {
+                    *c += if side == 0 {
+                        p.edge_cost(ed, x, lab[ed.b])
+                    } else {
+                        p.edge_cost(ed, lab[ed.a], x)
+                    };
+                }
+            }
+            let base = if p.every_row { 0.0 } else { cost[n] };
+            for (x, &cx) in cost.iter().enumerate().take(n) {
+                let j = p.col[p.start[i] + x];
+                if st.allowed[o + x] && !col_taken[j] {
+                    trip.push((i, j, cx - base));
+                }
+            }
+        }
+        let n_free_rows = st.fixed.iter().filter(|f| f.is_none()).count();
+        let constraint = match p.k {
+            None => Constraint::Free,
+            Some(_) if p.every_row => Constraint::Exact(Some(n_free_rows)),
+            Some(k) if k >= n_fixed_matched => Constraint::Exact(Some(k - n_fixed_matched)),
+            Some(_) => return Ok(None),
+        };
+        let g = CsrCost::from_triplets(p.n_rows, p.n_cols, &trip)
+            .map_err(|e| Error::from_validated("graph matching linearised LAP", e))?;
+        let opts = Options {
+            constraint,
+            maximize: false,
+            curve: false,
+        };
+        let a = match assign::solve(&g, &opts) {
+            Ok(a) => a,
+            Err(Error::Infeasible { .. }) | Err(Error::InvalidInput { .. }) => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        let mut out: Vec<usize> = (0..p.n_rows)
+            .map(|i| st.fixed[i].unwrap_or(p.n_labels(i)))
+            .collect();
+        for (&i, &j) in a.row_ind.iter().zip(&a.col_ind) {
+            if let Ok(x) = p.col[p.start[i]..p.start[i + 1]].binary_search(&j) {
+                out[i] = x;
+            }
+        }
+        Ok(Some(out))
+    }
+
+    /// Local search from `lab` (relabel to a free column or `eps`, swap two rows' columns).
+    fn local_search(&self, mut lab: Vec<usize>, st: &State) -> Vec<usize> {
         let p = self.p;
         let mut owner = vec![usize::MAX; p.n_cols];
         for (i, &x) in lab.iter().enumerate() {
@@ -846,11 +944,7 @@ impl<'a> Solver<'a> {
                 break;
             }
         }
-        let val = p.labeling_value(&lab);
-        if val < self.best {
-            self.best = val;
-            self.best_lab = lab;
-        }
+        lab
     }
 
     /// Dual ascent on `st` for at most `iters` iterations; returns the best bound reached.
@@ -868,7 +962,7 @@ impl<'a> Solver<'a> {
             let Some(lab) = self.lap(st)? else {
                 return Ok(INF);
             };
-            self.improve(lab, st);
+            self.improve(lab, st)?;
             let p = self.p;
             for i in 0..p.n_rows {
                 self.star(st, i);
