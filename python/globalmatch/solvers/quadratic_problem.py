@@ -255,7 +255,7 @@ class QuadraticProblem:
         n1: int,
         n2: int,
         *,
-        constraint: str = "free",
+        constraint: _v.Constraint = "free",
         symmetrize: bool = False,
     ) -> QuadraticProblem:
         r"""A pygmtools-style affinity matrix as a minimisation.
