@@ -249,3 +249,13 @@ def test_from_qap_against_qap_cost() -> None:
     assert res.objective == pytest.approx(best)
     assert res.status == "optimal"
     assert res.objective == pytest.approx(qap_cost(a, b, res.col_ind))
+
+
+def test_required_row_without_candidates_is_infeasible() -> None:
+    sup = gm.Support((3, 3), [0, 0, 1], [0, 1, 1])  # row 2 has no candidate
+    problem = GraphMatchingProblem(sup, [0.0, 1.0, 0.5], [0], [2], [-1.0])
+    with pytest.raises(gm.InfeasibleError):
+        gm.solve_graph_matching(problem, constraint="rows")
+    res = gm.solve_graph_matching(problem)  # free: row 2 simply stays unmatched
+    assert res.objective == pytest.approx(-0.5)  # 0 + 0.5 - 1, the best of 4 matchings
+    assert res.pairs.tolist() == [[0, 0], [1, 1]]
