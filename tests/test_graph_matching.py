@@ -56,6 +56,9 @@ def test_bound_and_optimum_against_brute_force(seed: int) -> None:
     assert res.objective == pytest.approx(problem.value(res.pairs))
     assert res.status == "optimal"
     assert res.objective == pytest.approx(opt)
+    res3 = gm.solve_graph_matching(problem, tol=1e-9, exact_lap_marginals=True)
+    assert res3.lower_bound <= opt + 1e-7 and res3.root_bound <= opt + 1e-7
+    assert res3.objective == pytest.approx(opt) and res3.status == "optimal"
     # without branching the bound is still a bound, and the status says it is not closed
     res2 = gm.solve_graph_matching(problem, branch=False, root_iterations=2, tol=1e-9)
     assert res2.lower_bound <= opt + 1e-7

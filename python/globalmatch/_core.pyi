@@ -237,5 +237,6 @@ def solve_graph_matching(
     root_iterations: int,
     node_iterations: int,
     branch: bool,
+    exact_lap: bool = False,
 ) -> GraphMatchingOutput:
     """Graph matching by dual ascent and branch-and-bound; GIL released."""

@@ -192,6 +192,15 @@ proptest! {
     }
 
     #[test]
+    fn exact_lap_marginals_against_brute_force(
+        n1 in 2usize..6, n2 in 2usize..6, seed in any::<u64>(), branch in any::<bool>(),
+    ) {
+        let inst = instance(n1, n2, seed, 0.8, 0.6);
+        let opts = GmOptions { exact_lap: true, branch, root_iters: 5, ..GmOptions::default() };
+        check(&inst, Constraint::Free, &opts)?;
+    }
+
+    #[test]
     fn bounds_valid_without_branching(
         n1 in 2usize..6, n2 in 2usize..6, seed in any::<u64>(), iters in 1usize..40,
     ) {

@@ -659,7 +659,8 @@ fn to_usize(a: &[i64], name: &str) -> PyResult<Vec<usize>> {
 /// Graph matching by dual ascent and branch-and-bound; see `globalmatch.match_graphs`.
 #[pyfunction]
 #[pyo3(signature = (n_rows, n_cols, rows, cols, unary, pair_u, pair_v, pair_cost, *, mode, k,
-                    time_limit, node_limit, tol, root_iterations, node_iterations, branch))]
+                    time_limit, node_limit, tol, root_iterations, node_iterations, branch,
+                    exact_lap=false))]
 #[allow(clippy::too_many_arguments)]
 fn solve_graph_matching<'py>(
     py: Python<'py>,
@@ -679,6 +680,7 @@ fn solve_graph_matching<'py>(
     root_iterations: usize,
     node_iterations: usize,
     branch: bool,
+    exact_lap: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let constraint = parse_options(mode, k, false, false)?.constraint;
     let rows = to_usize(slice(&rows, "support")?, "support")?;
@@ -696,6 +698,7 @@ fn solve_graph_matching<'py>(
         root_iters: root_iterations,
         node_iters: node_iterations,
         branch,
+        exact_lap,
     };
     let interrupt = || Python::attach(|py| py.check_signals().is_err());
     let s = run(py, move || {

@@ -207,6 +207,7 @@ def solve_graph_matching(
     root_iterations: int = 500,
     node_iterations: int = 60,
     branch: bool = True,
+    exact_lap_marginals: bool = False,
 ) -> GraphMatchingResult:
     """Minimise ``J`` over the matchings of ``problem``, with a lower bound.
 
@@ -229,6 +230,11 @@ def solve_graph_matching(
         earlier once the bound stalls).
     branch : bool
         Branch-and-bound when the root gap stays open (else ``"iteration_limit"``).
+    exact_lap_marginals : bool
+        Free problems: the assignment subproblem passes its exact min-marginals to the edges
+        (one assignment solve and one shortest-path search per row and sweep) instead of the
+        reduced costs of one dual solution: a tighter bound per iteration, much slower ones
+        (measured: 17 points -21.28 against -21.72, LP -20.68; 40x slower on 45 x 45).
 
     Returns
     -------
@@ -266,6 +272,7 @@ def solve_graph_matching(
         root_iterations=_v.check_positive_int(root_iterations, "root_iterations"),
         node_iterations=_v.check_positive_int(node_iterations, "node_iterations"),
         branch=_v.check_bool(branch, "branch"),
+        exact_lap=_v.check_bool(exact_lap_marginals, "exact_lap_marginals"),
     )
     vars_ = np.asarray(out["vars"], dtype=np.int64)
     rows = sup.rows[vars_]

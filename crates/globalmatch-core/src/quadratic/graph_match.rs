@@ -113,6 +113,11 @@ pub struct GmOptions {
     pub node_iters: usize,
     /// Run branch-and-bound when the root gap stays open.
     pub branch: bool,
+    /// Free problems: the LAP factor passes its exact min-marginals (one LAP solve and one
+    /// Dijkstra per row and sweep) instead of the reduced costs of one dual solution. A
+    /// tighter bound per iteration (on a 17-point hotel instance -21.28 against -21.72, LP
+    /// -20.68, optimum -19.70), about 40x slower per iteration on 45 x 45.
+    pub exact_lap: bool,
 }
 
 impl Default for GmOptions {
@@ -122,6 +127,7 @@ impl Default for GmOptions {
             root_iters: 500,
             node_iters: 60,
             branch: true,
+            exact_lap: false,
         }
     }
 }
@@ -444,6 +450,7 @@ struct Solver<'a> {
     best: f64,
     best_lab: Vec<usize>,
     iterations: usize,
+    exact_lap: bool,
     scratch_mark: Vec<u32>,
     stamp: u32,
     order: Vec<(f64, u32)>,
@@ -463,6 +470,7 @@ impl<'a> Solver<'a> {
             best: INF,
             best_lab: Vec::new(),
             iterations: 0,
+            exact_lap: false,
             scratch_mark: vec![0; maxl],
             stamp: 0,
             order: Vec::with_capacity(maxl),
@@ -746,6 +754,250 @@ impl<'a> Solver<'a> {
         Ok(Some(lab))
     }
 
+    /// Moves `st` to the form `psi = phi` (column and cardinality duals zero): the
+    /// separable bound stays valid (`v = 0` is dual feasible), the next [`Self::lap`]
+    /// restores the tight form.
+    fn to_phi(&self, st: &mut State) {
+        let p = self.p;
+        for i in 0..p.n_rows {
+            if st.fixed[i].is_some() {
+                continue;
+            }
+            let o = self.poff[i];
+            for x in 0..p.n_labels(i) {
+                if st.allowed[o + x] {
+                    st.psi[o + x] += st.v[p.col[p.start[i] + x]] + st.t;
+                }
+            }
+        }
+        st.v.iter_mut().for_each(|v| *v = 0.0);
+        st.t = 0.0;
+    }
+
+    /// Exact min-marginals of the free LAP (costs `psi`, in the `phi` form) at row `i`:
+    /// `M(x) = LAP(row i takes x) - LAP`, `INF` where no matching gives `i` the label `x`.
+    /// The free problem is the perfect matching of rows and private dummy columns against
+    /// columns and private dummy rows (dummy-dummy pairs along the support); with its
+    /// optimal duals, `M(x)` is the reduced cost of `(i, x)` plus the shortest alternating
+    /// path back to `i`'s partner (one reverse Dijkstra).
+    #[allow(clippy::needless_range_loop)]
+    fn lap_min_marginals(&self, st: &State, i: usize) -> Result<Option<Vec<f64>>> {
+        let p = self.p;
+        let none = usize::MAX;
+        let mut col_taken = vec![false; p.n_cols];
+        for r in 0..p.n_rows {
+            if let Some(x) = st.fixed[r] {
+                if x < p.n_labels(r) {
+                    col_taken[p.col[p.start[r] + x]] = true;
+                }
+            }
+        }
+        let mut frow = vec![none; p.n_rows];
+        let mut nf = 0;
+        for r in 0..p.n_rows {
+            if st.fixed[r].is_none() {
+                frow[r] = nf;
+                nf += 1;
+            }
+        }
+        let mut ccol = vec![none; p.n_cols];
+        let mut nc = 0;
+        for j in 0..p.n_cols {
+            if !col_taken[j] {
+                ccol[j] = nc;
+                nc += 1;
+            }
+        }
+        let n = nf + nc;
+        let mut trip: Vec<(usize, usize, f64)> = Vec::new();
+        for r in 0..p.n_rows {
+            let fr = frow[r];
+            if fr == none {
+                continue;
+            }
+            let o = self.poff[r];
+            let nl = p.n_labels(r);
+            if !st.allowed[o + nl] {
+                return Ok(None);
+            }
+            let base = st.psi[o + nl];
+            for x in 0..nl {
+                let j = p.col[p.start[r] + x];
+                if st.allowed[o + x] && ccol[j] != none {
+                    trip.push((fr, ccol[j], st.psi[o + x] - base));
+                    trip.push((nf + ccol[j], nc + fr, 0.0));
+                }
+            }
+            trip.push((fr, nc + fr, 0.0));
+        }
+        for c in 0..nc {
+            trip.push((nf + c, c, 0.0));
+        }
+        let g = CsrCost::from_triplets(n, n, &trip)
+            .map_err(|e| Error::from_validated("graph matching LAP min-marginals", e))?;
+        let opts = Options {
+            constraint: Constraint::Rows,
+            maximize: false,
+            curve: false,
+        };
+        let a = match assign::solve(&g, &opts) {
+            Ok(a) => a,
+            Err(Error::Infeasible { .. }) | Err(Error::InvalidInput { .. }) => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        let mut mate_row = vec![none; n];
+        let mut mate_col = vec![none; n];
+        for (&s, &c) in a.row_ind.iter().zip(&a.col_ind) {
+            mate_row[s] = c;
+            mate_col[c] = s;
+        }
+        let red = |s: usize, c: usize, w: f64| (w - a.row_dual[s] - a.col_dual[c]).max(0.0);
+        // Column adjacency (row, cost).
+        let mut cstart = vec![0usize; n + 1];
+        for t in &trip {
+            cstart[t.1 + 1] += 1;
+        }
+        for c in 0..n {
+            cstart[c + 1] += cstart[c];
+        }
+        let mut next = cstart.clone();
+        let mut cadj = vec![(0usize, 0.0f64); trip.len()];
+        for t in &trip {
+            cadj[next[t.1]] = (t.0, t.2);
+            next[t.1] += 1;
+        }
+        let fi = frow[i];
+        let target = mate_row[fi];
+        // Reverse Dijkstra from `target`: dist of every row to it.
+        let mut dist_row = vec![INF; n];
+        let mut dist_col = vec![INF; n];
+        let mut heap = BinaryHeap::new();
+        dist_col[target] = 0.0;
+        heap.push(HeapItem {
+            d: 0.0,
+            node: target,
+        });
+        while let Some(HeapItem { d, node }) = heap.pop() {
+            let (is_row, idx) = (node >= n, node % n);
+            if is_row {
+                if d > dist_row[idx] {
+                    continue;
+                }
+                let c = mate_row[idx];
+                if c != none && d < dist_col[c] {
+                    dist_col[c] = d;
+                    heap.push(HeapItem { d, node: c });
+                }
+            } else {
+                if d > dist_col[idx] {
+                    continue;
+                }
+                for &(s, w) in &cadj[cstart[idx]..cstart[idx + 1]] {
+                    if mate_row[s] == idx {
+                        continue;
+                    }
+                    let nd = d + red(s, idx, w);
+                    if nd < dist_row[s] {
+                        dist_row[s] = nd;
+                        heap.push(HeapItem { d: nd, node: n + s });
+                    }
+                }
+            }
+        }
+        let nl = p.n_labels(i);
+        let o = self.poff[i];
+        let mut out = vec![INF; nl + 1];
+        let base = st.psi[o + nl];
+        let one = |cx: usize, w: f64| -> f64 {
+            if cx == target {
+                0.0
+            } else {
+                let m = mate_col[cx];
+                if m == none {
+                    INF
+                } else {
+                    red(fi, cx, w) + dist_row[m]
+                }
+            }
+        };
+        for x in 0..nl {
+            let j = p.col[p.start[i] + x];
+            if st.allowed[o + x] && ccol[j] != none {
+                out[x] = one(ccol[j], st.psi[o + x] - base);
+            }
+        }
+        out[nl] = one(nc + fi, 0.0);
+        Ok(Some(out))
+    }
+
+    /// One sweep of star updates where the LAP factor gives its exact min-marginals
+    /// (free problems): per row, the edges' min-marginals go into the row's costs, the
+    /// LAP's exact min-marginals `M` come out, and each edge gets `M / (deg + NODE_SHARE)`.
+    /// Taking at most `M` from one row leaves the LAP's optimum unchanged, and edges only
+    /// gain, so the bound cannot fall.
+    #[allow(clippy::needless_range_loop)]
+    fn exact_sweep(&mut self, st: &mut State, forward: bool) -> Result<()> {
+        let p = self.p;
+        self.to_phi(st);
+        let order: Vec<usize> = if forward {
+            (0..p.n_rows).collect()
+        } else {
+            (0..p.n_rows).rev().collect()
+        };
+        for i in order {
+            let deg = p.incident[i].len();
+            if deg == 0 || st.fixed[i].is_some() {
+                continue;
+            }
+            let n = p.n_labels(i);
+            let o = self.poff[i];
+            for &(e, side) in &p.incident[i] {
+                self.min_marginals(st, e, side);
+                let ed = &p.edges[e];
+                let l = if side == 0 {
+                    ed.off
+                } else {
+                    ed.off + p.n_labels(ed.a) + 1
+                };
+                for x in 0..=n {
+                    if st.allowed[o + x] {
+                        let m = self.mm[x];
+                        if m == INF {
+                            st.allowed[o + x] = false;
+                            st.psi[o + x] = INF;
+                            continue;
+                        }
+                        st.lam[l + x] += m;
+                        st.psi[o + x] += m;
+                    }
+                }
+            }
+            let Some(mm) = self.lap_min_marginals(st, i)? else {
+                continue;
+            };
+            let w = 1.0 / (deg as f64 + NODE_SHARE);
+            for &(e, side) in &p.incident[i] {
+                let ed = &p.edges[e];
+                let l = if side == 0 {
+                    ed.off
+                } else {
+                    ed.off + p.n_labels(ed.a) + 1
+                };
+                for x in 0..=n {
+                    if st.allowed[o + x] && mm[x].is_finite() {
+                        st.lam[l + x] -= w * mm[x];
+                    }
+                }
+            }
+            for x in 0..=n {
+                if st.allowed[o + x] && mm[x].is_finite() {
+                    st.psi[o + x] -= deg as f64 * w * mm[x];
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Local search, then linearised LAP moves while they lower `J`, then the incumbent update.
     fn improve(&mut self, lab: Vec<usize>, st: &State) -> Result<()> {
         let p = self.p;
@@ -964,11 +1216,24 @@ impl<'a> Solver<'a> {
             };
             self.improve(lab, st)?;
             let p = self.p;
-            for i in 0..p.n_rows {
-                self.star(st, i);
-            }
-            for i in (0..p.n_rows).rev() {
-                self.star(st, i);
+            if p.k.is_none() && self.exact_lap {
+                self.exact_sweep(st, true)?;
+                let Some(lab) = self.lap(st)? else {
+                    return Ok(INF);
+                };
+                self.improve(lab, st)?;
+                self.exact_sweep(st, false)?;
+                let Some(lab) = self.lap(st)? else {
+                    return Ok(INF);
+                };
+                self.improve(lab, st)?;
+            } else {
+                for i in 0..p.n_rows {
+                    self.star(st, i);
+                }
+                for i in (0..p.n_rows).rev() {
+                    self.star(st, i);
+                }
             }
             let b = self.bound(st);
             if b > best_bound {
@@ -993,6 +1258,13 @@ impl<'a> Solver<'a> {
     }
 }
 
+/// A Dijkstra heap entry (smallest distance first; nodes `>= n` are rows).
+struct HeapItem {
+    d: f64,
+    node: usize,
+}
+min_first_order!(HeapItem, d, node);
+
 struct Open {
     bound: f64,
     seq: usize,
@@ -1012,6 +1284,7 @@ pub fn solve_graph_matching(
     stop: &Stopper<'_>,
 ) -> Result<GmSolution> {
     let mut s = Solver::new(p);
+    s.exact_lap = opts.exact_lap;
     let mut root = s.root_state();
     let root_bound = s.ascend(&mut root, opts.root_iters.max(1), stop, &opts.limits)?;
     let mut lower = root_bound.min(s.best);
