@@ -106,6 +106,7 @@ _LAZY_SUBMODULES = frozenset(
     {
         "baselines",
         "cli",
+        "collection",
         "compat",
         "datasets",
         "demo",

@@ -21,6 +21,11 @@ Subcommands:
     Calibrated trinocular matching, solved to proven optimality
     (:func:`globalmatch.images.three_view.match_trinocular`; see ``globalmatch.cli.cmd_trinocular``).
 
+``globalmatch match-collection IMAGES... --database out.db [--pairs sequential:10|exhaustive|retrieval:K] [--scheduler ADDR] [--workers N] [--reconstruct DIR]``
+    The chosen pairs of an image collection matched on Dask into a COLMAP database,
+    resumable, optionally reconstructed (:func:`globalmatch.collection.match_collection`;
+    needs the ``distributed`` extra).
+
 ``globalmatch demo [--plot PATH] [--features N]``
     Match features between the two views of scikit-image's Motorcycle stereo pair (needs the
     ``images`` extra) and save a figure.
@@ -34,7 +39,15 @@ import sys
 from collections.abc import Sequence
 
 import globalmatch
-from globalmatch.cli import cmd_demo, cmd_match, cmd_register, cmd_solve, cmd_track, cmd_trinocular
+from globalmatch.cli import (
+    cmd_demo,
+    cmd_match,
+    cmd_match_collection,
+    cmd_register,
+    cmd_solve,
+    cmd_track,
+    cmd_trinocular,
+)
 from globalmatch.cli._common import PROG, Parser, UsageError, fail
 from globalmatch.errors import InfeasibleError
 
@@ -53,6 +66,7 @@ def _build_parser() -> Parser:
 
     for command in (cmd_solve, cmd_match, cmd_track, cmd_demo, cmd_register, cmd_trinocular):
         command.add_parser(commands)
+    cmd_match_collection.add_parser(commands)
     return parser
 
 

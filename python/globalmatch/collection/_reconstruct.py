@@ -1,0 +1,208 @@
+"""Incremental reconstruction from a collection's COLMAP database (pycolmap), and its picture."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from globalmatch.collection._database import import_pycolmap
+
+__all__ = ["Reconstruction", "plot_reconstruction", "reconstruct"]
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """The largest model of :func:`reconstruct`.
+
+    Attributes
+    ----------
+    n_images : int
+        Images in the database.
+    n_registered : int
+        Images registered in the largest model.
+    n_points3D : int
+        Its 3D points.
+    mean_reprojection_error : float
+        Its mean reprojection error, px.
+    mean_track_length : float
+        Mean number of images that see a 3D point.
+    n_models : int
+        Models the mapper made.
+    path : str
+        The folder holding ``cameras.bin``, ``images.bin``, ``points3D.bin`` (and the
+        picture, when drawn).
+    picture : str or None
+        The picture of the cameras and points.
+    model : pycolmap.Reconstruction
+        The model itself.
+    """
+
+    n_images: int
+    n_registered: int
+    n_points3D: int
+    mean_reprojection_error: float
+    mean_track_length: float
+    n_models: int
+    path: str
+    picture: str | None
+    model: Any
+
+    @property
+    def registered_fraction(self) -> float:
+        """``n_registered / n_images``."""
+        return self.n_registered / max(self.n_images, 1)
+
+    def report(self) -> str:
+        """One line."""
+        return (
+            f"{self.n_registered} of {self.n_images} images registered "
+            f"({100 * self.registered_fraction:.0f} %), {self.n_points3D} 3D points, mean "
+            f"reprojection error {self.mean_reprojection_error:.3f} px, mean track length "
+            f"{self.mean_track_length:.1f}; model in {self.path}"
+        )
+
+
+def mapper_options(**overrides: Any) -> Any:
+    """pycolmap's ``IncrementalPipelineOptions`` with the defaults of :func:`reconstruct`.
+
+    COLMAP's defaults, except that the focal length may reach 100 times the image size
+    (``max_focal_length_ratio``, COLMAP: 10): sequences filmed from afar with a long lens
+    (CMU hotel, near-orthographic) have focal lengths past 10 times the image size, and
+    COLMAP rejects their cameras as bogus otherwise. ``overrides`` set other fields
+    (``"mapper.init_min_tri_angle"`` style names reach the nested options).
+    """
+    pc = import_pycolmap()
+    opts = pc.IncrementalPipelineOptions()
+    opts.max_focal_length_ratio = 100.0
+    opts.num_threads = min(os.cpu_count() or 1, 8)
+    opts.random_seed = 0
+    for name, value in overrides.items():
+        target = opts
+        *path, last = name.split(".")
+        for part in path:
+            target = getattr(target, part)
+        if not hasattr(target, last):
+            raise TypeError(f"pycolmap's IncrementalPipelineOptions has no option {name!r}")
+        setattr(target, last, value)
+    return opts
+
+
+def reconstruct(
+    database: str | os.PathLike[str],
+    image_path: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    *,
+    options: Any = None,
+    picture: bool = True,
+) -> Reconstruction:
+    """Run pycolmap's incremental mapper on a COLMAP database; keep the largest model.
+
+    Parameters
+    ----------
+    database : path
+        A database written by :func:`match_collection` (or COLMAP).
+    image_path : path
+        The folder the image names are relative to (colours are read from the images).
+    output : path
+        The folder for the largest model's ``cameras.bin``, ``images.bin`` and
+        ``points3D.bin`` and ``reconstruction.png``.
+    options : pycolmap.IncrementalPipelineOptions, optional
+        Default: :func:`mapper_options`.
+    picture : bool, default True
+        Draw the cameras and points (``reconstruction.png``).
+
+    Returns
+    -------
+    Reconstruction
+
+    Raises
+    ------
+    ValueError
+        No model could be made (too few matches, or no initial pair).
+    """
+    pc = import_pycolmap()
+    out = os.fspath(output)
+    os.makedirs(out, exist_ok=True)
+    db = pc.Database.open(os.fspath(database))
+    try:
+        n_images = int(db.num_images())
+    finally:
+        db.close()
+    opts = options if options is not None else mapper_options()
+    with tempfile.TemporaryDirectory(dir=out) as models:
+        recs = pc.incremental_mapping(os.fspath(database), os.fspath(image_path), models, opts)
+    if not recs:
+        raise ValueError(
+            f"the mapper made no model from {os.fspath(database)}: too few verified matches, "
+            "or no initial image pair with enough baseline"
+        )
+    best = max(recs.values(), key=lambda r: (r.num_reg_images(), r.num_points3D()))
+    best.write(out)
+    pic = None
+    if picture:
+        pic = os.path.join(out, "reconstruction.png")
+        plot_reconstruction(best, path=pic)
+    return Reconstruction(
+        n_images=n_images,
+        n_registered=int(best.num_reg_images()),
+        n_points3D=int(best.num_points3D()),
+        mean_reprojection_error=float(best.compute_mean_reprojection_error()),
+        mean_track_length=float(best.compute_mean_track_length()),
+        n_models=len(recs),
+        path=out,
+        picture=pic,
+        model=best,
+    )
+
+
+def plot_reconstruction(
+    model: Any, *, path: str | None = None, max_points: int = 20000, title: str | None = None
+) -> Any:
+    """The 3D points (in their colours) and the camera centres of a pycolmap model, seen
+    from above and from the side; saved to ``path`` when given. Returns the figure."""
+    import matplotlib
+
+    if path is not None:
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    pts = np.array([p.xyz for p in model.points3D.values()]).reshape(-1, 3)
+    col = np.array([p.color for p in model.points3D.values()]).reshape(-1, 3) / 255.0
+    if len(pts) > max_points:
+        keep = np.random.default_rng(0).choice(len(pts), max_points, replace=False)
+        pts, col = pts[keep], col[keep]
+    ids = sorted(model.reg_image_ids())
+    centres = np.array([model.images[i].projection_center() for i in ids]).reshape(-1, 3)
+    # Principal axes of the cameras and points: the views are along the two smallest.
+    both = np.vstack([pts, centres]) if len(pts) else centres
+    mean = np.median(both, axis=0) if len(both) else np.zeros(3)
+    _, _, vt = np.linalg.svd(both - mean, full_matrices=False) if len(both) >= 3 else (
+        None, None, np.eye(3))  # fmt: skip
+    q, c = (pts - mean) @ vt.T, (centres - mean) @ vt.T
+    if len(q):
+        lo, hi = np.percentile(q, [1, 99], axis=0)
+        inside = np.all((q >= lo) & (q <= hi), axis=1)
+        q, col = q[inside], col[inside]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
+    for ax, (a, b), name in zip(axes, [(0, 1), (0, 2)], ["top", "side"]):
+        ax.scatter(q[:, a], q[:, b], s=1, c=col if len(col) else None, label="3D points")
+        ax.plot(c[:, a], c[:, b], "r.-", ms=5, lw=0.6, label="camera centres (in order)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"{name} view")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    axes[0].legend(loc="best", fontsize=8)
+    fig.suptitle(
+        title
+        or f"{len(ids)} cameras, {model.num_points3D()} points, mean reprojection error "
+        f"{model.compute_mean_reprojection_error():.2f} px"
+    )
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+    return fig

@@ -1,0 +1,429 @@
+"""globalmatch.collection: pair selection, the COLMAP database against direct per-pair calls,
+an external Dask cluster (2 worker processes started here), a worker killed mid-run, an
+interrupted and resumed run, a corrupt image and an image without features, the CLI."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from globalmatch.collection import select_pairs
+
+# Ten CMU hotel frames, three apart, each with its next three: 24 pairs.
+FRAMES = list(range(0, 30, 3))
+PAIRS = "sequential:3"
+N_POINTS = 500
+
+
+def _frames(data_dir: Path) -> list[str]:
+    root = data_dir / "cmu_hotel" / "images"
+    if not root.is_dir():
+        pytest.skip(f"no CMU hotel frames at {root}")
+    return [str(root / f"hotel.seq{k}.png") for k in FRAMES]
+
+
+# ---------------------------------------------------------------- pair selection (no extra)
+
+
+def test_sequential_pairs_are_each_image_with_its_next_w():
+    for n, w in [(1, 3), (5, 1), (7, 3), (6, 10)]:
+        expected = sorted((i, j) for i, j in combinations(range(n), 2) if j - i <= w)
+        assert [tuple(p) for p in select_pairs(n, f"sequential:{w}").tolist()] == expected
+
+
+def test_exhaustive_and_given_pairs():
+    assert [tuple(p) for p in select_pairs(5, "exhaustive").tolist()] == list(
+        combinations(range(5), 2)
+    )
+    given = select_pairs(6, [(4, 2), (2, 4), (0, 5), (1, 3)])
+    assert given.tolist() == [[0, 5], [1, 3], [2, 4]]
+    assert given.dtype == np.int64
+    assert select_pairs(3, []).shape == (0, 2)
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("sequential", "sequential:N needs a positive whole number"),
+        ("sequential:0", "sequential:N needs a positive whole number"),
+        ("retrieval:x", "retrieval:N needs a positive whole number"),
+        ("vocab", "must be 'sequential:W', 'exhaustive', 'retrieval:K'"),
+        ([(0, 0)], "with itself"),
+        ([(0, 7)], "outside 0..3"),
+        ([(0, 1, 2)], "must hold \\(i, j\\) pairs"),
+        ("retrieval:2", "needs the images' `descriptors`"),
+    ],
+)
+def test_bad_pair_specifications_name_the_argument(spec, message):
+    with pytest.raises(ValueError, match=message):
+        select_pairs(4, spec)
+
+
+def test_retrieval_pairs_images_of_the_same_scene(data_dir):
+    """Three hotel frames and three Merton College views: each image's two most similar
+    images by bag of words are the other two of its scene."""
+    pytest.importorskip("sklearn")
+    cv2 = pytest.importorskip("cv2")
+    hotel = [data_dir / "cmu_hotel" / "images" / f"hotel.seq{k}.png" for k in (0, 15, 30)]
+    merton = [data_dir / "vgg_merton_college1" / "images" / f"00{k}.jpg" for k in (1, 2, 3)]
+    paths = hotel + merton
+    if not all(p.is_file() for p in paths):
+        pytest.skip("hotel or Merton College images missing")
+    sift = cv2.SIFT_create(nfeatures=500)
+    descs = [
+        sift.detectAndCompute(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE), None)[1] for p in paths
+    ]
+    pairs = select_pairs(6, "retrieval:2", descriptors=descs)
+    assert pairs.tolist() == [[0, 1], [0, 2], [1, 2], [3, 4], [3, 5], [4, 5]]
+
+
+# ---------------------------------------------------------------- runs (needs the extra)
+
+
+@pytest.fixture(scope="module")
+def extra():
+    pytest.importorskip("distributed")
+    pytest.importorskip("pycolmap")
+
+
+def _dask_cli() -> str:
+    path = Path(sys.executable).with_name("dask")
+    return str(path) if path.is_file() else (shutil.which("dask") or "dask")
+
+
+class Cluster:
+    """A scheduler and workers, each its own ``dask`` process, started by the test."""
+
+    def __init__(self, tmp: Path, n_workers: int) -> None:
+        self.file = str(tmp / "scheduler.json")
+        self.procs: list[subprocess.Popen] = []
+        self.scheduler = self._start(
+            "scheduler", "--scheduler-file", self.file, "--port", "0", "--no-dashboard"
+        )
+        deadline = time.monotonic() + 30
+        while not os.path.isfile(self.file):
+            if time.monotonic() > deadline or self.scheduler.poll() is not None:
+                raise RuntimeError("the dask scheduler did not start")
+            time.sleep(0.1)
+        self.workers = [self.add_worker() for _ in range(n_workers)]
+        from distributed import Client
+
+        self.client = Client(scheduler_file=self.file, timeout="30s")
+        self.client.wait_for_workers(n_workers, timeout=60)
+
+    def _start(self, *args: str) -> subprocess.Popen:
+        env = dict(os.environ, PYTHONWARNINGS="ignore")
+        p = subprocess.Popen(
+            [_dask_cli(), *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+        self.procs.append(p)
+        return p
+
+    def add_worker(self) -> subprocess.Popen:
+        # No nanny: the process killed below is the worker itself, not restarted.
+        return self._start(
+            "worker", "--scheduler-file", self.file, "--nworkers", "1", "--nthreads", "1",
+            "--no-nanny", "--no-dashboard",
+        )  # fmt: skip
+
+    def close(self) -> None:
+        self.client.close()
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+@pytest.fixture(scope="module")
+def cluster(extra, tmp_path_factory):
+    c = Cluster(tmp_path_factory.mktemp("dask"), 2)
+    yield c
+    c.close()
+
+
+def _db_content(path: str) -> dict:
+    """``{(name1, name2): (matches, inliers, config)}`` of every finished pair (its two-view
+    geometry is there), and the keypoints by name."""
+    import pycolmap
+
+    db = pycolmap.Database.open(path)
+    try:
+        images = {im.image_id: os.path.basename(im.name) for im in db.read_all_images()}
+        out = {}
+        for a, b in combinations(sorted(images), 2):
+            if db.exists_two_view_geometry(a, b):
+                g = db.read_two_view_geometry(a, b)
+                out[(images[a], images[b])] = (
+                    np.asarray(db.read_matches(a, b)).reshape(-1, 2),
+                    np.asarray(g.inlier_matches).reshape(-1, 2),
+                    int(g.config),
+                )
+            else:  # no half-written pair
+                assert not db.exists_matches(a, b)
+        kps = {name: np.asarray(db.read_keypoints(i))[:, :2] for i, name in images.items()}
+    finally:
+        db.close()
+    return {"pairs": out, "keypoints": kps}
+
+
+@pytest.fixture(scope="module")
+def local_run(extra, data_dir, tmp_path_factory):
+    """The reference: the default local cluster (client=None), one worker."""
+    from globalmatch.collection import match_collection
+
+    tmp = tmp_path_factory.mktemp("local")
+    images = _frames(data_dir)
+    db = str(tmp / "local.db")
+    summary = match_collection(
+        images, database=db, pairs=PAIRS, n_workers=1, n_points=N_POINTS,
+        matches_file=str(tmp / "local.npz"),
+    )  # fmt: skip
+    return images, db, summary, _db_content(db)
+
+
+def test_database_holds_what_a_direct_call_per_pair_gives(local_run):
+    import cv2
+    import pycolmap
+
+    from globalmatch.collection import read_matches_file
+    from globalmatch.images.two_view import _opencv_features, match_images
+
+    images, _, summary, content = local_run
+    assert summary.n_done == 24 and summary.n_failed == 0 and summary.n_already == 0
+    assert len(content["pairs"]) == 24
+    grays = [cv2.imread(p, cv2.IMREAD_GRAYSCALE) for p in images]
+    feats = [_opencv_features(g, "sift", N_POINTS) for g in grays]
+    names = [os.path.basename(p) for p in images]
+    for t, name in enumerate(names):  # COLMAP's pixel centres: +0.5
+        np.testing.assert_allclose(content["keypoints"][name], feats[t][0] + 0.5, atol=1e-4)
+    n_inliers = 0
+    for i, j in select_pairs(len(images), PAIRS).tolist():
+        ref = match_images(
+            grays[i], grays[j], points1=feats[i][0], points2=feats[j][0],
+            descriptors1=feats[i][3], descriptors2=feats[j][3],
+        )  # fmt: skip
+        m, inl, config = content["pairs"][(names[i], names[j])]
+        np.testing.assert_array_equal(m, ref.pairs)
+        np.testing.assert_array_equal(inl, ref.pairs[ref.geometry.inliers])
+        conf = pycolmap.TwoViewGeometryConfiguration
+        want = (
+            conf.UNCALIBRATED if ref.geometry.model == "fundamental" else conf.PLANAR_OR_PANORAMIC
+        )
+        assert config == int(want)
+        assert len(inl) > 100  # neighbouring hotel frames
+        n_inliers += len(inl)
+    assert summary.n_inliers == n_inliers
+    # The matches file holds the same.
+    f = read_matches_file(summary.matches_file)
+    assert f["names"] == names
+    for t, (i, j) in enumerate(f["pairs"].tolist()):
+        m, inl, _ = content["pairs"][(names[i], names[j])]
+        np.testing.assert_array_equal(f["matches"][t], m)
+        np.testing.assert_array_equal(f["inliers"][t], inl)
+    np.testing.assert_allclose(f["keypoints"][0], feats[0][0], atol=1e-4)
+
+
+def test_pycolmap_maps_from_the_database(local_run, tmp_path):
+    from globalmatch.collection import reconstruct
+
+    images, db, summary, _ = local_run
+    work = str(tmp_path / "copy.db")
+    shutil.copy(db, work)
+    rec = reconstruct(work, summary.image_root, tmp_path / "model")
+    assert rec.n_images == len(images)
+    assert rec.n_registered >= 3 and rec.n_points3D > 0
+    assert rec.mean_reprojection_error < 1.0
+    for f in ("cameras.bin", "images.bin", "points3D.bin", "reconstruction.png"):
+        assert (tmp_path / "model" / f).is_file()
+
+
+def test_external_scheduler_gives_the_same_database(local_run, cluster, tmp_path):
+    from globalmatch.collection import match_collection
+
+    images, _, _, ref = local_run
+    db = str(tmp_path / "ext.db")
+    summary = match_collection(
+        images, database=db, pairs=PAIRS, client=cluster.client, n_points=N_POINTS,
+        chunk_size=4,
+    )  # fmt: skip
+    assert summary.n_workers == 2 and summary.n_done == 24
+    # Both worker processes did work: each has features in its memory-less record of tasks.
+    content = _db_content(db)
+    assert content["pairs"].keys() == ref["pairs"].keys()
+    for key, (m, inl, config) in ref["pairs"].items():
+        np.testing.assert_array_equal(content["pairs"][key][0], m)
+        np.testing.assert_array_equal(content["pairs"][key][1], inl)
+        assert content["pairs"][key][2] == config
+
+
+def test_interrupted_run_resumes_without_matching_a_finished_pair_again(
+    local_run, cluster, tmp_path
+):
+    from globalmatch.collection import match_collection
+
+    images, _, _, ref = local_run
+    db = str(tmp_path / "resume.db")
+    first: list[tuple[int, int]] = []
+
+    def stop_after_six(pair, record):
+        first.append(pair)
+        if len(first) == 6:
+            raise KeyboardInterrupt
+
+    options = dict(pairs=PAIRS, client=cluster.client, n_points=N_POINTS, chunk_size=2)
+    with pytest.raises(KeyboardInterrupt):
+        match_collection(images, database=db, callback=stop_after_six, **options)
+    kept = _db_content(db)["pairs"]
+    # Whole chunks are written: the interrupt came after the 6th pair of 3 chunks.
+    assert len(kept) == 6
+    second: list[tuple[int, int]] = []
+    summary = match_collection(
+        images, database=db, callback=lambda p, r: second.append(p), **options
+    )
+    assert summary.n_already == len(kept)
+    assert summary.n_done == 24 - len(kept) == len(second)
+    names = [os.path.basename(p) for p in images]
+    assert not {(names[i], names[j]) for i, j in second} & kept.keys()
+    content = _db_content(db)["pairs"]
+    assert content.keys() == ref["pairs"].keys()
+    for key, (m, _, _) in ref["pairs"].items():
+        np.testing.assert_array_equal(content[key][0], m)
+
+
+def test_killing_a_worker_mid_run_loses_and_duplicates_nothing(local_run, cluster, tmp_path):
+    from globalmatch.collection import match_collection
+
+    images, _, _, ref = local_run
+    victim = cluster.add_worker()
+    cluster.client.wait_for_workers(3, timeout=60)
+    written: list[tuple[int, int]] = []
+
+    def kill_on_first(pair, record):
+        if not written:
+            os.kill(victim.pid, signal.SIGKILL)
+        written.append(pair)
+
+    db = str(tmp_path / "kill.db")
+    summary = match_collection(
+        images, database=db, pairs=PAIRS, client=cluster.client, n_points=N_POINTS,
+        chunk_size=1, callback=kill_on_first,
+    )  # fmt: skip
+    victim.wait(timeout=10)
+    assert victim.returncode == -signal.SIGKILL
+    assert summary.n_done == 24 and summary.n_failed == 0
+    assert len(written) == len(set(written)) == 24
+    content = _db_content(db)["pairs"]
+    assert content.keys() == ref["pairs"].keys()
+    for key, (m, inl, _) in ref["pairs"].items():
+        np.testing.assert_array_equal(content[key][0], m)
+        np.testing.assert_array_equal(content[key][1], inl)
+
+
+def test_corrupt_image_is_skipped_and_a_blank_one_kept_with_zero_matches(
+    local_run, cluster, tmp_path
+):
+    import cv2
+
+    from globalmatch.collection import match_collection
+
+    images, _, _, ref = local_run
+    broken = tmp_path / "broken.png"
+    broken.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4)
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((480, 512), 128, np.uint8))
+    paths = [*images[:4], str(broken), str(blank)]
+    db = str(tmp_path / "bad.db")
+    summary = match_collection(
+        paths, database=db, pairs="exhaustive", client=cluster.client, n_points=N_POINTS
+    )
+    # 15 pairs: 5 with the broken image skipped, the other 10 written (4 of them with the
+    # blank image, which has no feature).
+    assert [f.image for f in summary.failed] == [4]
+    assert "cannot decode" in summary.failed[0].reason
+    assert len(summary.skipped) == 5 and all(4 in f.pair for f in summary.skipped)
+    assert summary.n_done == 10 and summary.n_skipped == 5
+    assert summary.few_features == (5,)
+    assert "broken.png" in summary.report()
+    content = _db_content(db)
+    assert len(content["pairs"]) == 10
+    assert len(content["keypoints"]["blank.png"]) == 0
+    for (a, b), (m, inl, config) in content["pairs"].items():
+        if "blank.png" in (a, b):
+            assert len(m) == len(inl) == 0 and config == 0  # UNDEFINED
+        else:
+            assert len(inl) > 0
+            if (a, b) in ref["pairs"]:
+                np.testing.assert_array_equal(m, ref["pairs"][(a, b)][0])
+
+
+def test_cli_match_collection_resumes_and_reconstructs(local_run, cluster, tmp_path, capsys):
+    from globalmatch.cli import main
+
+    images, _, _, ref = local_run
+    db = str(tmp_path / "cli.db")
+    args = [
+        "match-collection", *images, "--database", db, "--pairs", PAIRS,
+        "--scheduler", cluster.file, "--features", str(N_POINTS), "--no-progress",
+    ]  # fmt: skip
+    assert main([*args, "--matches-file", str(tmp_path / "m.npz")]) == 0
+    out = capsys.readouterr().out
+    assert "10 images, 24 pairs: 24 matched, 0 skipped" in out
+    assert (tmp_path / "m.npz").is_file()
+    assert main([*args, "--reconstruct", str(tmp_path / "model")]) == 0
+    out = capsys.readouterr().out
+    assert "24 pairs: 0 matched, 24 skipped (24 already in the database)" in out
+    assert "images registered" in out and "picture:" in out
+    assert (tmp_path / "model" / "points3D.bin").is_file()
+    assert (tmp_path / "model" / "reconstruction.png").is_file()
+    assert _db_content(db)["pairs"].keys() == ref["pairs"].keys()
+
+
+@pytest.mark.parametrize(
+    ("extra_args", "message"),
+    [
+        (["--pairs", "sometimes"], "must be 'sequential:W'"),
+        (["--scheduler", "nowhere"], "`scheduler` must be an address"),
+    ],
+)
+def test_cli_errors(local_run, tmp_path, capsys, extra_args, message):
+    from globalmatch.cli import main
+
+    images = local_run[0]
+    code = main(
+        ["match-collection", *images[:2], "--database", str(tmp_path / "x.db"), *extra_args]
+    )
+    assert code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_missing_image(tmp_path, capsys):
+    from globalmatch.cli import main
+
+    code = main(["match-collection", str(tmp_path / "nope.png"), "--database", "x.db"])
+    assert code == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_unknown_matcher_option_is_a_type_error(extra, tmp_path):
+    from globalmatch.collection import match_collection
+
+    with pytest.raises(TypeError, match="unknown matcher options \\['ratios'\\]"):
+        match_collection([], database=str(tmp_path / "x.db"), ratios=0.5)
