@@ -112,7 +112,7 @@ def select_pairs(
 
 
 def bag_of_words(
-    descriptors: Sequence[Any], *, n_words: int = 256, sample: int = 20000, rng: int = 0
+    descriptors: Sequence[Any], *, n_words: int = 256, sample: int = 10000, rng: int = 0
 ) -> NDArray[np.float64]:
     r"""tf-idf bag-of-visual-words vectors of images, one unit row per image.
 
@@ -134,7 +134,7 @@ def bag_of_words(
     if len(pool) > sample:
         pool = pool[gen.choice(len(pool), sample, replace=False)]
     words = int(min(n_words, len(pool)))
-    km = MiniBatchKMeans(n_clusters=words, random_state=rng, n_init=3, batch_size=4096)
+    km = MiniBatchKMeans(n_clusters=words, random_state=rng, n_init=1, batch_size=4096)
     km.fit(pool)
     counts = np.zeros((n, words))
     for i, m in enumerate(mats):

@@ -177,25 +177,27 @@ def plot_reconstruction(
         pts, col = pts[keep], col[keep]
     ids = sorted(model.reg_image_ids())
     centres = np.array([model.images[i].projection_center() for i in ids]).reshape(-1, 3)
-    # Principal axes of the cameras and points: the views are along the two smallest.
-    both = np.vstack([pts, centres]) if len(pts) else centres
-    mean = np.median(both, axis=0) if len(both) else np.zeros(3)
-    _, _, vt = np.linalg.svd(both - mean, full_matrices=False) if len(both) >= 3 else (
-        None, None, np.eye(3))  # fmt: skip
-    q, c = (pts - mean) @ vt.T, (centres - mean) @ vt.T
-    if len(q):
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
+    if len(pts) >= 3:
+        mean = np.median(pts, axis=0)
+        _, _, vt = np.linalg.svd(pts - mean, full_matrices=False)
+        q, c = (pts - mean) @ vt.T, (centres - mean) @ vt.T
         lo, hi = np.percentile(q, [1, 99], axis=0)
         inside = np.all((q >= lo) & (q <= hi), axis=1)
         q, col = q[inside], col[inside]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
-    for ax, (a, b), name in zip(axes, [(0, 1), (0, 2)], ["top", "side"]):
-        ax.scatter(q[:, a], q[:, b], s=1, c=col if len(col) else None, label="3D points")
-        ax.plot(c[:, a], c[:, b], "r.-", ms=5, lw=0.6, label="camera centres (in order)")
+        # Left: the points on their two main axes (the scene as the cameras see it, for a
+        # sequence looking at an object); right: the cameras and points from above (the
+        # points' first and third axes).
+        axes[0].scatter(q[:, 0], -q[:, 1], s=2, c=col)
+        axes[0].set_title("3D points (their two main axes)")
+        axes[1].scatter(q[:, 0], q[:, 2], s=1, c=col, label="3D points")
+        axes[1].plot(c[:, 0], c[:, 2], "r.-", ms=4, lw=0.6, label="camera centres, in order")
+        axes[1].set_title("cameras and points from above")
+        axes[1].legend(loc="best", fontsize=8)
+    for ax in axes:
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"{name} view")
         ax.set_xticks([])
         ax.set_yticks([])
-    axes[0].legend(loc="best", fontsize=8)
     fig.suptitle(
         title
         or f"{len(ids)} cameras, {model.num_points3D()} points, mean reprojection error "
