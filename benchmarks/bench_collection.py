@@ -16,7 +16,7 @@ Three parts (``--only hotel,peer,scaling`` to pick; all by default):
   the matching phase's wall time, the speed-up (bar: >= 1.7x on 2 cores), and the scheduler
   overhead of the 2-worker run (bar: under 5 %): ``1 - (time inside the matching tasks) /
   (wall time x workers)``, with the same 500 pairs matched in this process without Dask as
-  a second measure.
+  a second measure (one BLAS thread, as in a worker).
 
 Results go to ``benchmarks/results/collection.json`` and a markdown table on stdout. Data
 from ``$GLOBALMATCH_DATA`` (or ``../shared/data`` beside the checkout). Re-run on a quiet
@@ -170,10 +170,14 @@ def part_scaling(work: Path) -> dict:
         print(f"{n} worker(s): matching {s.seconds['matching']:.2f} s, inside tasks "
               f"{s.seconds['task']:.2f} s, overhead {100 * s.scheduler_overhead:.1f} %",
               flush=True)  # fmt: skip
-    tic = time.perf_counter()
     jobs = [(i, j, recs[i]["cache"], recs[j]["cache"]) for i, j in pairs.tolist()]
-    match_chunk(jobs, {})
-    out["serial_seconds"] = time.perf_counter() - tic
+    # One BLAS thread, as in a Dask worker (its nanny sets OMP_NUM_THREADS=1 and the like).
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        tic = time.perf_counter()
+        match_chunk(jobs, {})
+        out["serial_seconds"] = time.perf_counter() - tic
     out["speedup"] = out["matching_seconds_1"] / out["matching_seconds_2"]
     # Dask's overhead against the same pairs matched here without it (one worker's run).
     out["overhead_vs_serial_1"] = out["matching_seconds_1"] / out["serial_seconds"] - 1

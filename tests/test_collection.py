@@ -18,8 +18,8 @@ import pytest
 
 from globalmatch.collection import select_pairs
 
-# Ten CMU hotel frames, three apart, each with its next three: 24 pairs.
-FRAMES = list(range(0, 30, 3))
+# Ten CMU hotel frames, five apart, each with its next three: 24 pairs.
+FRAMES = list(range(0, 50, 5))
 PAIRS = "sequential:3"
 N_POINTS = 500
 
@@ -218,7 +218,7 @@ def test_database_holds_what_a_direct_call_per_pair_gives(local_run):
     for i, j in select_pairs(len(images), PAIRS).tolist():
         ref = match_images(
             grays[i], grays[j], points1=feats[i][0], points2=feats[j][0],
-            descriptors1=feats[i][3], descriptors2=feats[j][3],
+            descriptors1=feats[i][3], descriptors2=feats[j][3], model="fundamental",
         )  # fmt: skip
         m, inl, config = content["pairs"][(names[i], names[j])]
         np.testing.assert_array_equal(m, ref.pairs)
@@ -249,8 +249,10 @@ def test_pycolmap_maps_from_the_database(local_run, tmp_path):
     shutil.copy(db, work)
     rec = reconstruct(work, summary.image_root, tmp_path / "model")
     assert rec.n_images == len(images)
-    assert rec.n_registered >= 3 and rec.n_points3D > 0
-    assert rec.mean_reprojection_error < 1.0
+    # Ten frames span a small rotation of this narrow-field sequence (the benchmark maps all
+    # 101): most register, with a reprojection error near 1 px.
+    assert rec.n_registered >= 8 and rec.n_points3D >= 200
+    assert 0 < rec.mean_reprojection_error < 1.5
     for f in ("cameras.bin", "images.bin", "points3D.bin", "reconstruction.png"):
         assert (tmp_path / "model" / f).is_file()
 
@@ -312,12 +314,17 @@ def test_killing_a_worker_mid_run_loses_and_duplicates_nothing(local_run, cluste
     from globalmatch.collection import match_collection
 
     images, _, _, ref = local_run
+    before = set(cluster.client.scheduler_info()["workers"])
     victim = cluster.add_worker()
     cluster.client.wait_for_workers(3, timeout=60)
+    (address,) = set(cluster.client.scheduler_info()["workers"]) - before
     written: list[tuple[int, int]] = []
+    held: list[int] = []
 
     def kill_on_first(pair, record):
         if not written:
+            # The victim holds tasks when it dies.
+            held.append(len(cluster.client.processing().get(address, ())))
             os.kill(victim.pid, signal.SIGKILL)
         written.append(pair)
 
@@ -328,6 +335,7 @@ def test_killing_a_worker_mid_run_loses_and_duplicates_nothing(local_run, cluste
     )  # fmt: skip
     victim.wait(timeout=10)
     assert victim.returncode == -signal.SIGKILL
+    assert held and held[0] >= 1
     assert summary.n_done == 24 and summary.n_failed == 0
     assert len(written) == len(set(written)) == 24
     content = _db_content(db)["pairs"]
@@ -351,9 +359,11 @@ def test_corrupt_image_is_skipped_and_a_blank_one_kept_with_zero_matches(
     cv2.imwrite(str(blank), np.full((480, 512), 128, np.uint8))
     paths = [*images[:4], str(broken), str(blank)]
     db = str(tmp_path / "bad.db")
+    # The bytes are read here and sent to the workers (the broken file's too).
     summary = match_collection(
-        paths, database=db, pairs="exhaustive", client=cluster.client, n_points=N_POINTS
-    )
+        paths, database=db, pairs="exhaustive", client=cluster.client, n_points=N_POINTS,
+        send_bytes=True,
+    )  # fmt: skip
     # 15 pairs: 5 with the broken image skipped, the other 10 written (4 of them with the
     # blank image, which has no feature).
     assert [f.image for f in summary.failed] == [4]

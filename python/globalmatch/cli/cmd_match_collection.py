@@ -52,8 +52,8 @@ def add_parser(commands: Any) -> None:
     )
     p.add_argument("--descriptor", choices=("sift", "orb"), default="sift")
     p.add_argument(
-        "--model", choices=("auto", "homography", "fundamental"), default="auto",
-        help="two-view model of the guided matcher (auto)",
+        "--model", choices=("auto", "homography", "fundamental"), default="fundamental",
+        help="two-view model of the guided matcher (fundamental)",
     )  # fmt: skip
     p.add_argument("--chunk-size", type=positive_int, metavar="N", help="pairs per task")
     p.add_argument("--send-bytes", action="store_true", help="send the image bytes to the workers")

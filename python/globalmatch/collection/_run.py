@@ -261,6 +261,11 @@ def match_collection(
        tentative matching, MAGSAC++ geometry, guided global re-matching; ``matcher_options``
        are ``match_images``' names: ``model``, ``knn``, ``ratio``, ``guided_ratio``,
        ``radius``, ``band``, ``geometry_threshold``, ``min_inliers``, ``max_rounds``, ``k``).
+       ``model`` defaults to ``"fundamental"`` here (``match_images``: ``"auto"``): the
+       guided support of a homography keeps only matches within ``radius`` of its transfer,
+       which drops the off-plane matches that structure from motion needs (CMU hotel,
+       sequential:5: 2365 3D points and 0.35 px with ``"fundamental"``, 2119 and 0.41 px with
+       ``"auto"``, which chose homographies for neighbouring frames).
     4. **Writing**: this process alone writes to ``database`` (``pycolmap.Database``):
        cameras, images, keypoints, descriptors, then each chunk's matches and two-view
        geometries (``F``: ``UNCALIBRATED``, ``H``: ``PLANAR_OR_PANORAMIC``, with the inlier
@@ -339,7 +344,7 @@ def match_collection(
     progress = _v.check_bool(progress, "progress")
     if chunk_size is not None:
         chunk_size = _v.check_int(chunk_size, "chunk_size", 1)
-    options = _matcher_options(matcher_options)
+    options = {"model": "fundamental", **_matcher_options(matcher_options)}
     sources, names, root = _names(list(images))
     n = len(sources)
     parse_pairs(pairs, n)  # bad specifications fail before any work
