@@ -437,3 +437,86 @@ def test_unknown_matcher_option_is_a_type_error(extra, tmp_path):
 
     with pytest.raises(TypeError, match="unknown matcher options \\['ratios'\\]"):
         match_collection([], database=str(tmp_path / "x.db"), ratios=0.5)
+
+
+def test_exif_focal_length_becomes_a_camera_prior(extra, tmp_path):
+    """A JPEG with EXIF FocalLengthIn35mmFilm = 50 mm: f = 50 / 36 * (larger side) px, a
+    camera of its own with the prior; images without EXIF share COLMAP's default guess."""
+    import io
+
+    import pycolmap
+    from PIL import Image
+
+    from globalmatch.collection._database import ColmapWriter
+    from globalmatch.collection._features import extract_features, load_features, read_gray
+
+    pixels = (np.random.default_rng(0).random((60, 80)) * 255).astype(np.uint8)
+    exif = Image.Exif()
+    exif.get_ifd(0x8769)[0xA405] = 50
+    buf = io.BytesIO()
+    Image.fromarray(pixels).save(buf, format="JPEG", exif=exif.tobytes())
+    plain = io.BytesIO()
+    Image.fromarray(pixels).save(plain, format="PNG")
+    _, focal, _ = read_gray(("a.jpg", buf.getvalue()))
+    assert focal == pytest.approx(50 / 36 * 80)
+    writer = ColmapWriter(str(tmp_path / "exif.db"))
+    for t, (name, data) in enumerate(
+        [("a.jpg", buf.getvalue()), ("b.png", plain.getvalue()), ("c.png", plain.getvalue())]
+    ):
+        rec = extract_features(t, (name, data), str(tmp_path))
+        writer.add_image(name, rec, load_features(rec["cache"]))
+    cams = {im.name: writer.db.read_camera(im.camera_id) for im in writer.db.read_all_images()}
+    writer.close()
+    assert cams["a.jpg"].has_prior_focal_length
+    assert cams["a.jpg"].focal_length == pytest.approx(50 / 36 * 80)
+    assert cams["b.png"].camera_id == cams["c.png"].camera_id != cams["a.jpg"].camera_id
+    assert not cams["b.png"].has_prior_focal_length
+    assert cams["b.png"].focal_length == pytest.approx(1.2 * 80)
+    assert cams["b.png"].model == pycolmap.CameraModelId.SIMPLE_PINHOLE
+
+
+def _finished_pairs(db: str) -> int:
+    """Finished pairs, read by sqlite while another process writes (retried when locked)."""
+    import sqlite3
+
+    for _ in range(50):
+        try:
+            with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1) as con:
+                return int(con.execute("SELECT count(*) FROM two_view_geometries").fetchone()[0])
+        except sqlite3.OperationalError:  # not created yet, or locked
+            time.sleep(0.05)
+    return 0
+
+
+def test_cli_ctrl_c_then_the_same_command_finishes(local_run, cluster, tmp_path, capsys):
+    """SIGINT to a running ``globalmatch match-collection`` process: exit 130, the written
+    pairs kept; the same command again matches only the others."""
+    from globalmatch.cli import main
+
+    images, _, _, ref = local_run
+    db = str(tmp_path / "int.db")
+    # All 45 pairs, one per task: the run lasts long enough to be interrupted.
+    args = [
+        "match-collection", *images, "--database", db, "--pairs", "exhaustive", "--scheduler",
+        cluster.file, "--features", str(N_POINTS), "--chunk-size", "1", "--no-progress",
+    ]  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "globalmatch", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    while _finished_pairs(db) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted:" in err and "run the same command again" in err
+    kept = _finished_pairs(db)
+    assert 3 <= kept < 45
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert f"{45 - kept} matched, {kept} skipped ({kept} already in the database)" in out
+    content = _db_content(db)["pairs"]
+    assert len(content) == 45
+    for key, (m, _, _) in ref["pairs"].items():
+        np.testing.assert_array_equal(content[key][0], m)

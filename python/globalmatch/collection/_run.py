@@ -157,8 +157,8 @@ def open_client(
 ) -> tuple[Any, Any]:
     """``(client, cluster)``: the given client; a client of the scheduler at ``scheduler``
     (an address such as ``tcp://host:8786`` or a scheduler file); or a new ``LocalCluster``
-    of ``n_workers`` single-threaded worker processes (default: one per core), which the
-    caller closes (``cluster`` is None otherwise)."""
+    of ``n_workers`` single-threaded worker processes (default: one per core). The caller
+    closes a client made here, and ``cluster`` (None unless made here)."""
     try:
         from distributed import Client, LocalCluster
     except ImportError as exc:
@@ -473,8 +473,9 @@ def match_collection(
         if futures and cl is not None:
             cl.cancel(futures)
         writer.close()
-        if cluster is not None and cl is not None:
-            cl.close()
+        if cl is not None and cl is not client:  # a client made here, for a scheduler or
+            cl.close()  # a local cluster
+        if cluster is not None:
             cluster.close()
     seconds["total"] = time.perf_counter() - t_start
     return CollectionSummary(
