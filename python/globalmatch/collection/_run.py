@@ -179,14 +179,21 @@ def open_client(
                 f"{scheduler!r}"
             )
         return Client(scheduler, timeout="20s"), None
+    import dask
+
     n = _v.check_int(n_workers, "n_workers", 1) if n_workers is not None else os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=":0",
-        silence_logs=logging.ERROR,
-    )
+    # Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which turns off glibc's
+    # adaptive mmap threshold: every temporary array of the matcher is then mapped and
+    # unmapped afresh, and matching runs 1.7-1.9x slower (60 hotel pairs: 2.8 s against
+    # 4.6-5.4 s). The workers keep glibc's default here; OMP_NUM_THREADS=1 and the like stay.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=logging.ERROR,
+        )
     return Client(cluster), cluster
 
 
