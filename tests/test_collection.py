@@ -520,3 +520,20 @@ def test_cli_ctrl_c_then_the_same_command_finishes(local_run, cluster, tmp_path,
     assert len(content) == 45
     for key, (m, _, _) in ref["pairs"].items():
         np.testing.assert_array_equal(content[key][0], m)
+
+
+def test_failed_pairs_are_reported_not_written_and_retried(local_run, cluster, tmp_path):
+    """A matcher error (here a bad ``ratio``, checked by guided_match on the workers) fails
+    each pair with its reason and writes nothing; the next run matches them."""
+    from globalmatch.collection import match_collection
+
+    images = local_run[0][:4]
+    db = str(tmp_path / "fail.db")
+    options = dict(pairs="sequential:1", client=cluster.client, n_points=N_POINTS)
+    bad = match_collection(images, database=db, ratio=-1.0, **options)
+    assert bad.n_failed == 3 and bad.n_done == 0
+    assert all("`ratio`" in f.reason for f in bad.failed)
+    assert "failed: pair (0, 1)" in bad.report()
+    assert _db_content(db)["pairs"] == {}
+    good = match_collection(images, database=db, **options)
+    assert good.n_done == 3 and good.n_already == 0 and good.n_failed == 0

@@ -430,6 +430,7 @@ def match_collection(
             )
             for c, ch in enumerate(chunks)
         ]
+        chunk_of = {f.key: ch for f, ch in zip(futures, chunks)}
         n_done = n_matches = n_inliers = 0
         task_seconds = 0.0
         bar = None
@@ -445,7 +446,14 @@ def match_collection(
                 if fut.key in seen:  # pragma: no cover - as_completed yields each once
                     continue
                 seen.add(fut.key)
-                out = fut.result()
+                try:
+                    out = fut.result()
+                except Exception as exc:  # the task itself failed (a worker killed too often)
+                    reason = f"task failed: {type(exc).__name__}: {exc}"
+                    failed.extend(PairFailure(p, None, reason) for p in chunk_of[fut.key])
+                    if bar is not None:
+                        bar.update(len(chunk_of[fut.key]))
+                    continue
                 task_seconds += out["seconds"]
                 batch = []
                 for rec in out["results"]:
