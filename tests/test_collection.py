@@ -537,3 +537,29 @@ def test_failed_pairs_are_reported_not_written_and_retried(local_run, cluster, t
     assert _db_content(db)["pairs"] == {}
     good = match_collection(images, database=db, **options)
     assert good.n_done == 3 and good.n_already == 0 and good.n_failed == 0
+
+
+def test_retrieval_pairs_in_a_run(local_run, cluster, tmp_path):
+    """``pairs="retrieval:2"`` in a run: the pairs are those of select_pairs on the cached
+    descriptors, each matched once."""
+    from globalmatch.collection import match_collection
+    from globalmatch.collection._features import _cache_path, load_features
+
+    images = local_run[0][:6]
+    db = str(tmp_path / "retrieval.db")
+    summary = match_collection(
+        images, database=db, pairs="retrieval:2", client=cluster.client, n_points=N_POINTS
+    )
+    cache = Path(db + ".features")
+    # The cache files are named by a hash of the image's bytes and the options.
+    descs = [
+        load_features(_cache_path(str(cache), Path(p).read_bytes(), "sift", N_POINTS))[
+            "descriptors"
+        ]
+        for p in images
+    ]
+    expected = select_pairs(6, "retrieval:2", descriptors=descs)
+    np.testing.assert_array_equal(summary.pairs, expected)
+    assert 6 <= len(expected) <= 12
+    assert summary.n_done == len(expected) and summary.n_failed == 0
+    assert len(_db_content(db)["pairs"]) == len(expected)

@@ -354,7 +354,8 @@ def match_collection(
     options = {"model": "fundamental", **_matcher_options(matcher_options)}
     sources, names, root = _names(list(images))
     n = len(sources)
-    parse_pairs(pairs, n)  # bad specifications fail before any work
+    # Bad specifications fail before any work; the descriptors are kept only for retrieval.
+    retrieval = parse_pairs(pairs, n)[0] == "retrieval"
     db_path = os.fspath(database)
     cache = os.fspath(cache_dir) if cache_dir is not None else db_path + ".features"
     os.makedirs(cache, exist_ok=True)
@@ -398,13 +399,14 @@ def match_collection(
                 continue
             feats = load_features(rec["cache"])
             image_ids[t] = writer.add_image(names[t], rec, feats)
-            descs[t] = feats["descriptors"]
+            if retrieval:
+                descs[t] = feats["descriptors"]
             if len(feats["points"]) < min_feat:
                 few.append(t)
         seconds["database"] = time.perf_counter() - tic
 
         # 3. Pairs, minus the finished ones.
-        selected = select_pairs(n, pairs, descriptors=descs)
+        selected = select_pairs(n, pairs, descriptors=descs if retrieval else None)
         todo, skipped = [], []
         n_already = 0
         for i, j in selected.tolist():
