@@ -115,6 +115,7 @@ _LAZY_SUBMODULES = frozenset(
     {
         "baselines",
         "cli",
+        "collection",
         "compat",
         "datasets",
         "demo",
