@@ -5,7 +5,8 @@ selected pairs (:func:`select_pairs`: sequential, exhaustive, retrieval or given
 with the guided global matcher of :mod:`globalmatch.images.guided`, and writes the results
 from one place to a COLMAP database (``pycolmap.Database``) and optionally an npz matches
 file (:func:`read_matches_file`). Runs resume: finished pairs are not matched again.
-:func:`reconstruct` runs pycolmap's incremental mapper on the database.
+:func:`reconstruct` runs pycolmap's incremental mapper on the database (options from
+:func:`mapper_options`).
 
 Needs the ``distributed`` extra (``pip install "globalmatch[distributed]"``: dask,
 distributed, pycolmap, scikit-learn); Dask runs on one machine by default (a
@@ -14,7 +15,12 @@ distributed, pycolmap, scikit-learn); Dask runs on one machine by default (a
 
 from globalmatch.collection._database import read_matches_file
 from globalmatch.collection._pairs import bag_of_words, retrieval_pairs, select_pairs
-from globalmatch.collection._reconstruct import Reconstruction, plot_reconstruction, reconstruct
+from globalmatch.collection._reconstruct import (
+    Reconstruction,
+    mapper_options,
+    plot_reconstruction,
+    reconstruct,
+)
 from globalmatch.collection._run import (
     CollectionSummary,
     PairFailure,
@@ -27,6 +33,7 @@ __all__ = [
     "PairFailure",
     "Reconstruction",
     "bag_of_words",
+    "mapper_options",
     "match_collection",
     "open_client",
     "plot_reconstruction",
