@@ -147,6 +147,18 @@ def solve_quadratic(
 
     Releases the GIL and polls Ctrl-C every 20 ms (then status "interrupted")."""
 
+def solve_qap(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    *,
+    time_limit: float | None,
+    node_limit: int | None,
+    tol: float,
+    seed: int,
+) -> QuadraticOutput:
+    """The dense Koopmans-Beckmann QAP min_p sum_ik a[i, k] b[p(i), p(k)] (exact
+    branch-and-bound; variables i * n + p(i)). Releases the GIL, polls Ctrl-C every 20 ms."""
+
 def concavify_eps(
     blocks: list[_CoreBlock],
     c: NDArray[np.float64],

@@ -418,6 +418,49 @@ fn solve_quadratic<'py>(
     solution_dict(py, s)
 }
 
+/// The dense Koopmans-Beckmann QAP `min_p sum A_ik B_p(i)p(k)`; see `globalmatch.solve_quadratic`.
+#[pyfunction]
+#[pyo3(signature = (a, b, *, time_limit, node_limit, tol, seed))]
+fn solve_qap<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    time_limit: Option<f64>,
+    node_limit: Option<usize>,
+    tol: f64,
+    seed: u64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = a.shape()[0];
+    if a.shape() != [n, n] || b.shape() != [n, n] {
+        return Err(PyValueError::new_err(format!(
+            "`A` and `B` must be square of the same size, got {:?} and {:?}",
+            a.shape(),
+            b.shape()
+        )));
+    }
+    let av = a
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("`A` must be a C-contiguous 2-D array"))?;
+    let bv = b
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("`B` must be a C-contiguous 2-D array"))?;
+    let opts = quad::QapOptions {
+        limits: Limits {
+            time_limit,
+            node_limit,
+            tol,
+        },
+        seed,
+        ..quad::QapOptions::default()
+    };
+    let interrupt = || Python::attach(|py| py.check_signals().is_err());
+    let s = run(py, move || {
+        let stop = Stopper::new(time_limit, &interrupt);
+        quad::solve_qap(n, av, bv, &opts, &stop)
+    })?;
+    solution_dict(py, s)
+}
+
 /// Concavification weights: `method` "diagonal" (or "uniform" with `lambda_max`).
 #[pyfunction]
 #[pyo3(signature = (blocks, c, q_rows, q_cols, q_values, *, lambda_max=None))]
@@ -655,6 +698,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve_csr_batch, m)?)?;
     m.add_function(wrap_pyfunction!(k_best_coo, m)?)?;
     m.add_function(wrap_pyfunction!(solve_quadratic, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_qap, m)?)?;
     m.add_function(wrap_pyfunction!(concavify_eps, m)?)?;
     m.add_function(wrap_pyfunction!(minimize_general, m)?)?;
     m.add_function(wrap_pyfunction!(solve_trinocular, m)?)?;

@@ -46,7 +46,7 @@ def __getattr__(name: str) -> Any:
 
 
 Method = Literal["bnb", "ranking", "frank_wolfe"]
-SolvedBy = Literal["bnb", "ranking", "frank_wolfe", "trinocular"]
+SolvedBy = Literal["bnb", "ranking", "frank_wolfe", "trinocular", "qap"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
@@ -146,7 +146,9 @@ def solve_quadratic(
         :func:`globalmatch.solvers.trinocular.as_trinocular`) are solved by
         :func:`globalmatch.solve_trinocular` instead, whose Lagrangian bound is far stronger
         (unless ``structured=False``); the result says so (``solved_by="trinocular"``, its
-        ``nodes`` and ``root_bound`` those of that solver).
+        ``nodes`` and ``root_bound`` those of that solver). Problems made by
+        :meth:`QuadraticProblem.from_qap` go to the dedicated dense Koopmans-Beckmann solver
+        (``solved_by="qap"``; see Notes).
         ``"ranking"``: the paper's extreme-point ranking (Cabot & Francis) on the root
         Gilmore-Lawler underestimator, vertices in order by Murty's k-best (exact; practical
         when the root bound is tight). ``"frank_wolfe"``: the multi-start heuristic alone,
@@ -174,9 +176,9 @@ def solve_quadratic(
     tol : float, default 1e-9
         Relative gap at which the search stops as optimal.
     structured : bool, default True
-        With ``method="bnb"``, recognise structures that have a dedicated exact solver (the
-        chained three-view structure) and use it; ``False`` always runs the Gilmore-Lawler
-        branch-and-bound.
+        With ``method="bnb"``, recognise structures that have a dedicated exact solver (a
+        problem from :meth:`QuadraticProblem.from_qap`, the chained three-view structure) and
+        use it; ``False`` always runs the general sparse Gilmore-Lawler branch-and-bound.
 
     Returns
     -------
@@ -210,7 +212,21 @@ def solve_quadratic(
     children surviving the reduced-cost test; on a square block the children's inner problems
     are warm-started from the parent's (one augmenting path each); incumbents from Frank-Wolfe
     and from every bound's vertex, improved by local search at expanded nodes (backing off
-    while it finds nothing). The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
+    while it finds nothing).
+
+    *Dense QAP* (``solved_by="qap"``, problems from :meth:`QuadraticProblem.from_qap`): the
+    objective :math:`\sum_{ik} A_{ik} B_{p(i) p(k)}` is searched depth first. The incumbent
+    comes from robust tabu search (Taillard) from 4 seeded starts and from every node's bound
+    assignment. The bound is Gilmore-Lawler in Koopmans-Beckmann form: the placed facilities'
+    interactions are kept as linear costs, the free-free part of facility :math:`i` at
+    location :math:`j` is bounded by the minimal scalar product of row :math:`i` of
+    :math:`A` and row :math:`j` of :math:`B` on the free facilities and locations (sorted
+    once), and one :math:`m \times m` assignment on the sum bounds the node
+    (:math:`O(m^3)`). Children are pruned by the assignment's reduced costs; the search
+    branches on the free facility or location with the fewest surviving children; with
+    integer ``A`` and ``B`` bounds are rounded up. ``n_starts``, ``max_iter``, ``eps``,
+    ``local_search`` and ``reformulate`` do not apply there.
+    The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
     incumbent and bound with ``status="interrupted"``.
 
     References
@@ -254,6 +270,17 @@ def solve_quadratic(
         "seed": int(_v.as_rng(rng).integers(0, 2**63 - 1)),
     }
     if method == "bnb" and _v.check_bool(structured, "structured"):
+        qap = getattr(problem, "_qap", None)
+        if qap is not None:
+            out = _core.solve_qap(
+                np.ascontiguousarray(qap[0], dtype=np.float64),
+                np.ascontiguousarray(qap[1], dtype=np.float64),
+                time_limit=time_limit,
+                node_limit=node_limit,
+                tol=options["tol"],
+                seed=options["seed"],
+            )
+            return _result(problem, out, method, solved_by="qap")
         chained = as_trinocular(problem)
         if chained is not None:
             res = solve_trinocular(
@@ -306,7 +333,9 @@ def _from_trinocular(problem: QuadraticProblem, res: TrinocularResult) -> Quadra
     )
 
 
-def _result(problem: QuadraticProblem, out: Any, method: str) -> QuadraticResult:
+def _result(
+    problem: QuadraticProblem, out: Any, method: str, solved_by: str | None = None
+) -> QuadraticResult:
     vars_ = np.asarray(out["vars"], dtype=np.int64)
     x = np.zeros(problem.n_vars)
     x[vars_] = 1.0
@@ -332,6 +361,6 @@ def _result(problem: QuadraticProblem, out: Any, method: str) -> QuadraticResult
         root_bound=float(out["root_bound"]),
         time=float(out["seconds"]),
         method=method,
-        solved_by=method,  # type: ignore[arg-type]
-        message=message,
+        solved_by=solved_by or method,  # type: ignore[arg-type]
+        message=message if solved_by is None else f"{message}; solved by the dense QAP solver",
     )

@@ -230,7 +230,9 @@ class QuadraticProblem:
         One full ``n x n`` block with every row matched; variable ``i * n + k`` means
         :math:`p(i) = k`. :math:`Q_{(ik),(jl)} = (A_{ij} B_{kl} + A_{ji} B_{lk}) / 2` for
         :math:`i \ne j`, :math:`k \ne l` (the other entries never contribute at a vertex) and
-        :math:`c_{ik} = A_{ii} B_{kk}`.
+        :math:`c_{ik} = A_{ii} B_{kk}`. The problem also keeps ``A`` and ``B``, so that
+        :func:`~globalmatch.solve_quadratic` (``method="bnb"``) runs the dedicated dense QAP
+        solver on it.
         """
         a = _v.as_real_matrix(A, "A")
         b = _v.as_real_matrix(B, "B")
@@ -246,7 +248,10 @@ class QuadraticProblem:
         q4[eye[:, None, :, None] | eye[None, :, None, :]] = 0.0
         q = sp.coo_array(q4.reshape(n * n, n * n))
         c = np.outer(np.diag(a), np.diag(b)).ravel()
-        return cls((Block.full(n, n, constraint="rows"),), q, c)
+        problem = cls((Block.full(n, n, constraint="rows"),), q, c)
+        # Kept for the dedicated dense QAP solver that solve_quadratic dispatches to.
+        object.__setattr__(problem, "_qap", (_readonly(a.copy()), _readonly(b.copy())))
+        return problem
 
     def save(self, path: Any) -> None:
         """Write the problem to a ``.npz`` file (numpy's zip of arrays; read it with

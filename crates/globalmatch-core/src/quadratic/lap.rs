@@ -241,6 +241,11 @@ impl Hungarian {
         self.p.extend(p.iter().map(|&i| usize::from(i) + 1));
     }
 
+    /// The row matched to each column by the last [`Hungarian::solve`] (from 1; 0 = none).
+    pub(crate) fn row_of_cols(&self) -> &[usize] {
+        &self.p[1..]
+    }
+
     /// Row and column potentials of the last [`Hungarian::solve`]: `a_ij - u_i - v_j >= 0` on
     /// every pair, with equality on the matched pairs (indices from 0).
     pub(crate) fn duals(&self) -> (&[f64], &[f64]) {

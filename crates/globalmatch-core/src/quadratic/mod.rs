@@ -16,6 +16,9 @@
 //! * [`solve_trinocular`](trinocular::solve_trinocular): three views in a chain (`P12`, `P23`
 //!   and the compound `P13 = P12 P23`, paper Sec. 4.2), exact by a Lagrangian bound (the
 //!   three-index assignment LP) and branch-and-bound.
+//! * [`solve_qap`](qap::solve_qap): the dense Koopmans-Beckmann QAP (`from_qap` problems),
+//!   exact by depth-first branch-and-bound with Gilmore-Lawler bounds in the
+//!   Koopmans-Beckmann form and a robust tabu search incumbent.
 
 pub mod bnb;
 pub mod concave;
@@ -23,6 +26,7 @@ pub mod frank_wolfe;
 pub mod general;
 mod lap;
 mod problem;
+pub mod qap;
 pub mod ranking;
 mod reform;
 pub mod trinocular;
@@ -32,5 +36,6 @@ pub use bnb::{branch_and_bound, BnbOptions, Limits, QuadraticSolution, Status};
 pub use frank_wolfe::{frank_wolfe, FwOptions, FwResult, Rng, Stopper};
 pub use general::{frank_wolfe_general, GeneralOptions, GeneralResult};
 pub use problem::{Block, QuadraticProblem};
+pub use qap::{qap_cost, solve_qap, QapOptions};
 pub use ranking::{heuristic, ranking};
 pub use trinocular::{solve_trinocular, TrinocularOptions, TrinocularProblem, TrinocularSolution};

@@ -1,0 +1,619 @@
+//! Exact Koopmans-Beckmann QAP: `min_p sum_{i,k} A_ik B_{p(i) p(k)}` over the permutations
+//! `p` of `0..n` (facility `i` at location `p(i)`), by depth-first branch-and-bound.
+//!
+//! * **Incumbent:** robust tabu search (Taillard 1991) from several seeded random starts,
+//!   with the `O(1)` update of the swap gains, before the search; then the assignment of every
+//!   node's bound, when it is better.
+//! * **Bound (Gilmore-Lawler in Koopmans-Beckmann form):** at a node with facilities `F`
+//!   placed and `U` free (`m = |U|` facilities and locations `L` left), the cost splits into
+//!   the placed part (a constant), a part linear in the free pairs,
+//!   `lin_ij = A_ii B_jj + sum_{k in F} (A_ik B_{j p(k)} + A_ki B_{p(k) j})` (kept
+//!   incrementally, `O(m^2)` per placement), and `sum_{i in U} sum_{k in U \ i} A_ik B_{p(i) p(k)}`.
+//!   With `p(i) = j` the inner sum is at least the minimal scalar product of row `i` of `A`
+//!   on `U \ i` sorted ascending and row `j` of `B` on `L \ j` sorted descending (rows are
+//!   sorted once; a node only filters them). A linear assignment on
+//!   `lin_ij + msp_ij` (`O(m^3)`) gives the bound; it is exact for `m <= 2`.
+//! * **Pruning:** the duals `u, v` give each child `(i, j)` the estimate `bound + r_ij`
+//!   (`r_ij >= 0` the reduced cost), which prunes it before its bound is computed. With
+//!   integer `A` and `B` every objective is an integer and a node is pruned once its bound
+//!   exceeds `incumbent - 1`.
+//! * **Branching:** the free facility or the free location with the fewest children left by
+//!   that test (ties: the larger sum of reduced costs), children in increasing estimate.
+//!
+//! At a time or node limit, the lower bound is the least estimate of the subtrees not
+//! finished (on the depth-first stack).
+
+use super::bnb::QuadraticSolution;
+use super::lap::Hungarian;
+use crate::error::{Error, Result};
+use crate::status::{Limits, Rng, Status, Stopper};
+
+/// Options of [`solve_qap`].
+#[derive(Debug, Clone)]
+pub struct QapOptions {
+    /// Time and node limits (nodes whose bound is computed) and the optimality tolerance.
+    pub limits: Limits,
+    /// Seeds the tabu search's starts.
+    pub seed: u64,
+    /// Tabu search starts (0: none, the first bound's assignment is the first incumbent).
+    pub tabu_starts: usize,
+    /// Tabu iterations per start, per facility (`tabu_iters * n` in all).
+    pub tabu_iters: usize,
+}
+
+impl Default for QapOptions {
+    fn default() -> Self {
+        QapOptions {
+            limits: Limits::default(),
+            seed: 0,
+            tabu_starts: 4,
+            tabu_iters: 1000,
+        }
+    }
+}
+
+/// `sum_{i,k} A_ik B_{p(i) p(k)}`.
+pub fn qap_cost(n: usize, a: &[f64], b: &[f64], p: &[usize]) -> f64 {
+    let mut total = 0.0;
+    for i in 0..n {
+        let (ra, rb) = (&a[i * n..(i + 1) * n], &b[p[i] * n..(p[i] + 1) * n]);
+        for k in 0..n {
+            total += ra[k] * rb[p[k]];
+        }
+    }
+    total
+}
+
+/// The change of the cost when facilities `r` and `s` swap locations (`O(n)`).
+fn swap_delta(n: usize, a: &[f64], b: &[f64], p: &[usize], r: usize, s: usize) -> f64 {
+    let (pr, ps) = (p[r], p[s]);
+    let aa = |i: usize, k: usize| a[i * n + k];
+    let bb = |i: usize, k: usize| b[i * n + k];
+    let mut d = (aa(r, r) - aa(s, s)) * (bb(ps, ps) - bb(pr, pr))
+        + (aa(r, s) - aa(s, r)) * (bb(ps, pr) - bb(pr, ps));
+    for k in 0..n {
+        if k != r && k != s {
+            let pk = p[k];
+            d += (aa(k, r) - aa(k, s)) * (bb(pk, ps) - bb(pk, pr))
+                + (aa(r, k) - aa(s, k)) * (bb(ps, pk) - bb(pr, pk));
+        }
+    }
+    d
+}
+
+/// Robust tabu search from `p` (improved in place); returns the best cost, left in `p`.
+fn robust_tabu(
+    n: usize,
+    a: &[f64],
+    b: &[f64],
+    p: &mut [usize],
+    iters: usize,
+    rng: &mut Rng,
+    stop: &Stopper<'_>,
+) -> f64 {
+    let mut cur = qap_cost(n, a, b, p);
+    let mut best = cur;
+    let mut best_p = p.to_vec();
+    if n < 2 {
+        return best;
+    }
+    let mut delta = vec![0.0; n * n];
+    for r in 0..n {
+        for s in r + 1..n {
+            delta[r * n + s] = swap_delta(n, a, b, p, r, s);
+        }
+    }
+    // last[i * n + loc]: the iteration when facility i last left location loc.
+    let mut last = vec![-(n as i64) * (n as i64) * 10; n * n];
+    let aspiration = (n * n * 5) as i64;
+    let mut tenure = n as i64;
+    let (aa, bb) = (
+        |i: usize, k: usize| a[i * n + k],
+        |i: usize, k: usize| b[i * n + k],
+    );
+    for it in 0..iters as i64 {
+        if it % (2 * n as i64) == 0 {
+            tenure = ((0.9 + 0.2 * rng.uniform()) * n as f64) as i64 + 1;
+            if stop.should_stop() {
+                break;
+            }
+        }
+        let mut pick: Option<(usize, usize)> = None;
+        let mut pick_d = f64::INFINITY;
+        let mut already_aspired = false;
+        for r in 0..n {
+            for s in r + 1..n {
+                let d = delta[r * n + s];
+                let old_r = last[r * n + p[s]];
+                let old_s = last[s * n + p[r]];
+                let autorized = (old_r < it - tenure || old_s < it - tenure)
+                    || cur + d < best - 1e-9 * best.abs().max(1.0);
+                let aspired = old_r < it - aspiration && old_s < it - aspiration;
+                if (aspired && !already_aspired)
+                    || (aspired && already_aspired && d < pick_d)
+                    || (!already_aspired && autorized && d < pick_d)
+                {
+                    pick = Some((r, s));
+                    pick_d = d;
+                    if aspired {
+                        already_aspired = true;
+                    }
+                }
+            }
+        }
+        let Some((u, v)) = pick else { continue };
+        p.swap(u, v);
+        cur += pick_d;
+        last[u * n + p[v]] = it;
+        last[v * n + p[u]] = it;
+        if cur < best - 1e-9 * best.abs().max(1.0) {
+            best = cur;
+            best_p.copy_from_slice(p);
+        }
+        // Update the gains (Taillard's O(1) rule for pairs disjoint from {u, v}).
+        for r in 0..n {
+            for s in r + 1..n {
+                if r != u && r != v && s != u && s != v {
+                    let (pr, ps, pu, pv) = (p[r], p[s], p[u], p[v]);
+                    delta[r * n + s] += (aa(u, r) - aa(u, s) + aa(v, s) - aa(v, r))
+                        * (bb(pv, pr) - bb(pv, ps) + bb(pu, ps) - bb(pu, pr))
+                        + (aa(r, u) - aa(s, u) + aa(s, v) - aa(r, v))
+                            * (bb(pr, pv) - bb(ps, pv) + bb(ps, pu) - bb(pr, pu));
+                } else {
+                    delta[r * n + s] = swap_delta(n, a, b, p, r, s);
+                }
+            }
+        }
+    }
+    p.copy_from_slice(&best_p);
+    best
+}
+
+const NONE: usize = usize::MAX;
+
+/// The depth-first search.
+struct Search<'a> {
+    n: usize,
+    a: &'a [f64],
+    b: &'a [f64],
+    /// Per facility: the other facilities by increasing `A_ik`.
+    a_order: Vec<usize>,
+    /// Per location: the other locations by decreasing `B_jl`.
+    b_order: Vec<usize>,
+    pos: Vec<usize>,
+    occ: Vec<usize>,
+    /// `lin` of each depth (`n x n`, facility-major).
+    lin: Vec<f64>,
+    incumbent: f64,
+    best_p: Vec<usize>,
+    /// Every objective is an integer (exactly representable): bounds may be rounded up.
+    integral: bool,
+    limits: Limits,
+    nodes: usize,
+    root_bound: f64,
+    stopped: Option<Status>,
+    hung: Hungarian,
+    // Scratch.
+    av: Vec<f64>,
+    bv: Vec<f64>,
+}
+
+/// A child: facility, location, estimate.
+type Child = (usize, usize, f64);
+
+impl Search<'_> {
+    /// Whether a subtree whose bound is `bound` cannot hold anything better than the incumbent.
+    fn pruned(&self, bound: f64) -> bool {
+        let slack = self.limits.gap(self.incumbent);
+        if self.integral {
+            bound > self.incumbent - 1.0 + 1e-6 || bound >= self.incumbent - slack
+        } else {
+            bound >= self.incumbent - slack
+        }
+    }
+
+    fn consider(&mut self, p: &[usize]) {
+        let c = qap_cost(self.n, self.a, self.b, p);
+        if c < self.incumbent {
+            self.incumbent = c;
+            self.best_p.copy_from_slice(p);
+        }
+    }
+
+    /// Bounds the node at `depth` (`fixed` = cost of the placed part); returns the bound and
+    /// the children that survive, or `None` when the node is pruned. Also updates the
+    /// incumbent from the bound's assignment.
+    fn bound(&mut self, depth: usize, fixed: f64) -> Option<(f64, Vec<Child>)> {
+        let n = self.n;
+        self.nodes += 1;
+        let us: Vec<usize> = (0..n).filter(|&i| self.pos[i] == NONE).collect();
+        let ls: Vec<usize> = (0..n).filter(|&j| self.occ[j] == NONE).collect();
+        let m = us.len();
+        let w = m.saturating_sub(1);
+        // Sorted rows, restricted to the free facilities / locations.
+        self.av.clear();
+        for &i in &us {
+            for &k in &self.a_order[i * (n - 1)..(i + 1) * (n - 1)] {
+                if self.pos[k] == NONE {
+                    self.av.push(self.a[i * n + k]);
+                }
+            }
+        }
+        self.bv.clear();
+        for &j in &ls {
+            for &l in &self.b_order[j * (n - 1)..(j + 1) * (n - 1)] {
+                if self.occ[l] == NONE {
+                    self.bv.push(self.b[j * n + l]);
+                }
+            }
+        }
+        let lin = &self.lin[depth * n * n..(depth + 1) * n * n];
+        let mut cost = vec![0.0; m * m];
+        for (x, &i) in us.iter().enumerate() {
+            let ai = &self.av[x * w..(x + 1) * w];
+            for (y, &j) in ls.iter().enumerate() {
+                let bj = &self.bv[y * w..(y + 1) * w];
+                let msp: f64 = ai.iter().zip(bj).map(|(s, t)| s * t).sum();
+                cost[x * m + y] = lin[i * n + j] + msp;
+            }
+        }
+        let value = fixed + self.hung.solve(m, m, &cost)?;
+        if depth == 0 {
+            self.root_bound = value;
+        }
+        // The bound's assignment, completed by the placed part.
+        let mut p = self.pos.clone();
+        for (y, &r) in self.hung.row_of_cols().iter().enumerate() {
+            p[us[r - 1]] = ls[y];
+        }
+        self.consider(&p);
+        if self.pruned(value) {
+            return None;
+        }
+        let (u, v) = self.hung.duals();
+        let red = |x: usize, y: usize| (cost[x * m + y] - u[x] - v[y]).max(0.0);
+        // Branch on the line (facility or location) with the fewest surviving children.
+        let mut best_line: Option<(bool, usize, usize, f64)> = None;
+        for by_row in [true, false] {
+            for x in 0..m {
+                let (mut count, mut sum) = (0usize, 0.0);
+                for y in 0..m {
+                    let r = if by_row { red(x, y) } else { red(y, x) };
+                    sum += r;
+                    if !self.pruned(value + r) {
+                        count += 1;
+                    }
+                }
+                let better = match best_line {
+                    None => true,
+                    Some((_, _, c, s)) => count < c || (count == c && sum > s),
+                };
+                if better {
+                    best_line = Some((by_row, x, count, sum));
+                }
+            }
+        }
+        let (by_row, x, count, _) = best_line?;
+        if count == 0 {
+            return None;
+        }
+        let mut children: Vec<Child> = (0..m)
+            .filter_map(|y| {
+                let (xi, yj) = if by_row { (x, y) } else { (y, x) };
+                let est = value + red(xi, yj);
+                (!self.pruned(est)).then_some((us[xi], ls[yj], est))
+            })
+            .collect();
+        children.sort_by(|s, t| s.2.total_cmp(&t.2).then(s.0.cmp(&t.0)).then(s.1.cmp(&t.1)));
+        Some((value, children))
+    }
+
+    /// Places facility `i` at location `j` below `depth`: fills `lin` of `depth + 1`.
+    fn place(&mut self, depth: usize, i: usize, j: usize) {
+        let n = self.n;
+        let (lo, hi) = self.lin.split_at_mut((depth + 1) * n * n);
+        let old = &lo[depth * n * n..];
+        let new = &mut hi[..n * n];
+        new.copy_from_slice(old);
+        self.pos[i] = j;
+        self.occ[j] = i;
+        for k in (0..n).filter(|&k| self.pos[k] == NONE) {
+            let (aki, aik) = (self.a[k * n + i], self.a[i * n + k]);
+            if aki == 0.0 && aik == 0.0 {
+                continue;
+            }
+            for l in (0..n).filter(|&l| self.occ[l] == NONE) {
+                new[k * n + l] += aki * self.b[l * n + j] + aik * self.b[j * n + l];
+            }
+        }
+    }
+
+    fn unplace(&mut self, i: usize, j: usize) {
+        self.pos[i] = NONE;
+        self.occ[j] = NONE;
+    }
+
+    /// Explores the node at `depth`; `None` when finished, else the least estimate of what
+    /// was left unexplored (a limit was reached).
+    fn dfs(&mut self, depth: usize, fixed: f64, stop: &Stopper<'_>) -> Option<f64> {
+        if self.stopped.is_none() {
+            if stop.should_stop() {
+                self.stopped = Some(if stop.interrupted.get() {
+                    Status::Interrupted
+                } else {
+                    Status::TimeLimit
+                });
+            } else if self.limits.nodes_reached(self.nodes) {
+                self.stopped = Some(Status::NodeLimit);
+            }
+        }
+        if self.stopped.is_some() {
+            return Some(f64::NEG_INFINITY); // replaced by the caller's estimate
+        }
+        let (_, children) = self.bound(depth, fixed)?;
+        for (c, &(i, j, est)) in children.iter().enumerate() {
+            if self.stopped.is_some() {
+                return Some(est);
+            }
+            if self.pruned(est) {
+                continue;
+            }
+            let add = self.lin[depth * self.n * self.n + i * self.n + j];
+            self.place(depth, i, j);
+            let open = self.dfs(depth + 1, fixed + add, stop);
+            self.unplace(i, j);
+            if let Some(x) = open {
+                let x = if x == f64::NEG_INFINITY { est } else { x };
+                let rest = children[c + 1..]
+                    .iter()
+                    .map(|ch| ch.2)
+                    .fold(f64::INFINITY, f64::min);
+                return Some(x.min(rest));
+            }
+        }
+        None
+    }
+}
+
+/// Solves the Koopmans-Beckmann QAP of the row-major `n x n` matrices `a` and `b`. The result
+/// selects the variables `i * n + p(i)` (the numbering of `QuadraticProblem.from_qap`).
+pub fn solve_qap(
+    n: usize,
+    a: &[f64],
+    b: &[f64],
+    opts: &QapOptions,
+    stop: &Stopper<'_>,
+) -> Result<QuadraticSolution> {
+    let nn = n
+        .checked_mul(n)
+        .ok_or_else(|| Error::invalid("A", format!("size {n} is too large")))?;
+    if a.len() != nn || b.len() != nn {
+        return Err(Error::invalid(
+            "A",
+            format!(
+                "A and B must be {n} x {n}, got {} and {} entries",
+                a.len(),
+                b.len()
+            ),
+        ));
+    }
+    if a.iter().chain(b).any(|x| !x.is_finite()) {
+        return Err(Error::invalid("A", "A and B must be finite"));
+    }
+    let amax = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let bmax = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let integral = a.iter().chain(b).all(|x| x.fract() == 0.0)
+        && amax * bmax * (nn as f64) * 4.0 < 2f64.powi(52);
+    let mut rng = Rng::new(opts.seed);
+    // Incumbent: tabu search from random starts.
+    let mut best_p: Vec<usize> = (0..n).collect();
+    let mut incumbent = qap_cost(n, a, b, &best_p);
+    for _ in 0..opts.tabu_starts {
+        if stop.should_stop() {
+            break;
+        }
+        let mut p: Vec<usize> = (0..n).collect();
+        for t in (1..n).rev() {
+            let s = (rng.next_u64() % (t as u64 + 1)) as usize;
+            p.swap(t, s);
+        }
+        let c = robust_tabu(n, a, b, &mut p, opts.tabu_iters * n, &mut rng, stop);
+        if c < incumbent {
+            incumbent = c;
+            best_p = p;
+        }
+    }
+    let order = |m: &[f64], desc: bool| -> Vec<usize> {
+        let mut out = Vec::with_capacity(n * n.saturating_sub(1));
+        for i in 0..n {
+            let mut ks: Vec<usize> = (0..n).filter(|&k| k != i).collect();
+            ks.sort_by(|&s, &t| {
+                let o = m[i * n + s].total_cmp(&m[i * n + t]);
+                if desc { o.reverse() } else { o }.then(s.cmp(&t))
+            });
+            out.extend(ks);
+        }
+        out
+    };
+    let mut lin = vec![0.0; nn * (n + 1)];
+    for i in 0..n {
+        for j in 0..n {
+            lin[i * n + j] = a[i * n + i] * b[j * n + j];
+        }
+    }
+    let mut s = Search {
+        n,
+        a,
+        b,
+        a_order: order(a, false),
+        b_order: order(b, true),
+        pos: vec![NONE; n],
+        occ: vec![NONE; n],
+        lin,
+        incumbent,
+        best_p,
+        integral,
+        limits: opts.limits,
+        nodes: 0,
+        root_bound: f64::NEG_INFINITY,
+        stopped: None,
+        hung: Hungarian::default(),
+        av: Vec::new(),
+        bv: Vec::new(),
+    };
+    let open = if n == 0 { None } else { s.dfs(0, 0.0, stop) };
+    let (status, lower_bound) = match (open, s.stopped) {
+        (Some(x), Some(st)) => (st, x.min(s.incumbent)),
+        _ => (Status::Optimal, s.incumbent),
+    };
+    let root_bound = if n == 0 {
+        0.0
+    } else if s.root_bound == f64::NEG_INFINITY {
+        lower_bound
+    } else {
+        s.root_bound
+    };
+    let vars = (0..n).map(|i| i * n + s.best_p[i]).collect();
+    Ok(QuadraticSolution {
+        vars,
+        objective: s.incumbent,
+        lower_bound: if status == Status::Optimal {
+            s.incumbent
+        } else {
+            lower_bound
+        },
+        status,
+        nodes: s.nodes,
+        root_bound,
+        seconds: stop.elapsed(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn no_interrupt() -> bool {
+        false
+    }
+
+    /// A random instance with about a third zeros, asymmetric unless `sym`.
+    fn random(n: usize, rng: &mut Rng, sym: bool, integer: bool) -> (Vec<f64>, Vec<f64>) {
+        let mut gen = |rng: &mut Rng| {
+            let mut m = vec![0.0; n * n];
+            for i in 0..n {
+                for k in 0..n {
+                    if rng.uniform() > 0.35 {
+                        let x = rng.uniform() * 10.0 - 2.0;
+                        m[i * n + k] = if integer { x.round() } else { x };
+                    }
+                }
+            }
+            if sym {
+                for i in 0..n {
+                    for k in 0..i {
+                        m[i * n + k] = m[k * n + i];
+                    }
+                }
+            }
+            m
+        };
+        let a = gen(rng);
+        let b = gen(rng);
+        (a, b)
+    }
+
+    fn brute(n: usize, a: &[f64], b: &[f64]) -> f64 {
+        fn rec(n: usize, a: &[f64], b: &[f64], p: &mut Vec<usize>, used: &mut [bool]) -> f64 {
+            if p.len() == n {
+                return qap_cost(n, a, b, p);
+            }
+            let mut best = f64::INFINITY;
+            for j in 0..n {
+                if !used[j] {
+                    used[j] = true;
+                    p.push(j);
+                    best = best.min(rec(n, a, b, p, used));
+                    p.pop();
+                    used[j] = false;
+                }
+            }
+            best
+        }
+        rec(n, a, b, &mut Vec::new(), &mut vec![false; n])
+    }
+
+    #[test]
+    fn swap_gains_match_recomputation() {
+        let mut rng = Rng::new(3);
+        for n in 2..8 {
+            let (a, b) = random(n, &mut rng, false, false);
+            let p: Vec<usize> = (0..n).rev().collect();
+            let base = qap_cost(n, &a, &b, &p);
+            for r in 0..n {
+                for s in r + 1..n {
+                    let mut q = p.clone();
+                    q.swap(r, s);
+                    let d = swap_delta(n, &a, &b, &p, r, s);
+                    assert!((base + d - qap_cost(n, &a, &b, &q)).abs() < 1e-9);
+                }
+            }
+            // The tabu search's incremental gains keep its reported cost exact.
+            let stop = Stopper::new(None, &no_interrupt);
+            let mut q = p.clone();
+            let c = robust_tabu(n, &a, &b, &mut q, 200, &mut rng, &stop);
+            assert!((c - qap_cost(n, &a, &b, &q)).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn bounds_and_optima_against_brute_force() {
+        let mut rng = Rng::new(11);
+        let stop = Stopper::new(None, &no_interrupt);
+        for case in 0..60 {
+            let n = 1 + case % 8;
+            let (a, b) = random(n, &mut rng, case % 3 == 0, case % 2 == 0);
+            let opt = brute(n, &a, &b);
+            let tol = 1e-9 * opt.abs().max(1.0);
+            for tabu_starts in [0, 2] {
+                let opts = QapOptions {
+                    tabu_starts,
+                    tabu_iters: 20,
+                    ..QapOptions::default()
+                };
+                let s = solve_qap(n, &a, &b, &opts, &stop).unwrap();
+                assert_eq!(s.status, Status::Optimal);
+                assert!(s.root_bound <= opt + tol, "root bound above the optimum");
+                assert!((s.objective - opt).abs() <= tol, "{} vs {opt}", s.objective);
+                let p: Vec<usize> = s.vars.iter().enumerate().map(|(i, v)| v - i * n).collect();
+                assert!((qap_cost(n, &a, &b, &p) - s.objective).abs() <= tol);
+                // A node limit leaves a valid bound.
+                let lim = QapOptions {
+                    tabu_starts: 0,
+                    limits: Limits {
+                        node_limit: Some(2),
+                        ..Limits::default()
+                    },
+                    ..QapOptions::default()
+                };
+                let s = solve_qap(n, &a, &b, &lim, &stop).unwrap();
+                assert!(s.lower_bound <= opt + tol && s.objective >= opt - tol);
+                if s.status == Status::Optimal {
+                    assert!((s.objective - opt).abs() <= tol);
+                } else {
+                    assert_eq!(s.status, Status::NodeLimit);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_input() {
+        let stop = Stopper::new(None, &no_interrupt);
+        let o = QapOptions::default();
+        assert!(solve_qap(2, &[0.0; 4], &[0.0; 3], &o, &stop).is_err());
+        assert!(solve_qap(1, &[f64::NAN], &[1.0], &o, &stop).is_err());
+        let s = solve_qap(0, &[], &[], &o, &stop).unwrap();
+        assert_eq!((s.objective, s.status), (0.0, Status::Optimal));
+    }
+}
