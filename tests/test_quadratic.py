@@ -163,10 +163,11 @@ def hard_qap() -> gm.QuadraticProblem:
     ],
 )
 def test_limits_are_reached_and_reported(options, status):
-    p = hard_qap()
-    exact = gm.solve_quadratic(p, method=options.get("method", "bnb"), reformulate=False)
+    p = hard_qap()  # the general branch-and-bound (the dense QAP solver has its own test)
+    kw = {"reformulate": False, "structured": False}
+    exact = gm.solve_quadratic(p, method=options.get("method", "bnb"), **kw)
     assert exact.status == "optimal" and exact.nodes > 2  # the limits below cut it short
-    limited = gm.solve_quadratic(p, reformulate=False, n_starts=1, **options)
+    limited = gm.solve_quadratic(p, n_starts=1, **kw, **options)
     assert limited.status == status and not limited.success and limited.gap > 0
     assert limited.lower_bound <= exact.objective + 1e-9 <= limited.objective + 2e-9
     assert "limit reached" in limited.message

@@ -36,6 +36,6 @@ pub use bnb::{branch_and_bound, BnbOptions, Limits, QuadraticSolution, Status};
 pub use frank_wolfe::{frank_wolfe, FwOptions, FwResult, Rng, Stopper};
 pub use general::{frank_wolfe_general, GeneralOptions, GeneralResult};
 pub use problem::{Block, QuadraticProblem};
-pub use qap::{qap_cost, solve_qap, QapOptions};
+pub use qap::{qap_cost, solve_qap, QapBound, QapOptions};
 pub use ranking::{heuristic, ranking};
 pub use trinocular::{solve_trinocular, TrinocularOptions, TrinocularProblem, TrinocularSolution};

@@ -39,6 +39,21 @@ pub struct QapOptions {
     pub tabu_starts: usize,
     /// Tabu iterations per start, per facility (`tabu_iters * n` in all).
     pub tabu_iters: usize,
+    /// The bound of the search.
+    pub bound: QapBound,
+    /// Dual-ascent rounds at the root and (at most) at every other node.
+    pub root_rounds: usize,
+    /// See `root_rounds`.
+    pub node_rounds: usize,
+}
+
+/// The bound of [`solve_qap`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QapBound {
+    /// Gilmore-Lawler in Koopmans-Beckmann form (`O(m^3)` per node).
+    GilmoreLawler,
+    /// Hahn-Grant style dual ascent on the level-1 RLT form (`O(m^5)` per round).
+    DualAscent,
 }
 
 impl Default for QapOptions {
@@ -48,6 +63,9 @@ impl Default for QapOptions {
             seed: 0,
             tabu_starts: 4,
             tabu_iters: 1000,
+            bound: QapBound::DualAscent,
+            root_rounds: 100,
+            node_rounds: 8,
         }
     }
 }
@@ -375,6 +393,320 @@ impl Search<'_> {
     }
 }
 
+/// A node's subproblem in the dual-ascent form: for the permutations `x` of its `m` free
+/// facilities (`fac`) onto its free locations (`loc`), the cost is
+/// `k + sum_ab lin_ab x_ab + sum_{ab, cd; a != c, b != d} r_abcd x_ab x_cd`,
+/// equal to the QAP cost of the completion at every permutation. Every step below keeps that
+/// equality, so the bound read off it is valid whatever the steps did before.
+#[derive(Clone)]
+struct Sub {
+    fac: Vec<usize>,
+    loc: Vec<usize>,
+    k: f64,
+    lin: Vec<f64>,
+    r: Vec<f64>,
+}
+
+impl Sub {
+    fn root(n: usize, a: &[f64], b: &[f64]) -> Sub {
+        let mut r = vec![0.0; n * n * n * n];
+        let mut lin = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                lin[i * n + j] = a[i * n + i] * b[j * n + j];
+                let base = (i * n + j) * n * n;
+                for k in (0..n).filter(|&k| k != i) {
+                    let aik = a[i * n + k];
+                    if aik == 0.0 {
+                        continue;
+                    }
+                    for l in (0..n).filter(|&l| l != j) {
+                        r[base + k * n + l] = aik * b[j * n + l];
+                    }
+                }
+            }
+        }
+        Sub {
+            fac: (0..n).collect(),
+            loc: (0..n).collect(),
+            k: 0.0,
+            lin,
+            r,
+        }
+    }
+
+    /// The subproblem with free facility `x` placed at free location `y` (local indices).
+    fn child(&self, x: usize, y: usize) -> Sub {
+        let m = self.fac.len();
+        let m1 = m - 1;
+        let keep = |skip: usize| (0..m).filter(move |&u| u != skip).enumerate();
+        let mut lin = vec![0.0; m1 * m1];
+        let mut r = vec![0.0; m1 * m1 * m1 * m1];
+        for (a1, a) in keep(x) {
+            for (b1, b) in keep(y) {
+                let ab = a * m + b;
+                lin[a1 * m1 + b1] = self.lin[ab]
+                    + self.r[(x * m + y) * m * m + ab]
+                    + self.r[ab * m * m + x * m + y];
+                let src = &self.r[ab * m * m..(ab + 1) * m * m];
+                let dst = &mut r[(a1 * m1 + b1) * m1 * m1..(a1 * m1 + b1 + 1) * m1 * m1];
+                for (c1, c) in keep(x) {
+                    for (d1, d) in keep(y) {
+                        dst[c1 * m1 + d1] = src[c * m + d];
+                    }
+                }
+            }
+        }
+        let drop = |v: &[usize], s: usize| {
+            v.iter()
+                .enumerate()
+                .filter(|&(t, _)| t != s)
+                .map(|(_, &u)| u)
+                .collect()
+        };
+        Sub {
+            fac: drop(&self.fac, x),
+            loc: drop(&self.loc, y),
+            k: self.k + self.lin[x * m + y],
+            lin,
+            r,
+        }
+    }
+}
+
+/// Scratch of [`ascent`].
+#[derive(Default)]
+struct AscentWork {
+    hung: Hungarian,
+    sub: Vec<f64>,
+    /// Row of each column of the last outer assignment (local, from 0).
+    assign: Vec<usize>,
+}
+
+/// One round of dual ascent on `s` (Hahn-Grant style): optionally spread the linear costs
+/// evenly over the rows of each pair's coupling matrix and balance every coupling with its
+/// twin (`r_abcd`, `r_cdab` multiply the same product); then move each coupling matrix's
+/// assignment value into `lin` (leaving reduced couplings `>= 0`), and the outer assignment's
+/// value into `k` (leaving reduced `lin >= 0`). Returns the bound `k`.
+fn ascent(s: &mut Sub, spread: bool, w: &mut AscentWork) -> f64 {
+    let m = s.fac.len();
+    let mm = m * m;
+    if m >= 2 {
+        if spread {
+            let share = 1.0 / (m - 1) as f64;
+            for a in 0..m {
+                for b in 0..m {
+                    let ab = a * m + b;
+                    let delta = s.lin[ab] * share;
+                    s.lin[ab] = 0.0;
+                    if delta == 0.0 {
+                        continue;
+                    }
+                    let blk = &mut s.r[ab * mm..(ab + 1) * mm];
+                    for c in (0..m).filter(|&c| c != a) {
+                        for d in (0..m).filter(|&d| d != b) {
+                            blk[c * m + d] += delta;
+                        }
+                    }
+                }
+            }
+            for ab in 0..mm {
+                for cd in ab + 1..mm {
+                    let (x, y) = (ab * mm + cd, cd * mm + ab);
+                    let h = 0.5 * (s.r[x] + s.r[y]);
+                    s.r[x] = h;
+                    s.r[y] = h;
+                }
+            }
+        }
+        let m1 = m - 1;
+        for a in 0..m {
+            for b in 0..m {
+                let ab = a * m + b;
+                w.sub.clear();
+                for c in (0..m).filter(|&c| c != a) {
+                    for d in (0..m).filter(|&d| d != b) {
+                        w.sub.push(s.r[ab * mm + c * m + d]);
+                    }
+                }
+                let Some(g) = w.hung.solve(m1, m1, &w.sub) else {
+                    continue;
+                };
+                let (u, v) = w.hung.duals();
+                for (c1, c) in (0..m).filter(|&c| c != a).enumerate() {
+                    for (d1, d) in (0..m).filter(|&d| d != b).enumerate() {
+                        s.r[ab * mm + c * m + d] -= u[c1] + v[d1];
+                    }
+                }
+                s.lin[ab] += g;
+            }
+        }
+    }
+    let h = w.hung.solve(m, m, &s.lin).unwrap_or(f64::INFINITY);
+    let (u, v) = w.hung.duals();
+    for a in 0..m {
+        for b in 0..m {
+            s.lin[a * m + b] -= u[a] + v[b];
+        }
+    }
+    w.assign.clear();
+    w.assign.extend(w.hung.row_of_cols().iter().map(|&r| r - 1));
+    s.k += h;
+    s.k
+}
+
+/// Depth-first search on dual-ascent bounds.
+struct AscentSearch<'a> {
+    n: usize,
+    a: &'a [f64],
+    b: &'a [f64],
+    pos: Vec<usize>,
+    incumbent: f64,
+    best_p: Vec<usize>,
+    integral: bool,
+    limits: Limits,
+    nodes: usize,
+    root_bound: f64,
+    stopped: Option<Status>,
+    work: AscentWork,
+    /// Dual-ascent rounds at the root and at the other nodes.
+    root_rounds: usize,
+    node_rounds: usize,
+}
+
+impl AscentSearch<'_> {
+    fn pruned(&self, bound: f64) -> bool {
+        let slack = self.limits.gap(self.incumbent);
+        if self.integral {
+            bound > self.incumbent - 1.0 + 1e-9 * self.incumbent.abs().max(1.0)
+                || bound >= self.incumbent - slack
+        } else {
+            bound >= self.incumbent - slack
+        }
+    }
+
+    fn consider(&mut self, s: &Sub) {
+        let mut p = self.pos.clone();
+        for (col, &row) in self.work.assign.iter().enumerate() {
+            p[s.fac[row]] = s.loc[col];
+        }
+        let c = qap_cost(self.n, self.a, self.b, &p);
+        if c < self.incumbent {
+            self.incumbent = c;
+            self.best_p.copy_from_slice(&p);
+        }
+    }
+
+    fn dfs(&mut self, mut s: Sub, depth: usize, stop: &Stopper<'_>) -> Option<f64> {
+        if self.stopped.is_none() {
+            if stop.should_stop() {
+                self.stopped = Some(if stop.interrupted.get() {
+                    Status::Interrupted
+                } else {
+                    Status::TimeLimit
+                });
+            } else if self.limits.nodes_reached(self.nodes) {
+                self.stopped = Some(Status::NodeLimit);
+            }
+        }
+        if self.stopped.is_some() {
+            return Some(f64::NEG_INFINITY);
+        }
+        self.nodes += 1;
+        let m = s.fac.len();
+        let rounds = if depth == 0 {
+            self.root_rounds
+        } else {
+            self.node_rounds
+        };
+        let mut bound = f64::NEG_INFINITY;
+        for round in 0..rounds.max(1) {
+            let before = s.clone();
+            let value = ascent(&mut s, round > 0 || depth > 0, &mut self.work);
+            self.consider(&s);
+            if value < bound {
+                // A round that loses (it can: the steps are heuristic) is undone.
+                s = before;
+                break;
+            }
+            let gain = value - bound;
+            bound = value;
+            if self.pruned(bound) {
+                if depth == 0 {
+                    self.root_bound = bound;
+                }
+                return None;
+            }
+            if depth == 0 && stop.should_stop() {
+                break;
+            }
+            if depth > 0 && gain < 0.002 * (self.incumbent - bound).abs() {
+                break;
+            }
+        }
+        if depth == 0 {
+            self.root_bound = bound;
+        }
+        if m <= 1 {
+            return None;
+        }
+        let red = |x: usize, y: usize| s.lin[x * m + y];
+        let mut best_line: Option<(bool, usize, usize, f64)> = None;
+        for by_row in [true, false] {
+            for x in 0..m {
+                let (mut count, mut sum) = (0usize, 0.0);
+                for y in 0..m {
+                    let r = if by_row { red(x, y) } else { red(y, x) };
+                    sum += r;
+                    if !self.pruned(bound + r) {
+                        count += 1;
+                    }
+                }
+                let better = match best_line {
+                    None => true,
+                    Some((_, _, c, su)) => count < c || (count == c && sum > su),
+                };
+                if better {
+                    best_line = Some((by_row, x, count, sum));
+                }
+            }
+        }
+        let (by_row, x, count, _) = best_line?;
+        if count == 0 {
+            return None;
+        }
+        let mut children: Vec<Child> = (0..m)
+            .filter_map(|y| {
+                let (xi, yj) = if by_row { (x, y) } else { (y, x) };
+                let est = bound + red(xi, yj);
+                (!self.pruned(est)).then_some((xi, yj, est))
+            })
+            .collect();
+        children.sort_by(|p, q| p.2.total_cmp(&q.2).then(p.0.cmp(&q.0)).then(p.1.cmp(&q.1)));
+        for (c, &(xi, yj, est)) in children.iter().enumerate() {
+            if self.stopped.is_some() {
+                return Some(est);
+            }
+            if self.pruned(est) {
+                continue;
+            }
+            let child = s.child(xi, yj);
+            self.pos[s.fac[xi]] = s.loc[yj];
+            let open = self.dfs(child, depth + 1, stop);
+            self.pos[s.fac[xi]] = NONE;
+            if let Some(v) = open {
+                let v = if v == f64::NEG_INFINITY { est } else { v };
+                let rest = children[c + 1..]
+                    .iter()
+                    .map(|ch| ch.2)
+                    .fold(f64::INFINITY, f64::min);
+                return Some(v.min(rest));
+            }
+        }
+        None
+    }
+}
+
 /// Solves the Koopmans-Beckmann QAP of the row-major `n x n` matrices `a` and `b`. The result
 /// selects the variables `i * n + p(i)` (the numbering of `QuadraticProblem.from_qap`).
 pub fn solve_qap(
@@ -435,6 +767,43 @@ pub fn solve_qap(
         }
         out
     };
+    if opts.bound == QapBound::DualAscent && n > 0 {
+        let mut s = AscentSearch {
+            n,
+            a,
+            b,
+            pos: vec![NONE; n],
+            incumbent,
+            best_p,
+            integral,
+            limits: opts.limits,
+            nodes: 0,
+            root_bound: f64::NEG_INFINITY,
+            stopped: None,
+            work: AscentWork::default(),
+            root_rounds: opts.root_rounds,
+            node_rounds: opts.node_rounds,
+        };
+        let open = s.dfs(Sub::root(n, a, b), 0, stop);
+        let vars = (0..n).map(|i| i * n + s.best_p[i]).collect();
+        let (status, lower_bound) = match (open, s.stopped) {
+            (Some(x), Some(st)) => (st, x.min(s.incumbent)),
+            _ => (Status::Optimal, s.incumbent),
+        };
+        return Ok(QuadraticSolution {
+            vars,
+            objective: s.incumbent,
+            lower_bound,
+            status,
+            nodes: s.nodes,
+            root_bound: if s.root_bound == f64::NEG_INFINITY {
+                lower_bound
+            } else {
+                s.root_bound
+            },
+            seconds: stop.elapsed(),
+        });
+    }
     let mut lin = vec![0.0; nn * (n + 1)];
     for i in 0..n {
         for j in 0..n {
@@ -575,10 +944,16 @@ mod tests {
             let (a, b) = random(n, &mut rng, case % 3 == 0, case % 2 == 0);
             let opt = brute(n, &a, &b);
             let tol = 1e-9 * opt.abs().max(1.0);
-            for tabu_starts in [0, 2] {
+            for (tabu_starts, bound) in [
+                (0, QapBound::GilmoreLawler),
+                (2, QapBound::GilmoreLawler),
+                (0, QapBound::DualAscent),
+                (2, QapBound::DualAscent),
+            ] {
                 let opts = QapOptions {
                     tabu_starts,
                     tabu_iters: 20,
+                    bound,
                     ..QapOptions::default()
                 };
                 let s = solve_qap(n, &a, &b, &opts, &stop).unwrap();
@@ -590,6 +965,7 @@ mod tests {
                 // A node limit leaves a valid bound.
                 let lim = QapOptions {
                     tabu_starts: 0,
+                    bound,
                     limits: Limits {
                         node_limit: Some(2),
                         ..Limits::default()
