@@ -13,6 +13,19 @@
 //!   on `U \ i` sorted ascending and row `j` of `B` on `L \ j` sorted descending (rows are
 //!   sorted once; a node only filters them). A linear assignment on
 //!   `lin_ij + msp_ij` (`O(m^3)`) gives the bound; it is exact for `m <= 2`.
+//! * **Bound (dual ascent, the default at the root):** the cost is held as
+//!   `k + sum lin_ab x_ab + sum r_abcd x_ab x_cd` (level-1 RLT form, `O(m^4)` memory), equal
+//!   to the QAP cost at every permutation. A round (Hahn & Grant 1998 style) spreads the
+//!   linear costs over the coupling rows, balances each coupling with its twin
+//!   (`r_abcd`, `r_cdab` multiply the same product), moves each pair's coupling-matrix
+//!   assignment value into `lin` and the outer assignment value into `k`, the bound
+//!   (`O(m^5)` per round). Every step keeps the cost at every permutation, so every round's
+//!   `k` is valid; children inherit the reduced form. Up to 100 rounds at the root (stopping
+//!   after 20 without gain), up to 8 at other nodes.
+//! * **Which bound where:** the root gets both bounds. When dual ascent closes at least half
+//!   of the gap Gilmore-Lawler leaves at the root (to the incumbent), every node uses dual
+//!   ascent (tai20b, chr18a); otherwise the nodes below the root use Gilmore-Lawler, a few
+//!   microseconds per node (nug, rou, tai-a). Measured on QAPLIB n = 15-20.
 //! * **Pruning:** the duals `u, v` give each child `(i, j)` the estimate `bound + r_ij`
 //!   (`r_ij >= 0` the reduced cost), which prunes it before its bound is computed. With
 //!   integer `A` and `B` every objective is an integer and a node is pruned once its bound
@@ -45,6 +58,11 @@ pub struct QapOptions {
     pub root_rounds: usize,
     /// See `root_rounds`.
     pub node_rounds: usize,
+    /// With [`QapBound::DualAscent`]: the nodes of at least this depth (the root has depth 0)
+    /// are bounded by Gilmore-Lawler, cheaper per node by far. `None` (the default) decides
+    /// at the root: every depth when the dual-ascent root bound closes at least half the gap
+    /// left by Gilmore-Lawler's root bound (to the incumbent), else the root only.
+    pub ascent_depth: Option<usize>,
 }
 
 /// The bound of [`solve_qap`].
@@ -66,6 +84,7 @@ impl Default for QapOptions {
             bound: QapBound::DualAscent,
             root_rounds: 100,
             node_rounds: 8,
+            ascent_depth: None,
         }
     }
 }
@@ -89,9 +108,8 @@ fn swap_delta(n: usize, a: &[f64], b: &[f64], p: &[usize], r: usize, s: usize) -
     let bb = |i: usize, k: usize| b[i * n + k];
     let mut d = (aa(r, r) - aa(s, s)) * (bb(ps, ps) - bb(pr, pr))
         + (aa(r, s) - aa(s, r)) * (bb(ps, pr) - bb(pr, ps));
-    for k in 0..n {
+    for (k, &pk) in p.iter().enumerate() {
         if k != r && k != s {
-            let pk = p[k];
             d += (aa(k, r) - aa(k, s)) * (bb(pk, ps) - bb(pk, pr))
                 + (aa(r, k) - aa(s, k)) * (bb(ps, pk) - bb(pr, pk));
         }
@@ -147,10 +165,12 @@ fn robust_tabu(
                 let autorized = (old_r < it - tenure || old_s < it - tenure)
                     || cur + d < best - 1e-9 * best.abs().max(1.0);
                 let aspired = old_r < it - aspiration && old_s < it - aspiration;
-                if (aspired && !already_aspired)
-                    || (aspired && already_aspired && d < pick_d)
-                    || (!already_aspired && autorized && d < pick_d)
-                {
+                let take = if aspired {
+                    !already_aspired || d < pick_d
+                } else {
+                    !already_aspired && autorized && d < pick_d
+                };
+                if take {
                     pick = Some((r, s));
                     pick_d = d;
                     if aspired {
@@ -544,9 +564,9 @@ fn ascent(s: &mut Sub, spread: bool, w: &mut AscentWork) -> f64 {
     }
     let h = w.hung.solve(m, m, &s.lin).unwrap_or(f64::INFINITY);
     let (u, v) = w.hung.duals();
-    for a in 0..m {
-        for b in 0..m {
-            s.lin[a * m + b] -= u[a] + v[b];
+    for (row, &ua) in s.lin.chunks_mut(m.max(1)).zip(u) {
+        for (x, &vb) in row.iter_mut().zip(v) {
+            *x -= ua + vb;
         }
     }
     w.assign.clear();
@@ -572,9 +592,53 @@ struct AscentSearch<'a> {
     /// Dual-ascent rounds at the root and at the other nodes.
     root_rounds: usize,
     node_rounds: usize,
+    /// Nodes this deep and deeper are searched with the (much cheaper) Gilmore-Lawler bound
+    /// by `gl`.
+    ascent_depth: usize,
+    /// Choose `ascent_depth` at the root (see [`QapOptions::ascent_depth`]).
+    adaptive: bool,
+    gl: Search<'a>,
 }
 
 impl AscentSearch<'_> {
+    /// Searches the subtree of the current placement (`pos`) with the Gilmore-Lawler bound.
+    fn hand_over(&mut self, stop: &Stopper<'_>) -> Option<f64> {
+        let (n, a, b) = (self.n, self.a, self.b);
+        let g = &mut self.gl;
+        g.pos.copy_from_slice(&self.pos);
+        g.occ.fill(NONE);
+        let placed: Vec<usize> = (0..n).filter(|&i| self.pos[i] != NONE).collect();
+        for &i in &placed {
+            g.occ[self.pos[i]] = i;
+        }
+        let mut fixed = 0.0;
+        for &i in &placed {
+            for &k in &placed {
+                fixed += a[i * n + k] * b[self.pos[i] * n + self.pos[k]];
+            }
+        }
+        for i in (0..n).filter(|&i| self.pos[i] == NONE) {
+            for j in (0..n).filter(|&j| g.occ[j] == NONE) {
+                let mut v = a[i * n + i] * b[j * n + j];
+                for &k in &placed {
+                    let q = self.pos[k];
+                    v += a[i * n + k] * b[j * n + q] + a[k * n + i] * b[q * n + j];
+                }
+                g.lin[i * n + j] = v;
+            }
+        }
+        g.incumbent = self.incumbent;
+        g.best_p.copy_from_slice(&self.best_p);
+        g.nodes = self.nodes;
+        g.stopped = None;
+        let open = g.dfs(0, fixed, stop);
+        self.incumbent = g.incumbent;
+        self.best_p.copy_from_slice(&g.best_p);
+        self.nodes = g.nodes;
+        self.stopped = g.stopped;
+        open
+    }
+
     fn pruned(&self, bound: f64) -> bool {
         let slack = self.limits.gap(self.incumbent);
         if self.integral {
@@ -612,25 +676,38 @@ impl AscentSearch<'_> {
         if self.stopped.is_some() {
             return Some(f64::NEG_INFINITY);
         }
-        self.nodes += 1;
         let m = s.fac.len();
+        if depth > 0 && depth >= self.ascent_depth {
+            return self.hand_over(stop);
+        }
+        self.nodes += 1;
         let rounds = if depth == 0 {
             self.root_rounds
         } else {
             self.node_rounds
         };
         let mut bound = f64::NEG_INFINITY;
+        // The rounds are not monotone: the state of the best bound is kept (`best`), and the
+        // rounds stop after `patience` rounds without a gain.
+        let mut best: Option<Sub> = None;
+        let patience = if depth == 0 { 20 } else { 2 };
+        let mut idle = 0;
+        let mut last_best = true;
         for round in 0..rounds.max(1) {
-            let before = s.clone();
             let value = ascent(&mut s, round > 0 || depth > 0, &mut self.work);
             self.consider(&s);
-            if value < bound {
-                // A round that loses (it can: the steps are heuristic) is undone.
-                s = before;
-                break;
+            if value <= bound {
+                last_best = false;
+                idle += 1;
+                if idle >= patience {
+                    break;
+                }
+                continue;
             }
             let gain = value - bound;
             bound = value;
+            last_best = true;
+            idle = 0;
             if self.pruned(bound) {
                 if depth == 0 {
                     self.root_bound = bound;
@@ -643,9 +720,32 @@ impl AscentSearch<'_> {
             if depth > 0 && gain < 0.002 * (self.incumbent - bound).abs() {
                 break;
             }
+            if round + 1 < rounds {
+                best = Some(s.clone());
+            }
+        }
+        if !last_best {
+            if let Some(b) = best {
+                s = b;
+            }
         }
         if depth == 0 {
             self.root_bound = bound;
+            if self.adaptive {
+                // Dual ascent below the root only where it beats Gilmore-Lawler by half the gap.
+                let g = &mut self.gl;
+                g.incumbent = self.incumbent;
+                g.best_p.copy_from_slice(&self.best_p);
+                let gl_root = match g.bound(0, 0.0) {
+                    Some((v, _)) => v,
+                    None => g.root_bound,
+                };
+                g.nodes -= 1;
+                self.incumbent = g.incumbent;
+                self.best_p.copy_from_slice(&g.best_p);
+                let gain = (bound - gl_root) / (self.incumbent - gl_root).max(1e-300);
+                self.ascent_depth = if gain >= 0.5 { usize::MAX } else { 1 };
+            }
         }
         if m <= 1 {
             return None;
@@ -767,8 +867,37 @@ pub fn solve_qap(
         }
         out
     };
+    let mut lin = vec![0.0; nn * (n + 1)];
+    for i in 0..n {
+        for j in 0..n {
+            lin[i * n + j] = a[i * n + i] * b[j * n + j];
+        }
+    }
+    let gl = Search {
+        n,
+        a,
+        b,
+        a_order: order(a, false),
+        b_order: order(b, true),
+        pos: vec![NONE; n],
+        occ: vec![NONE; n],
+        lin,
+        incumbent,
+        best_p: best_p.clone(),
+        integral,
+        limits: opts.limits,
+        nodes: 0,
+        root_bound: f64::NEG_INFINITY,
+        stopped: None,
+        hung: Hungarian::default(),
+        av: Vec::new(),
+        bv: Vec::new(),
+    };
     if opts.bound == QapBound::DualAscent && n > 0 {
         let mut s = AscentSearch {
+            ascent_depth: opts.ascent_depth.unwrap_or(1),
+            adaptive: opts.ascent_depth.is_none(),
+            gl,
             n,
             a,
             b,
@@ -804,32 +933,7 @@ pub fn solve_qap(
             seconds: stop.elapsed(),
         });
     }
-    let mut lin = vec![0.0; nn * (n + 1)];
-    for i in 0..n {
-        for j in 0..n {
-            lin[i * n + j] = a[i * n + i] * b[j * n + j];
-        }
-    }
-    let mut s = Search {
-        n,
-        a,
-        b,
-        a_order: order(a, false),
-        b_order: order(b, true),
-        pos: vec![NONE; n],
-        occ: vec![NONE; n],
-        lin,
-        incumbent,
-        best_p,
-        integral,
-        limits: opts.limits,
-        nodes: 0,
-        root_bound: f64::NEG_INFINITY,
-        stopped: None,
-        hung: Hungarian::default(),
-        av: Vec::new(),
-        bv: Vec::new(),
-    };
+    let mut s = gl;
     let open = if n == 0 { None } else { s.dfs(0, 0.0, stop) };
     let (status, lower_bound) = match (open, s.stopped) {
         (Some(x), Some(st)) => (st, x.min(s.incumbent)),
@@ -868,7 +972,7 @@ mod tests {
 
     /// A random instance with about a third zeros, asymmetric unless `sym`.
     fn random(n: usize, rng: &mut Rng, sym: bool, integer: bool) -> (Vec<f64>, Vec<f64>) {
-        let mut gen = |rng: &mut Rng| {
+        let gen = |rng: &mut Rng| {
             let mut m = vec![0.0; n * n];
             for i in 0..n {
                 for k in 0..n {
@@ -944,16 +1048,19 @@ mod tests {
             let (a, b) = random(n, &mut rng, case % 3 == 0, case % 2 == 0);
             let opt = brute(n, &a, &b);
             let tol = 1e-9 * opt.abs().max(1.0);
-            for (tabu_starts, bound) in [
-                (0, QapBound::GilmoreLawler),
-                (2, QapBound::GilmoreLawler),
-                (0, QapBound::DualAscent),
-                (2, QapBound::DualAscent),
+            for (tabu_starts, bound, ascent_depth) in [
+                (0, QapBound::GilmoreLawler, None),
+                (2, QapBound::GilmoreLawler, None),
+                (0, QapBound::DualAscent, None),
+                (2, QapBound::DualAscent, None),
+                (0, QapBound::DualAscent, Some(usize::MAX)),
+                (0, QapBound::DualAscent, Some(1)),
             ] {
                 let opts = QapOptions {
                     tabu_starts,
                     tabu_iters: 20,
                     bound,
+                    ascent_depth,
                     ..QapOptions::default()
                 };
                 let s = solve_qap(n, &a, &b, &opts, &stop).unwrap();
@@ -966,6 +1073,7 @@ mod tests {
                 let lim = QapOptions {
                     tabu_starts: 0,
                     bound,
+                    ascent_depth,
                     limits: Limits {
                         node_limit: Some(2),
                         ..Limits::default()
