@@ -158,10 +158,11 @@ def qaplib_instance(inst, args) -> dict[str, Any]:
         "seconds": t,
         "nodes": res.nodes,
         "root_bound": res.root_bound,
+        "solved_by": res.solved_by,
     }
     print(
         f"   bnb      {res.status:<10} obj {res.objective:g} lb {res.lower_bound:g} "
-        f"{t:.2f} s nodes {res.nodes}",
+        f"{t:.2f} s nodes {res.nodes} ({res.nodes / max(t, 1e-9):.0f}/s, {res.solved_by})",
         flush=True,
     )
 

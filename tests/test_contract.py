@@ -143,9 +143,14 @@ SOLVERS = {
         lambda r: r.costs[0] == BEST,
     ),
     "solve_quadratic/bnb": (
-        lambda: gm.solve_quadratic(qap()),
+        lambda: gm.solve_quadratic(qap(), structured=False),
         "time",
         lambda r: r.objective == -40.0 and r.solved_by == "bnb",
+    ),
+    "solve_quadratic/qap": (
+        lambda: gm.solve_quadratic(qap()),
+        "time",
+        lambda r: r.objective == -40.0 and r.lower_bound == -40.0 and r.solved_by == "qap",
     ),
     "solve_quadratic/ranking": (
         lambda: gm.solve_quadratic(qap(), method="ranking"),

@@ -147,7 +147,7 @@ def solve_quadratic(
         :func:`globalmatch.solve_trinocular` instead, whose Lagrangian bound is far stronger
         (unless ``structured=False``); the result says so (``solved_by="trinocular"``, its
         ``nodes`` and ``root_bound`` those of that solver). Problems made by
-        :meth:`QuadraticProblem.from_qap` go to the dedicated dense Koopmans-Beckmann solver
+        :meth:`~globalmatch.QuadraticProblem.from_qap` go to the dedicated dense Koopmans-Beckmann solver
         (``solved_by="qap"``; see Notes).
         ``"ranking"``: the paper's extreme-point ranking (Cabot & Francis) on the root
         Gilmore-Lawler underestimator, vertices in order by Murty's k-best (exact; practical
@@ -177,7 +177,7 @@ def solve_quadratic(
         Relative gap at which the search stops as optimal.
     structured : bool, default True
         With ``method="bnb"``, recognise structures that have a dedicated exact solver (a
-        problem from :meth:`QuadraticProblem.from_qap`, the chained three-view structure) and
+        problem from :meth:`~globalmatch.QuadraticProblem.from_qap`, the chained three-view structure) and
         use it; ``False`` always runs the general sparse Gilmore-Lawler branch-and-bound.
 
     Returns
@@ -214,7 +214,7 @@ def solve_quadratic(
     and from every bound's vertex, improved by local search at expanded nodes (backing off
     while it finds nothing).
 
-    *Dense QAP* (``solved_by="qap"``, problems from :meth:`QuadraticProblem.from_qap`): the
+    *Dense QAP* (``solved_by="qap"``, problems from :meth:`~globalmatch.QuadraticProblem.from_qap`): the
     objective :math:`\sum_{ik} A_{ik} B_{p(i) p(k)}` is searched depth first. The incumbent
     comes from robust tabu search (Taillard) from 4 seeded starts and from every node's bound
     assignment. The bound is Gilmore-Lawler in Koopmans-Beckmann form: the placed facilities'
@@ -222,9 +222,16 @@ def solve_quadratic(
     location :math:`j` is bounded by the minimal scalar product of row :math:`i` of
     :math:`A` and row :math:`j` of :math:`B` on the free facilities and locations (sorted
     once), and one :math:`m \times m` assignment on the sum bounds the node
-    (:math:`O(m^3)`). Children are pruned by the assignment's reduced costs; the search
-    branches on the free facility or location with the fewest surviving children; with
-    integer ``A`` and ``B`` bounds are rounded up. ``n_starts``, ``max_iter``, ``eps``,
+    (:math:`O(m^3)`). The root also gets a dual-ascent bound (Hahn & Grant style, on the
+    level-1 RLT form :math:`k + \sum l_{ab} x_{ab} + \sum r_{abcd} x_{ab} x_{cd}`, equal to
+    the cost at every permutation: spread the linear costs over the couplings, balance each
+    coupling with its twin, move each coupling matrix's assignment value into :math:`l` and
+    the outer assignment's into :math:`k`; :math:`O(m^5)` per round, up to 100 rounds). When
+    it closes at least half the gap that Gilmore-Lawler leaves at the root, every node uses
+    dual ascent (children inherit the reduced form, up to 8 rounds each); otherwise the
+    nodes below the root use Gilmore-Lawler. Children are pruned by the assignment's reduced
+    costs; the search branches on the free facility or location with the fewest surviving
+    children; with integer ``A`` and ``B`` bounds are rounded up. ``n_starts``, ``max_iter``, ``eps``,
     ``local_search`` and ``reformulate`` do not apply there.
     The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
     incumbent and bound with ``status="interrupted"``.
@@ -240,6 +247,10 @@ def solve_quadratic(
            problem", Operations Research 40(Suppl. 1):S22-S27, 1992.
     .. [4] A. V. Cabot and R. L. Francis, "Solving certain nonconvex quadratic minimization
            problems by ranking the extreme points", Operations Research 18(1):82-86, 1970.
+    .. [5] P. Hahn and T. Grant, "Lower bounds for the quadratic assignment problem based
+           upon a dual formulation", Operations Research 46(6):912-922, 1998.
+    .. [6] E. D. Taillard, "Robust taboo search for the quadratic assignment problem",
+           Parallel Computing 17:443-455, 1991.
 
     Examples
     --------

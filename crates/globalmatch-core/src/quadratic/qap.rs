@@ -401,7 +401,7 @@ impl Search<'_> {
             let open = self.dfs(depth + 1, fixed + add, stop);
             self.unplace(i, j);
             if let Some(x) = open {
-                let x = if x == f64::NEG_INFINITY { est } else { x };
+                let x = x.max(est); // est bounds the whole child subtree
                 let rest = children[c + 1..]
                     .iter()
                     .map(|ch| ch.2)
@@ -795,7 +795,7 @@ impl AscentSearch<'_> {
             let open = self.dfs(child, depth + 1, stop);
             self.pos[s.fac[xi]] = NONE;
             if let Some(v) = open {
-                let v = if v == f64::NEG_INFINITY { est } else { v };
+                let v = v.max(est); // est bounds the whole child subtree
                 let rest = children[c + 1..]
                     .iter()
                     .map(|ch| ch.2)
