@@ -264,8 +264,11 @@ def solve_quadratic(
     >>> res = gm.solve_quadratic(gm.QuadraticProblem.from_qap(-A, B))
     >>> res.status, res.objective, res.gap
     ('optimal', -40.0, 0.0)
-    >>> res.pairs[0][:, 1].tolist() in ([2, 0, 3, 1], [0, 2, 1, 3], [1, 3, 0, 2], [3, 1, 2, 0])
-    True
+    >>> res.solved_by                          # from_qap problems: the dense QAP solver
+    'qap'
+    >>> q = res.pairs[0][:, 1]                 # perm, or perm composed with a square symmetry
+    >>> float(np.sum(-A * B[np.ix_(q, q)]))
+    -40.0
     """
     if not isinstance(problem, QuadraticProblem):
         raise TypeError(f"`problem` must be a QuadraticProblem, got {type(problem).__name__}")
