@@ -413,6 +413,97 @@ impl Search<'_> {
     }
 }
 
+/// Orbits of the locations under automorphisms of `b` (permutations `s` with
+/// `b[s(u)][s(v)] = b[u][v]` for all `u, v`), as found by a bounded backtracking search: two
+/// locations share an orbit only when an automorphism mapping one to the other was found.
+/// Per location the least member of its orbit; `None` when every orbit is a single location.
+fn location_orbits(n: usize, b: &[f64]) -> Option<Vec<usize>> {
+    if n < 2 {
+        return None;
+    }
+    // Row signatures: the diagonal entry and the sorted off-diagonal rows and columns.
+    let sig = |u: usize| {
+        let mut r: Vec<f64> = (0..n).filter(|&v| v != u).map(|v| b[u * n + v]).collect();
+        let mut c: Vec<f64> = (0..n).filter(|&v| v != u).map(|v| b[v * n + u]).collect();
+        r.sort_by(f64::total_cmp);
+        c.sort_by(f64::total_cmp);
+        (b[u * n + u], r, c)
+    };
+    let sigs: Vec<_> = (0..n).map(sig).collect();
+    let mut orbit: Vec<usize> = (0..n).collect();
+    let find = |o: &[usize], mut u: usize| {
+        while o[u] != u {
+            u = o[u];
+        }
+        u
+    };
+    let mut budget = 200_000usize;
+    for t in 1..n {
+        if find(&orbit, t) != t {
+            continue;
+        }
+        for r in 0..t {
+            if find(&orbit, r) != r || sigs[r] != sigs[t] {
+                continue;
+            }
+            // Search an automorphism with s(r) = t.
+            let mut img = vec![NONE; n];
+            let mut used = vec![false; n];
+            img[r] = t;
+            used[t] = true;
+            let order: Vec<usize> = std::iter::once(r).chain((0..n).filter(|&u| u != r)).collect();
+            if extend(n, b, &sigs, &order, 1, &mut img, &mut used, &mut budget) {
+                let (a, c) = (find(&orbit, r), find(&orbit, t));
+                let (lo, hi) = (a.min(c), a.max(c));
+                orbit[hi] = lo;
+                break;
+            }
+        }
+    }
+    let out: Vec<usize> = (0..n).map(|u| find(&orbit, u)).collect();
+    (out.iter().enumerate().any(|(u, &o)| o != u)).then_some(out)
+}
+
+/// Extends the partial automorphism `img` along `order` from position `k`.
+#[allow(clippy::too_many_arguments)]
+fn extend<S: PartialEq>(
+    n: usize,
+    b: &[f64],
+    sigs: &[S],
+    order: &[usize],
+    k: usize,
+    img: &mut [usize],
+    used: &mut [bool],
+    budget: &mut usize,
+) -> bool {
+    if k == n {
+        return true;
+    }
+    let u = order[k];
+    for w in 0..n {
+        if used[w] || sigs[u] != sigs[w] {
+            continue;
+        }
+        if *budget == 0 {
+            return false;
+        }
+        *budget -= 1;
+        let fits = order[..k].iter().all(|&v| {
+            b[u * n + v] == b[w * n + img[v]] && b[v * n + u] == b[img[v] * n + w]
+        });
+        if fits {
+            img[u] = w;
+            used[w] = true;
+            if extend(n, b, sigs, order, k + 1, img, used, budget) {
+                return true;
+            }
+            img[u] = NONE;
+            used[w] = false;
+        }
+    }
+    false
+}
+
 /// A node's subproblem in the dual-ascent form: for the permutations `x` of its `m` free
 /// facilities (`fac`) onto its free locations (`loc`), the cost is
 /// `k + sum_ab lin_ab x_ab + sum_{ab, cd; a != c, b != d} r_abcd x_ab x_cd`,
@@ -597,6 +688,9 @@ struct AscentSearch<'a> {
     ascent_depth: usize,
     /// Choose `ascent_depth` at the root (see [`QapOptions::ascent_depth`]).
     adaptive: bool,
+    /// Per location, the least location of its orbit under the automorphisms of `B` found
+    /// (`None`: no symmetry found); used at the root only.
+    root_orbits: Option<Vec<usize>>,
     gl: Search<'a>,
 }
 
@@ -775,13 +869,45 @@ impl AscentSearch<'_> {
         if count == 0 {
             return None;
         }
-        let mut children: Vec<Child> = (0..m)
-            .filter_map(|y| {
-                let (xi, yj) = if by_row { (x, y) } else { (y, x) };
-                let est = bound + red(xi, yj);
-                (!self.pruned(est)).then_some((xi, yj, est))
-            })
-            .collect();
+        let mut children: Vec<Child> = match (&self.root_orbits, depth) {
+            (Some(orbit), 0) => {
+                // Locations in one orbit of B's automorphisms give subtrees of equal optimum:
+                // place the facility on one location per orbit (the one of largest estimate).
+                let mut best_x = (usize::MAX, 0);
+                for xr in 0..m {
+                    let mut keep = vec![f64::NEG_INFINITY; m];
+                    for y in 0..m {
+                        keep[orbit[y]] = keep[orbit[y]].max(bound + red(xr, y));
+                    }
+                    let c = keep
+                        .iter()
+                        .filter(|&&e| e > f64::NEG_INFINITY && !self.pruned(e))
+                        .count();
+                    if c < best_x.0 {
+                        best_x = (c, xr);
+                    }
+                }
+                let xr = best_x.1;
+                let mut pick: Vec<Option<Child>> = vec![None; m];
+                for y in 0..m {
+                    let est = bound + red(xr, y);
+                    if pick[orbit[y]].is_none_or(|c| est > c.2) {
+                        pick[orbit[y]] = Some((xr, y, est));
+                    }
+                }
+                pick.into_iter()
+                    .flatten()
+                    .filter(|c| !self.pruned(c.2))
+                    .collect()
+            }
+            _ => (0..m)
+                .filter_map(|y| {
+                    let (xi, yj) = if by_row { (x, y) } else { (y, x) };
+                    let est = bound + red(xi, yj);
+                    (!self.pruned(est)).then_some((xi, yj, est))
+                })
+                .collect(),
+        };
         children.sort_by(|p, q| p.2.total_cmp(&q.2).then(p.0.cmp(&q.0)).then(p.1.cmp(&q.1)));
         for (c, &(xi, yj, est)) in children.iter().enumerate() {
             if self.stopped.is_some() {
@@ -897,6 +1023,7 @@ pub fn solve_qap(
         let mut s = AscentSearch {
             ascent_depth: opts.ascent_depth.unwrap_or(1),
             adaptive: opts.ascent_depth.is_none(),
+            root_orbits: location_orbits(n, b),
             gl,
             n,
             a,
@@ -1089,6 +1216,44 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn symmetric_locations_against_brute_force() {
+        // B: distances on a cycle (dihedral symmetry) or a 2 x 3 grid; A random, asymmetric.
+        let mut rng = Rng::new(5);
+        let stop = Stopper::new(None, &no_interrupt);
+        for case in 0..12 {
+            let n = 5 + case % 3;
+            let (a, _) = random(n, &mut rng, false, case % 2 == 0);
+            let mut b = vec![0.0; n * n];
+            for u in 0..n {
+                for v in 0..n {
+                    b[u * n + v] = if n == 6 && case % 2 == 1 {
+                        ((u / 3).abs_diff(v / 3) + (u % 3).abs_diff(v % 3)) as f64
+                    } else {
+                        u.abs_diff(v).min(n - u.abs_diff(v)) as f64
+                    };
+                }
+            }
+            let orbits = location_orbits(n, &b).expect("symmetric");
+            for u in 0..n {
+                assert!(orbits[u] <= u);
+            }
+            let opt = brute(n, &a, &b);
+            let s = solve_qap(n, &a, &b, &QapOptions::default(), &stop).unwrap();
+            assert_eq!(s.status, Status::Optimal);
+            assert!((s.objective - opt).abs() <= 1e-9 * opt.abs().max(1.0));
+            let opts = QapOptions {
+                tabu_starts: 0,
+                ..QapOptions::default()
+            };
+            let s = solve_qap(n, &a, &b, &opts, &stop).unwrap();
+            assert!((s.objective - opt).abs() <= 1e-9 * opt.abs().max(1.0));
+        }
+        // No symmetry: a generic matrix.
+        let (_, b) = random(7, &mut rng, false, false);
+        assert!(location_orbits(7, &b).is_none());
     }
 
     #[test]
