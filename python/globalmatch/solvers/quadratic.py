@@ -231,7 +231,9 @@ def solve_quadratic(
     dual ascent (children inherit the reduced form, up to 8 rounds each); otherwise the
     nodes below the root use Gilmore-Lawler. Children are pruned by the assignment's reduced
     costs; the search branches on the free facility or location with the fewest surviving
-    children; with integer ``A`` and ``B`` bounds are rounded up. ``n_starts``, ``max_iter``, ``eps``,
+    children; near the root, when ``B`` has automorphisms (found by a bounded search), a
+    facility is placed on one location per orbit of those fixing the placed locations; with
+    integer ``A`` and ``B`` bounds are rounded up. ``n_starts``, ``max_iter``, ``eps``,
     ``local_search`` and ``reformulate`` do not apply there.
     The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
     incumbent and bound with ``status="interrupted"``.

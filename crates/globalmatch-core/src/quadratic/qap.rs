@@ -33,6 +33,11 @@
 //! * **Branching:** the free facility or the free location with the fewest children left by
 //!   that test (ties: the larger sum of reduced costs), children in increasing estimate.
 //!
+//! * **Symmetry:** automorphisms of `B` (location permutations keeping `B`) are searched by a
+//!   bounded backtracking. At the root and at nodes with at most 2 placements, when it leaves
+//!   fewer children, a free facility is placed on one location per orbit of the
+//!   automorphisms fixing the placed locations (equal-cost subtrees; esc, nug grids).
+//!
 //! At a time or node limit, the lower bound is the least estimate of the subtrees not
 //! finished (on the depth-first stack).
 
@@ -209,6 +214,9 @@ fn robust_tabu(
 
 const NONE: usize = usize::MAX;
 
+/// Up to how many placements the search looks for symmetries of `B`.
+const SYMMETRY_DEPTH: usize = 2;
+
 /// The depth-first search.
 struct Search<'a> {
     n: usize,
@@ -226,6 +234,10 @@ struct Search<'a> {
     best_p: Vec<usize>,
     /// Every objective is an integer (exactly representable): bounds may be rounded up.
     integral: bool,
+    /// `B` has symmetries (location orbits at the root): nodes with at most
+    /// [`SYMMETRY_DEPTH`] placements branch on one location per orbit of the automorphisms
+    /// of `B` that fix the placed locations.
+    symmetric: bool,
     limits: Limits,
     nodes: usize,
     root_bound: f64,
@@ -335,13 +347,53 @@ impl Search<'_> {
         if count == 0 {
             return None;
         }
-        let mut children: Vec<Child> = (0..m)
-            .filter_map(|y| {
-                let (xi, yj) = if by_row { (x, y) } else { (y, x) };
-                let est = value + red(xi, yj);
-                (!self.pruned(est)).then_some((us[xi], ls[yj], est))
-            })
-            .collect();
+        let placed: Vec<usize> = (0..n).filter(|&j| self.occ[j] != NONE).collect();
+        let orbits = if self.symmetric && placed.len() <= SYMMETRY_DEPTH {
+            location_orbits(n, self.b, &placed)
+        } else {
+            None
+        };
+        let mut best_x = (usize::MAX, 0);
+        if let Some(orbit) = &orbits {
+            for xr in 0..m {
+                let mut keep = vec![f64::NEG_INFINITY; n];
+                for (y, &l) in ls.iter().enumerate() {
+                    keep[orbit[l]] = keep[orbit[l]].max(value + red(xr, y));
+                }
+                let c = keep
+                    .iter()
+                    .filter(|&&e| e > f64::NEG_INFINITY && !self.pruned(e))
+                    .count();
+                if c < best_x.0 {
+                    best_x = (c, xr);
+                }
+            }
+        }
+        let mut children: Vec<Child> = if let Some(orbit) = orbits.filter(|_| best_x.0 < count) {
+            // As at the root of the dual-ascent search: one location per orbit of the
+            // automorphisms of B that fix the placed locations (when that leaves fewer
+            // children than the best line).
+            let xr = best_x.1;
+            let mut pick: Vec<Option<Child>> = vec![None; n];
+            for (y, &l) in ls.iter().enumerate() {
+                let est = value + red(xr, y);
+                if pick[orbit[l]].is_none_or(|c| est > c.2) {
+                    pick[orbit[l]] = Some((us[xr], l, est));
+                }
+            }
+            pick.into_iter()
+                .flatten()
+                .filter(|c| !self.pruned(c.2))
+                .collect()
+        } else {
+            (0..m)
+                .filter_map(|y| {
+                    let (xi, yj) = if by_row { (x, y) } else { (y, x) };
+                    let est = value + red(xi, yj);
+                    (!self.pruned(est)).then_some((us[xi], ls[yj], est))
+                })
+                .collect()
+        };
         children.sort_by(|s, t| s.2.total_cmp(&t.2).then(s.0.cmp(&t.0)).then(s.1.cmp(&t.1)));
         Some((value, children))
     }
@@ -417,7 +469,7 @@ impl Search<'_> {
 /// `b[s(u)][s(v)] = b[u][v]` for all `u, v`), as found by a bounded backtracking search: two
 /// locations share an orbit only when an automorphism mapping one to the other was found.
 /// Per location the least member of its orbit; `None` when every orbit is a single location.
-fn location_orbits(n: usize, b: &[f64]) -> Option<Vec<usize>> {
+fn location_orbits(n: usize, b: &[f64], fixed: &[usize]) -> Option<Vec<usize>> {
     if n < 2 {
         return None;
     }
@@ -438,21 +490,37 @@ fn location_orbits(n: usize, b: &[f64]) -> Option<Vec<usize>> {
         u
     };
     let mut budget = 200_000usize;
-    for t in 1..n {
+    for t in (1..n).filter(|t| !fixed.contains(t)) {
         if find(&orbit, t) != t {
             continue;
         }
-        for r in 0..t {
+        for r in (0..t).filter(|r| !fixed.contains(r)) {
             if find(&orbit, r) != r || sigs[r] != sigs[t] {
                 continue;
             }
             // Search an automorphism with s(r) = t.
             let mut img = vec![NONE; n];
             let mut used = vec![false; n];
+            for &f in fixed {
+                img[f] = f;
+                used[f] = true;
+            }
             img[r] = t;
             used[t] = true;
-            let order: Vec<usize> = std::iter::once(r).chain((0..n).filter(|&u| u != r)).collect();
-            if extend(n, b, &sigs, &order, 1, &mut img, &mut used, &mut budget) {
+            let order: Vec<usize> = fixed
+                .iter()
+                .copied()
+                .chain(std::iter::once(r))
+                .chain((0..n).filter(|&u| u != r && !fixed.contains(&u)))
+                .collect();
+            let start = fixed.len() + 1;
+            // The fixed points and r -> t must agree with each other first.
+            let ok = order[..start].iter().all(|&u| {
+                order[..start]
+                    .iter()
+                    .all(|&v| b[u * n + v] == b[img[u] * n + img[v]])
+            });
+            if ok && extend(n, b, &sigs, &order, start, &mut img, &mut used, &mut budget) {
                 let (a, c) = (find(&orbit, r), find(&orbit, t));
                 let (lo, hi) = (a.min(c), a.max(c));
                 orbit[hi] = lo;
@@ -488,9 +556,9 @@ fn extend<S: PartialEq>(
             return false;
         }
         *budget -= 1;
-        let fits = order[..k].iter().all(|&v| {
-            b[u * n + v] == b[w * n + img[v]] && b[v * n + u] == b[img[v] * n + w]
-        });
+        let fits = order[..k]
+            .iter()
+            .all(|&v| b[u * n + v] == b[w * n + img[v]] && b[v * n + u] == b[img[v] * n + w]);
         if fits {
             img[u] = w;
             used[w] = true;
@@ -1011,6 +1079,7 @@ pub fn solve_qap(
         incumbent,
         best_p: best_p.clone(),
         integral,
+        symmetric: location_orbits(n, b, &[]).is_some(),
         limits: opts.limits,
         nodes: 0,
         root_bound: f64::NEG_INFINITY,
@@ -1023,7 +1092,7 @@ pub fn solve_qap(
         let mut s = AscentSearch {
             ascent_depth: opts.ascent_depth.unwrap_or(1),
             adaptive: opts.ascent_depth.is_none(),
-            root_orbits: location_orbits(n, b),
+            root_orbits: location_orbits(n, b, &[]),
             gl,
             n,
             a,
@@ -1236,24 +1305,26 @@ mod tests {
                     };
                 }
             }
-            let orbits = location_orbits(n, &b).expect("symmetric");
-            for u in 0..n {
-                assert!(orbits[u] <= u);
-            }
+            let orbits = location_orbits(n, &b, &[]).expect("symmetric");
+            assert!(orbits.iter().enumerate().all(|(u, &o)| o <= u));
             let opt = brute(n, &a, &b);
             let s = solve_qap(n, &a, &b, &QapOptions::default(), &stop).unwrap();
             assert_eq!(s.status, Status::Optimal);
             assert!((s.objective - opt).abs() <= 1e-9 * opt.abs().max(1.0));
-            let opts = QapOptions {
-                tabu_starts: 0,
-                ..QapOptions::default()
-            };
-            let s = solve_qap(n, &a, &b, &opts, &stop).unwrap();
-            assert!((s.objective - opt).abs() <= 1e-9 * opt.abs().max(1.0));
+            for bound in [QapBound::DualAscent, QapBound::GilmoreLawler] {
+                let opts = QapOptions {
+                    tabu_starts: 0,
+                    bound,
+                    ..QapOptions::default()
+                };
+                let s = solve_qap(n, &a, &b, &opts, &stop).unwrap();
+                assert_eq!(s.status, Status::Optimal);
+                assert!((s.objective - opt).abs() <= 1e-9 * opt.abs().max(1.0));
+            }
         }
         // No symmetry: a generic matrix.
         let (_, b) = random(7, &mut rng, false, false);
-        assert!(location_orbits(7, &b).is_none());
+        assert!(location_orbits(7, &b, &[]).is_none());
     }
 
     #[test]
