@@ -1003,7 +1003,35 @@ impl AscentSearch<'_> {
 
 /// Solves the Koopmans-Beckmann QAP of the row-major `n x n` matrices `a` and `b`. The result
 /// selects the variables `i * n + p(i)` (the numbering of `QuadraticProblem.from_qap`).
+///
+/// `sum A_ik B_p(i)p(k) = sum B_jl A_q(j)q(l)` with `q` the inverse of `p`: when only `A` has
+/// symmetries the roles are swapped, so that they are the locations' symmetries.
 pub fn solve_qap(
+    n: usize,
+    a: &[f64],
+    b: &[f64],
+    opts: &QapOptions,
+    stop: &Stopper<'_>,
+) -> Result<QuadraticSolution> {
+    if a.len() == n * n
+        && b.len() == n * n
+        && a.iter().chain(b).all(|x| x.is_finite())
+        && location_orbits(n, b, &[]).is_none()
+        && location_orbits(n, a, &[]).is_some()
+    {
+        let mut s = solve_oriented(n, b, a, opts, stop)?;
+        let mut p = vec![0; n];
+        for v in &s.vars {
+            let (j, q) = (v / n, v % n); // q(j) = facility q at location j
+            p[q] = j;
+        }
+        s.vars = (0..n).map(|i| i * n + p[i]).collect();
+        return Ok(s);
+    }
+    solve_oriented(n, a, b, opts, stop)
+}
+
+fn solve_oriented(
     n: usize,
     a: &[f64],
     b: &[f64],
@@ -1321,6 +1349,23 @@ mod tests {
                 assert_eq!(s.status, Status::Optimal);
                 assert!((s.objective - opt).abs() <= 1e-9 * opt.abs().max(1.0));
             }
+        }
+        // Symmetry in A only: the roles are swapped; the permutation is still p.
+        for case in 0..4 {
+            let n = 6;
+            let (_, b) = random(n, &mut rng, false, case % 2 == 0);
+            let mut a = vec![0.0; n * n];
+            for u in 0..n {
+                for v in 0..n {
+                    a[u * n + v] = u.abs_diff(v).min(n - u.abs_diff(v)) as f64;
+                }
+            }
+            let opt = brute(n, &a, &b);
+            let s = solve_qap(n, &a, &b, &QapOptions::default(), &stop).unwrap();
+            assert_eq!(s.status, Status::Optimal);
+            let p: Vec<usize> = s.vars.iter().enumerate().map(|(i, v)| v - i * n).collect();
+            assert!((qap_cost(n, &a, &b, &p) - opt).abs() <= 1e-9 * opt.abs().max(1.0));
+            assert!((s.objective - opt).abs() <= 1e-9 * opt.abs().max(1.0));
         }
         // No symmetry: a generic matrix.
         let (_, b) = random(7, &mut rng, false, false);
