@@ -75,7 +75,8 @@ pub struct QapOptions {
 pub enum QapBound {
     /// Gilmore-Lawler in Koopmans-Beckmann form (`O(m^3)` per node).
     GilmoreLawler,
-    /// Hahn-Grant style dual ascent on the level-1 RLT form (`O(m^5)` per round).
+    /// Hahn-Grant style dual ascent on the level-1 RLT form (`O(m^5)` per round), for
+    /// `n <= 40` (`n^4` memory); larger problems fall back to Gilmore-Lawler.
     DualAscent,
 }
 
@@ -213,6 +214,9 @@ fn robust_tabu(
 }
 
 const NONE: usize = usize::MAX;
+
+/// Largest `n` bounded by dual ascent (its form has `n^4` couplings).
+const ASCENT_MAX_N: usize = 40;
 
 /// Up to how many placements the search looks for symmetries of `B`.
 const SYMMETRY_DEPTH: usize = 2;
@@ -1116,7 +1120,9 @@ fn solve_oriented(
         av: Vec::new(),
         bv: Vec::new(),
     };
-    if opts.bound == QapBound::DualAscent && n > 0 {
+    // The dual-ascent form holds n^4 couplings per level: beyond ASCENT_MAX_N facilities
+    // (20 MB at the root) only Gilmore-Lawler runs.
+    if opts.bound == QapBound::DualAscent && n > 0 && n <= ASCENT_MAX_N {
         let mut s = AscentSearch {
             ascent_depth: opts.ascent_depth.unwrap_or(1),
             adaptive: opts.ascent_depth.is_none(),
