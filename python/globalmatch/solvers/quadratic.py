@@ -46,7 +46,7 @@ def __getattr__(name: str) -> Any:
 
 
 Method = Literal["bnb", "ranking", "frank_wolfe"]
-SolvedBy = Literal["bnb", "ranking", "frank_wolfe", "trinocular"]
+SolvedBy = Literal["bnb", "ranking", "frank_wolfe", "trinocular", "qap"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
@@ -146,7 +146,9 @@ def solve_quadratic(
         :func:`globalmatch.solvers.trinocular.as_trinocular`) are solved by
         :func:`globalmatch.solve_trinocular` instead, whose Lagrangian bound is far stronger
         (unless ``structured=False``); the result says so (``solved_by="trinocular"``, its
-        ``nodes`` and ``root_bound`` those of that solver).
+        ``nodes`` and ``root_bound`` those of that solver). Problems made by
+        :meth:`~globalmatch.QuadraticProblem.from_qap` go to the dedicated dense Koopmans-Beckmann solver
+        (``solved_by="qap"``; see Notes).
         ``"ranking"``: the paper's extreme-point ranking (Cabot & Francis) on the root
         Gilmore-Lawler underestimator, vertices in order by Murty's k-best (exact; practical
         when the root bound is tight). ``"frank_wolfe"``: the multi-start heuristic alone,
@@ -174,9 +176,9 @@ def solve_quadratic(
     tol : float, default 1e-9
         Relative gap at which the search stops as optimal.
     structured : bool, default True
-        With ``method="bnb"``, recognise structures that have a dedicated exact solver (the
-        chained three-view structure) and use it; ``False`` always runs the Gilmore-Lawler
-        branch-and-bound.
+        With ``method="bnb"``, recognise structures that have a dedicated exact solver (a
+        problem from :meth:`~globalmatch.QuadraticProblem.from_qap`, the chained three-view structure) and
+        use it; ``False`` always runs the general sparse Gilmore-Lawler branch-and-bound.
 
     Returns
     -------
@@ -210,7 +212,30 @@ def solve_quadratic(
     children surviving the reduced-cost test; on a square block the children's inner problems
     are warm-started from the parent's (one augmenting path each); incumbents from Frank-Wolfe
     and from every bound's vertex, improved by local search at expanded nodes (backing off
-    while it finds nothing). The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
+    while it finds nothing).
+
+    *Dense QAP* (``solved_by="qap"``, problems from :meth:`~globalmatch.QuadraticProblem.from_qap`): the
+    objective :math:`\sum_{ik} A_{ik} B_{p(i) p(k)}` is searched depth first. The incumbent
+    comes from robust tabu search (Taillard) from 4 seeded starts and from every node's bound
+    assignment. The bound is Gilmore-Lawler in Koopmans-Beckmann form: the placed facilities'
+    interactions are kept as linear costs, the free-free part of facility :math:`i` at
+    location :math:`j` is bounded by the minimal scalar product of row :math:`i` of
+    :math:`A` and row :math:`j` of :math:`B` on the free facilities and locations (sorted
+    once), and one :math:`m \times m` assignment on the sum bounds the node
+    (:math:`O(m^3)`). The root also gets a dual-ascent bound (Hahn & Grant style, on the
+    level-1 RLT form :math:`k + \sum l_{ab} x_{ab} + \sum r_{abcd} x_{ab} x_{cd}`, equal to
+    the cost at every permutation: spread the linear costs over the couplings, balance each
+    coupling with its twin, move each coupling matrix's assignment value into :math:`l` and
+    the outer assignment's into :math:`k`; :math:`O(m^5)` per round, up to 100 rounds). When
+    it closes at least half the gap that Gilmore-Lawler leaves at the root, every node uses
+    dual ascent (children inherit the reduced form, up to 8 rounds each); otherwise the
+    nodes below the root use Gilmore-Lawler. Children are pruned by the assignment's reduced
+    costs; the search branches on the free facility or location with the fewest surviving
+    children; near the root, when ``B`` has automorphisms (found by a bounded search), a
+    facility is placed on one location per orbit of those fixing the placed locations; with
+    integer ``A`` and ``B`` bounds are rounded up. ``n_starts``, ``max_iter``, ``eps``,
+    ``local_search`` and ``reformulate`` do not apply there.
+    The solver polls Ctrl-C every 20 ms; an interrupted solve returns its
     incumbent and bound with ``status="interrupted"``.
 
     References
@@ -224,6 +249,10 @@ def solve_quadratic(
            problem", Operations Research 40(Suppl. 1):S22-S27, 1992.
     .. [4] A. V. Cabot and R. L. Francis, "Solving certain nonconvex quadratic minimization
            problems by ranking the extreme points", Operations Research 18(1):82-86, 1970.
+    .. [5] P. Hahn and T. Grant, "Lower bounds for the quadratic assignment problem based
+           upon a dual formulation", Operations Research 46(6):912-922, 1998.
+    .. [6] E. D. Taillard, "Robust taboo search for the quadratic assignment problem",
+           Parallel Computing 17:443-455, 1991.
 
     Examples
     --------
@@ -237,8 +266,11 @@ def solve_quadratic(
     >>> res = gm.solve_quadratic(gm.QuadraticProblem.from_qap(-A, B))
     >>> res.status, res.objective, res.gap
     ('optimal', -40.0, 0.0)
-    >>> res.pairs[0][:, 1].tolist() in ([2, 0, 3, 1], [0, 2, 1, 3], [1, 3, 0, 2], [3, 1, 2, 0])
-    True
+    >>> res.solved_by                          # from_qap problems: the dense QAP solver
+    'qap'
+    >>> q = res.pairs[0][:, 1]                 # perm, or perm composed with a square symmetry
+    >>> float(np.sum(-A * B[np.ix_(q, q)]))
+    -40.0
     """
     if not isinstance(problem, QuadraticProblem):
         raise TypeError(f"`problem` must be a QuadraticProblem, got {type(problem).__name__}")
@@ -254,6 +286,17 @@ def solve_quadratic(
         "seed": int(_v.as_rng(rng).integers(0, 2**63 - 1)),
     }
     if method == "bnb" and _v.check_bool(structured, "structured"):
+        qap = getattr(problem, "_qap", None)
+        if qap is not None:
+            out = _core.solve_qap(
+                np.ascontiguousarray(qap[0], dtype=np.float64),
+                np.ascontiguousarray(qap[1], dtype=np.float64),
+                time_limit=time_limit,
+                node_limit=node_limit,
+                tol=options["tol"],
+                seed=options["seed"],
+            )
+            return _result(problem, out, method, solved_by="qap")
         chained = as_trinocular(problem)
         if chained is not None:
             res = solve_trinocular(
@@ -306,7 +349,9 @@ def _from_trinocular(problem: QuadraticProblem, res: TrinocularResult) -> Quadra
     )
 
 
-def _result(problem: QuadraticProblem, out: Any, method: str) -> QuadraticResult:
+def _result(
+    problem: QuadraticProblem, out: Any, method: str, solved_by: str | None = None
+) -> QuadraticResult:
     vars_ = np.asarray(out["vars"], dtype=np.int64)
     x = np.zeros(problem.n_vars)
     x[vars_] = 1.0
@@ -332,6 +377,6 @@ def _result(problem: QuadraticProblem, out: Any, method: str) -> QuadraticResult
         root_bound=float(out["root_bound"]),
         time=float(out["seconds"]),
         method=method,
-        solved_by=method,  # type: ignore[arg-type]
-        message=message,
+        solved_by=solved_by or method,  # type: ignore[arg-type]
+        message=message if solved_by is None else f"{message}; solved by the dense QAP solver",
     )
