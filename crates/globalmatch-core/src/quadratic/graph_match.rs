@@ -351,6 +351,17 @@ impl GraphMatchProblem {
         self.start[i + 1] - self.start[i]
     }
 
+    /// Offset of the multipliers that edge `e` holds on the labels of its row `side`
+    /// (0: `a`, 1: `b`): `a`'s labels (with "unmatched") come first, then `b`'s.
+    fn lam_offset(&self, e: usize, side: u8) -> usize {
+        let ed = &self.edges[e];
+        if side == 0 {
+            ed.off
+        } else {
+            ed.off + self.n_labels(ed.a) + 1
+        }
+    }
+
     fn n_duals(&self) -> usize {
         self.edges
             .last()
@@ -511,11 +522,7 @@ impl<'a> Solver<'a> {
             (ed.b, ed.a, &ed.b_ptr, &ed.b_ent)
         };
         let (nme, noth) = (p.n_labels(me), p.n_labels(other));
-        let (lme, loth) = if side == 0 {
-            (ed.off, ed.off + p.n_labels(ed.a) + 1)
-        } else {
-            (ed.off + p.n_labels(ed.a) + 1, ed.off)
-        };
+        let (lme, loth) = (p.lam_offset(e, side), p.lam_offset(e, 1 - side));
         let am = &st.allowed[self.poff[me]..self.poff[me] + nme + 1];
         let ao = &st.allowed[self.poff[other]..self.poff[other] + noth + 1];
         let lam_o = &st.lam[loth..loth + noth + 1];
@@ -572,28 +579,20 @@ impl<'a> Solver<'a> {
         }
     }
 
-    /// MPLP star update of row `i`.
-    fn star(&mut self, st: &mut State, i: usize) {
+    /// Moves every incident edge's min-marginals on row `i`'s labels into the row
+    /// (`lam` and `psi` of the edge side gain them); a label that no label of the other row
+    /// fits is in no feasible labeling and is disallowed.
+    fn gather(&mut self, st: &mut State, i: usize) {
         let p = self.p;
-        let deg = p.incident[i].len();
-        if deg == 0 {
-            return;
-        }
         let n = p.n_labels(i);
         let o = self.poff[i];
         for &(e, side) in &p.incident[i] {
             self.min_marginals(st, e, side);
-            let ed = &p.edges[e];
-            let l = if side == 0 {
-                ed.off
-            } else {
-                ed.off + p.n_labels(ed.a) + 1
-            };
+            let l = p.lam_offset(e, side);
             for x in 0..=n {
                 if st.allowed[o + x] {
                     let m = self.mm[x];
                     if m == INF {
-                        // No label of the other row fits: `x` is in no feasible labeling.
                         st.allowed[o + x] = false;
                         st.psi[o + x] = INF;
                         continue;
@@ -603,14 +602,21 @@ impl<'a> Solver<'a> {
                 }
             }
         }
+    }
+
+    /// MPLP star update of row `i`.
+    fn star(&mut self, st: &mut State, i: usize) {
+        let p = self.p;
+        let deg = p.incident[i].len();
+        if deg == 0 {
+            return;
+        }
+        let n = p.n_labels(i);
+        let o = self.poff[i];
+        self.gather(st, i);
         let w = 1.0 / (deg as f64 + NODE_SHARE);
         for &(e, side) in &p.incident[i] {
-            let ed = &p.edges[e];
-            let l = if side == 0 {
-                ed.off
-            } else {
-                ed.off + p.n_labels(ed.a) + 1
-            };
+            let l = p.lam_offset(e, side);
             for x in 0..=n {
                 if st.allowed[o + x] {
                     st.lam[l + x] -= w * st.psi[o + x];
@@ -951,38 +957,13 @@ impl<'a> Solver<'a> {
             }
             let n = p.n_labels(i);
             let o = self.poff[i];
-            for &(e, side) in &p.incident[i] {
-                self.min_marginals(st, e, side);
-                let ed = &p.edges[e];
-                let l = if side == 0 {
-                    ed.off
-                } else {
-                    ed.off + p.n_labels(ed.a) + 1
-                };
-                for x in 0..=n {
-                    if st.allowed[o + x] {
-                        let m = self.mm[x];
-                        if m == INF {
-                            st.allowed[o + x] = false;
-                            st.psi[o + x] = INF;
-                            continue;
-                        }
-                        st.lam[l + x] += m;
-                        st.psi[o + x] += m;
-                    }
-                }
-            }
+            self.gather(st, i);
             let Some(mm) = self.lap_min_marginals(st, i)? else {
                 continue;
             };
             let w = 1.0 / (deg as f64 + NODE_SHARE);
             for &(e, side) in &p.incident[i] {
-                let ed = &p.edges[e];
-                let l = if side == 0 {
-                    ed.off
-                } else {
-                    ed.off + p.n_labels(ed.a) + 1
-                };
+                let l = p.lam_offset(e, side);
                 for x in 0..=n {
                     if st.allowed[o + x] && mm[x].is_finite() {
                         st.lam[l + x] -= w * mm[x];

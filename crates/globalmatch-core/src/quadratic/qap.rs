@@ -258,12 +258,12 @@ type Child = (usize, usize, f64);
 impl Search<'_> {
     /// Whether a subtree whose bound is `bound` cannot hold anything better than the incumbent.
     fn pruned(&self, bound: f64) -> bool {
-        let slack = self.limits.gap(self.incumbent);
-        if self.integral {
-            bound > self.incumbent - 1.0 + 1e-6 || bound >= self.incumbent - slack
-        } else {
-            bound >= self.incumbent - slack
-        }
+        prunes(
+            bound,
+            self.incumbent,
+            self.limits.gap(self.incumbent),
+            self.integral,
+        )
     }
 
     fn consider(&mut self, p: &[usize]) {
@@ -326,28 +326,7 @@ impl Search<'_> {
         }
         let (u, v) = self.hung.duals();
         let red = |x: usize, y: usize| (cost[x * m + y] - u[x] - v[y]).max(0.0);
-        // Branch on the line (facility or location) with the fewest surviving children.
-        let mut best_line: Option<(bool, usize, usize, f64)> = None;
-        for by_row in [true, false] {
-            for x in 0..m {
-                let (mut count, mut sum) = (0usize, 0.0);
-                for y in 0..m {
-                    let r = if by_row { red(x, y) } else { red(y, x) };
-                    sum += r;
-                    if !self.pruned(value + r) {
-                        count += 1;
-                    }
-                }
-                let better = match best_line {
-                    None => true,
-                    Some((_, _, c, s)) => count < c || (count == c && sum > s),
-                };
-                if better {
-                    best_line = Some((by_row, x, count, sum));
-                }
-            }
-        }
-        let (by_row, x, count, _) = best_line?;
+        let (by_row, x, count) = branching_line(m, red, |r| self.pruned(value + r))?;
         if count == 0 {
             return None;
         }
@@ -473,6 +452,41 @@ impl Search<'_> {
 /// `b[s(u)][s(v)] = b[u][v]` for all `u, v`), as found by a bounded backtracking search: two
 /// locations share an orbit only when an automorphism mapping one to the other was found.
 /// Per location the least member of its orbit; `None` when every orbit is a single location.
+/// Whether a subtree whose bound is `bound` cannot hold anything better than `incumbent`
+/// (within the `slack` the gap limit allows). With integer data every objective is an
+/// integer, so a bound above `incumbent - 1` (up to rounding) prunes too.
+fn prunes(bound: f64, incumbent: f64, slack: f64, integral: bool) -> bool {
+    (integral && bound > incumbent - 1.0 + 1e-9 * incumbent.abs().max(1.0))
+        || bound >= incumbent - slack
+}
+
+/// The line to branch on: the facility (`by_row`) or location `x` of the `m x m` reduced
+/// costs `red` whose placements leave the fewest children that `pruned` keeps (ties: the
+/// largest sum of reduced costs), with that count; `None` when `m == 0`.
+fn branching_line(
+    m: usize,
+    red: impl Fn(usize, usize) -> f64,
+    pruned: impl Fn(f64) -> bool,
+) -> Option<(bool, usize, usize)> {
+    let mut best: Option<(bool, usize, usize, f64)> = None;
+    for by_row in [true, false] {
+        for x in 0..m {
+            let (mut count, mut sum) = (0usize, 0.0);
+            for y in 0..m {
+                let r = if by_row { red(x, y) } else { red(y, x) };
+                sum += r;
+                if !pruned(r) {
+                    count += 1;
+                }
+            }
+            if best.is_none_or(|(_, _, c, su)| count < c || (count == c && sum > su)) {
+                best = Some((by_row, x, count, sum));
+            }
+        }
+    }
+    best.map(|(by_row, x, count, _)| (by_row, x, count))
+}
+
 fn location_orbits(n: usize, b: &[f64], fixed: &[usize]) -> Option<Vec<usize>> {
     if n < 2 {
         return None;
@@ -806,13 +820,12 @@ impl AscentSearch<'_> {
     }
 
     fn pruned(&self, bound: f64) -> bool {
-        let slack = self.limits.gap(self.incumbent);
-        if self.integral {
-            bound > self.incumbent - 1.0 + 1e-9 * self.incumbent.abs().max(1.0)
-                || bound >= self.incumbent - slack
-        } else {
-            bound >= self.incumbent - slack
-        }
+        prunes(
+            bound,
+            self.incumbent,
+            self.limits.gap(self.incumbent),
+            self.integral,
+        )
     }
 
     fn consider(&mut self, s: &Sub) {
@@ -917,27 +930,7 @@ impl AscentSearch<'_> {
             return None;
         }
         let red = |x: usize, y: usize| s.lin[x * m + y];
-        let mut best_line: Option<(bool, usize, usize, f64)> = None;
-        for by_row in [true, false] {
-            for x in 0..m {
-                let (mut count, mut sum) = (0usize, 0.0);
-                for y in 0..m {
-                    let r = if by_row { red(x, y) } else { red(y, x) };
-                    sum += r;
-                    if !self.pruned(bound + r) {
-                        count += 1;
-                    }
-                }
-                let better = match best_line {
-                    None => true,
-                    Some((_, _, c, su)) => count < c || (count == c && sum > su),
-                };
-                if better {
-                    best_line = Some((by_row, x, count, sum));
-                }
-            }
-        }
-        let (by_row, x, count, _) = best_line?;
+        let (by_row, x, count) = branching_line(m, red, |r| self.pruned(bound + r))?;
         if count == 0 {
             return None;
         }
