@@ -252,3 +252,11 @@ def solve_graph_matching(
     exact_lap: bool = False,
 ) -> GraphMatchingOutput:
     """Graph matching by dual ascent and branch-and-bound; GIL released."""
+
+def conflict_free_tracks(
+    image: NDArray[np.uint32],
+    u: NDArray[np.uint32],
+    v: NDArray[np.uint32],
+    order: NDArray[np.uint32],
+) -> NDArray[np.bool_]:
+    """Links to keep so that no track holds two keypoints of one image; GIL released."""

@@ -13,6 +13,8 @@
 //!   Frank-Wolfe vertex descent, exact branch-and-bound with Gilmore-Lawler bounds; exact
 //!   trinocular (chained) matching with a Lagrangian bound.
 //!
+//! * [`tracks`]: conflict-free feature tracks over many views
+//!   ([`tracks::conflict_free_tracks`]).
 //! * [`status`]: how a solve ends ([`status::Status`]) and what stops it
 //!   ([`status::Stopper`]), and the seeded generator [`status::Rng`].
 //!
@@ -41,5 +43,6 @@ pub mod graph;
 mod heap;
 pub mod quadratic;
 pub mod status;
+pub mod tracks;
 
 pub use error::{Error, Result};

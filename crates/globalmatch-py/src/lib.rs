@@ -461,6 +461,28 @@ fn solve_qap<'py>(
     solution_dict(py, s)
 }
 
+/// Which links to keep so that no track holds two keypoints of one image (see
+/// `globalmatch_core::tracks::conflict_free_tracks`).
+#[pyfunction]
+fn conflict_free_tracks<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArray1<'py, u32>,
+    u: PyReadonlyArray1<'py, u32>,
+    v: PyReadonlyArray1<'py, u32>,
+    order: PyReadonlyArray1<'py, u32>,
+) -> PyResult<Bound<'py, numpy::PyArray1<bool>>> {
+    let (image, u, v, order) = (
+        slice(&image, "image")?,
+        slice(&u, "links")?,
+        slice(&v, "links")?,
+        slice(&order, "order")?,
+    );
+    let keep = run(py, move || {
+        globalmatch_core::tracks::conflict_free_tracks(image, u, v, order)
+    })?;
+    Ok(keep.into_pyarray(py))
+}
+
 /// Concavification weights: `method` "diagonal" (or "uniform" with `lambda_max`).
 #[pyfunction]
 #[pyo3(signature = (blocks, c, q_rows, q_cols, q_values, *, lambda_max=None))]
@@ -778,6 +800,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(minimize_general, m)?)?;
     m.add_function(wrap_pyfunction!(solve_trinocular, m)?)?;
     m.add_function(wrap_pyfunction!(solve_graph_matching, m)?)?;
+    m.add_function(wrap_pyfunction!(conflict_free_tracks, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
