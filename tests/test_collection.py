@@ -184,6 +184,26 @@ def _db_content(path: str) -> dict:
     return {"pairs": out, "keypoints": kps}
 
 
+def _conflicting_tracks(content: dict) -> int:
+    """Tracks (connected components of the inlier matches, scipy) with two keypoints of one
+    image."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    names = sorted(content["keypoints"])
+    offset = dict(zip(names, np.cumsum([0] + [len(content["keypoints"][k]) for k in names])))
+    image = np.concatenate([np.full(len(content["keypoints"][k]), t) for t, k in enumerate(names)])
+    rows, cols = [], []
+    for (a, b), (_, inl, _) in content["pairs"].items():
+        rows.append(offset[a] + inl[:, 0].astype(np.int64))
+        cols.append(offset[b] + inl[:, 1].astype(np.int64))
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    g = coo_matrix((np.ones(len(r)), (r, c)), shape=(len(image), len(image)))
+    _, label = connected_components(g, directed=False)
+    per = np.unique(np.column_stack([label, image]), axis=0)
+    return int((np.bincount(per[:, 0]) < np.bincount(label)).sum())
+
+
 @pytest.fixture(scope="module")
 def local_run(extra, data_dir, tmp_path_factory):
     """The reference: the default local cluster (client=None), one worker."""
@@ -214,7 +234,7 @@ def test_database_holds_what_a_direct_call_per_pair_gives(local_run):
     names = [os.path.basename(p) for p in images]
     for t, name in enumerate(names):  # COLMAP's pixel centres: +0.5
         np.testing.assert_allclose(content["keypoints"][name], feats[t][0] + 0.5, atol=1e-4)
-    n_inliers = 0
+    n_inliers = n_dropped = 0
     for i, j in select_pairs(len(images), PAIRS).tolist():
         ref = match_images(
             grays[i], grays[j], points1=feats[i][0], points2=feats[j][0],
@@ -222,15 +242,22 @@ def test_database_holds_what_a_direct_call_per_pair_gives(local_run):
         )  # fmt: skip
         m, inl, config = content["pairs"][(names[i], names[j])]
         np.testing.assert_array_equal(m, ref.pairs)
-        np.testing.assert_array_equal(inl, ref.pairs[ref.geometry.inliers])
+        # The track check only drops inliers, and keeps their order.
+        geo_inl = ref.pairs[ref.geometry.inliers]
+        kept = (geo_inl[:, None, :] == inl[None, :, :]).all(axis=2).any(axis=1)
+        np.testing.assert_array_equal(geo_inl[kept], inl)
+        n_dropped += len(geo_inl) - len(inl)
         conf = pycolmap.TwoViewGeometryConfiguration
         want = (
             conf.UNCALIBRATED if ref.geometry.model == "fundamental" else conf.PLANAR_OR_PANORAMIC
         )
         assert config == int(want)
         assert len(inl) > 100  # neighbouring hotel frames
-        n_inliers += len(inl)
+        n_inliers += len(geo_inl)
     assert summary.n_inliers == n_inliers
+    assert summary.tracks_checked and summary.n_dropped == n_dropped
+    assert 0 <= n_dropped < 0.05 * n_inliers
+    assert _conflicting_tracks(content) == 0
     # The matches file holds the same.
     f = read_matches_file(summary.matches_file)
     assert f["names"] == names
@@ -306,8 +333,15 @@ def test_interrupted_run_resumes_without_matching_a_finished_pair_again(
     assert not {(names[i], names[j]) for i, j in second} & kept.keys()
     content = _db_content(db)["pairs"]
     assert content.keys() == ref["pairs"].keys()
-    for key, (m, _, _) in ref["pairs"].items():
+    # The track check ran once, on the whole: the same inliers as the run in one go.
+    assert summary.tracks_checked and summary.n_dropped > 0
+    for key, (m, inl, _) in ref["pairs"].items():
         np.testing.assert_array_equal(content[key][0], m)
+        np.testing.assert_array_equal(content[key][1], inl)
+    # A third run finds everything done; the tracks are consistent, nothing more is dropped.
+    again = match_collection(images, database=db, **options)
+    assert again.n_done == 0 and again.n_already == 24
+    assert again.tracks_checked and again.n_dropped == 0
 
 
 def test_killing_a_worker_mid_run_loses_and_duplicates_nothing(local_run, cluster, tmp_path):
@@ -563,3 +597,17 @@ def test_retrieval_pairs_in_a_run(local_run, cluster, tmp_path):
     assert 6 <= len(expected) <= 12
     assert summary.n_done == len(expected) and summary.n_failed == 0
     assert len(_db_content(db)["pairs"]) == len(expected)
+
+
+def test_track_check_core_errors_name_the_argument():
+    from globalmatch import _core
+
+    u32 = lambda *a: np.array(a, dtype=np.uint32)  # noqa: E731
+    with pytest.raises(ValueError, match=r"`links`.*keypoint 5"):
+        _core.conflict_free_tracks(u32(0, 1), u32(0), u32(5), u32(0))
+    with pytest.raises(ValueError, match="same image"):
+        _core.conflict_free_tracks(u32(0, 0), u32(0), u32(1), u32(0))
+    with pytest.raises(ValueError, match="`order`"):
+        _core.conflict_free_tracks(u32(0, 1), u32(0, 0), u32(1, 1), u32(1, 1))
+    keep = _core.conflict_free_tracks(u32(0, 0, 1, 1), u32(0, 1, 0), u32(2, 3, 3), u32(0, 1, 2))
+    np.testing.assert_array_equal(keep, [True, True, False])

@@ -58,6 +58,11 @@ def add_parser(commands: Any) -> None:
     p.add_argument("--chunk-size", type=positive_int, metavar="N", help="pairs per task")
     p.add_argument("--send-bytes", action="store_true", help="send the image bytes to the workers")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--no-track-check",
+        action="store_true",
+        help="keep the inlier matches that put two keypoints of one image into one track",
+    )
     p.set_defaults(func=_cmd_match_collection)
 
 
@@ -89,6 +94,7 @@ def _cmd_match_collection(args: argparse.Namespace) -> int:
             n_points=args.features,
             model=args.model,
             progress=not args.no_progress,
+            consistent_tracks=not args.no_track_check,
             callback=count,
         )
     except ImportError as exc:

@@ -127,6 +127,64 @@ class ColmapWriter:
                 tvg.inlier_matches = inl
                 self.db.write_two_view_geometry(id1, id2, tvg)
 
+    def make_tracks_consistent(self, pairs: Sequence[tuple[int, int]]) -> int:
+        """Drop the inlier matches of ``pairs`` (image id pairs, finished) that would put two
+        keypoints of one image into one track; returns how many were dropped.
+
+        The inlier matches of all the pairs are links between keypoints; their connected
+        components are the tracks the mapper triangulates. A track with two keypoints of one
+        image holds a wrong match (to the wrong one of two similar points along the epipolar
+        line, which no two-view test rejects). The links are taken from the most similar
+        descriptors to the least (ties: pair order, then match order) and a link is dropped
+        when its two tracks share an image (:func:`globalmatch._core.conflict_free_tracks`).
+        Consistent tracks keep every link, so a second pass drops nothing. The pairs whose
+        links change get their two-view geometry rewritten, in one transaction.
+        """
+        from globalmatch import _core
+
+        pc = self.pycolmap
+        ids = sorted({a for ab in pairs for a in ab})
+        if not pairs or not ids:
+            return 0
+        offset, total = {}, 0
+        desc = {}
+        for a in ids:
+            offset[a] = total
+            total += int(self.db.num_keypoints_for_image(a))
+            desc[a] = np.asarray(self.db.read_descriptors(a).data, dtype=np.float32)
+        image = np.empty(total, dtype=np.uint32)
+        for t, a in enumerate(ids):
+            image[offset[a] : offset[a] + len(desc[a])] = t
+        geos, us, vs, dist = [], [], [], []
+        for a, b in pairs:
+            g = self.db.read_two_view_geometry(a, b)
+            m = np.asarray(g.inlier_matches, dtype=np.int64).reshape(-1, 2)
+            geos.append(g)
+            us.append(offset[a] + m[:, 0])
+            vs.append(offset[b] + m[:, 1])
+            dist.append(np.linalg.norm(desc[a][m[:, 0]] - desc[b][m[:, 1]], axis=1))
+        sizes = np.array([len(u) for u in us])
+        d = np.concatenate(dist) if dist else np.empty(0)
+        order = np.argsort(d, kind="stable").astype(np.uint32)
+        keep = _core.conflict_free_tracks(
+            image,
+            np.concatenate(us).astype(np.uint32),
+            np.concatenate(vs).astype(np.uint32),
+            order,
+        )
+        bounds = np.concatenate([[0], np.cumsum(sizes)])
+        dropped = 0
+        with pc.DatabaseTransaction(self.db):
+            for t, ((a, b), g) in enumerate(zip(pairs, geos)):
+                k = keep[bounds[t] : bounds[t + 1]]
+                if k.all():
+                    continue
+                dropped += int((~k).sum())
+                inl = np.asarray(g.inlier_matches, dtype=np.uint32).reshape(-1, 2)
+                g.inlier_matches = np.ascontiguousarray(inl[k])
+                self.db.update_two_view_geometry(a, b, g)
+        return dropped
+
     def read_pair(self, id1: int, id2: int) -> tuple[np.ndarray, np.ndarray, int]:
         """``(matches, inlier matches, config)`` of a finished pair, columns in the order
         ``(id1, id2)``."""
