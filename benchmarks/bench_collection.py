@@ -90,6 +90,9 @@ def part_hotel(work: Path, n_workers: int | None) -> dict:
         "mean_reprojection_error": rec.mean_reprojection_error,
         "mean_track_length": rec.mean_track_length,
         "seconds_reconstruct": t_rec,
+        "mapper_attempts": rec.attempts,
+        "mapper_seed": rec.random_seed,
+        "track_check_dropped": s.n_dropped,
         "picture": str(rec.picture),
         "bar_registered_95": rec.registered_fraction >= 0.95,
         "bar_error_below_1px": rec.mean_reprojection_error < 1.0,
@@ -135,6 +138,8 @@ def part_peer(work: Path) -> dict:
         "mean_reprojection_error": rec.mean_reprojection_error,
         "mean_track_length": rec.mean_track_length,
         "seconds_reconstruct": t_rec,
+        "mapper_attempts": rec.attempts,
+        "mapper_seed": rec.random_seed,
     }
 
 

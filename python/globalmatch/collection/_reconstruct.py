@@ -39,6 +39,10 @@ class Reconstruction:
         The picture of the cameras and points.
     model : pycolmap.Reconstruction
         The model itself.
+    attempts : int
+        Mapper runs made (see ``attempts`` of :func:`reconstruct`).
+    random_seed : int
+        The mapper's seed of the run that made this model.
     """
 
     n_images: int
@@ -50,6 +54,8 @@ class Reconstruction:
     path: str
     picture: str | None
     model: Any
+    attempts: int = 1
+    random_seed: int = 0
 
     @property
     def registered_fraction(self) -> float:
@@ -63,6 +69,7 @@ class Reconstruction:
             f"({100 * self.registered_fraction:.0f} %), {self.n_points3D} 3D points, mean "
             f"reprojection error {self.mean_reprojection_error:.3f} px, mean track length "
             f"{self.mean_track_length:.1f}; model in {self.path}"
+            + (f" (mapper run {self.attempts} times)" if self.attempts > 1 else "")
         )
 
 
@@ -98,6 +105,7 @@ def reconstruct(
     *,
     options: Any = None,
     picture: bool = True,
+    attempts: int = 3,
 ) -> Reconstruction:
     """Run pycolmap's incremental mapper on a COLMAP database; keep the largest model.
 
@@ -114,6 +122,13 @@ def reconstruct(
         Default: :func:`mapper_options`.
     picture : bool, default True
         Draw the cameras and points (``reconstruction.png``).
+    attempts : int, default 3
+        Mapper runs at most. The incremental mapper is randomised (its RANSAC steps) and on
+        near-degenerate collections its outcome hangs on the seed: on CMU hotel (101
+        frames, a near-orthographic camera) one seed registers all the frames and the next
+        only 3, for the same matches. When the largest model holds fewer than half of the
+        images, the mapper runs again with the next seed (``options.random_seed + 1``, ...)
+        and the largest model of all the runs is kept. Deterministic for given options.
 
     Returns
     -------
@@ -133,14 +148,29 @@ def reconstruct(
     finally:
         db.close()
     opts = options if options is not None else mapper_options()
-    with tempfile.TemporaryDirectory(dir=out) as models:
-        recs = pc.incremental_mapping(os.fspath(database), os.fspath(image_path), models, opts)
-    if not recs:
+    if isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1:
+        raise ValueError(f"`attempts` must be an int >= 1, got {attempts!r}")
+    seed0 = int(opts.random_seed) if int(opts.random_seed) >= 0 else 0
+    best, best_seed, n_models, runs = None, seed0, 0, 0
+    for t in range(attempts):
+        opts.random_seed = seed0 + t
+        runs += 1
+        with tempfile.TemporaryDirectory(dir=out) as models:
+            recs = pc.incremental_mapping(os.fspath(database), os.fspath(image_path), models, opts)
+        for r in recs.values():
+            if best is None or (r.num_reg_images(), r.num_points3D()) > (
+                best.num_reg_images(),
+                best.num_points3D(),
+            ):
+                best, best_seed, n_models = r, seed0 + t, len(recs)
+        if best is not None and 2 * best.num_reg_images() >= n_images:
+            break
+    opts.random_seed = seed0
+    if best is None:
         raise ValueError(
             f"the mapper made no model from {os.fspath(database)}: too few verified matches, "
             "or no initial image pair with enough baseline"
         )
-    best = max(recs.values(), key=lambda r: (r.num_reg_images(), r.num_points3D()))
     best.write(out)
     pic = None
     if picture:
@@ -152,10 +182,12 @@ def reconstruct(
         n_points3D=int(best.num_points3D()),
         mean_reprojection_error=float(best.compute_mean_reprojection_error()),
         mean_track_length=float(best.compute_mean_track_length()),
-        n_models=len(recs),
+        n_models=n_models,
         path=out,
         picture=pic,
         model=best,
+        attempts=runs,
+        random_seed=best_seed,
     )
 
 
