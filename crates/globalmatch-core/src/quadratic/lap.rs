@@ -159,6 +159,54 @@ impl Hungarian {
         Some(total)
     }
 
+    /// [`Hungarian::solve`] for a square `n x n` matrix of finite entries, started from the
+    /// row and column reductions and a greedy matching of the zeros they leave (cheaper when
+    /// most rows find a free zero: the reduced coupling matrices of the dual ascent).
+    pub(crate) fn solve_square(&mut self, n: usize, a: &[f64]) -> Option<f64> {
+        if n == 0 {
+            return Some(0.0);
+        }
+        self.reset(n, n);
+        for i in 1..=n {
+            let row = &a[(i - 1) * n..i * n];
+            self.u[i] = row.iter().copied().fold(f64::INFINITY, f64::min);
+        }
+        for j in 1..=n {
+            self.v[j] = (1..=n)
+                .map(|i| a[(i - 1) * n + j - 1] - self.u[i])
+                .fold(f64::INFINITY, f64::min);
+        }
+        if !self.u[1..]
+            .iter()
+            .chain(&self.v[1..])
+            .all(|x| x.is_finite())
+        {
+            return self.solve(n, n, a);
+        }
+        let mut free_rows = Vec::new();
+        for i in 1..=n {
+            let row = &a[(i - 1) * n..i * n];
+            let ui = self.u[i];
+            match (1..=n).find(|&j| self.p[j] == 0 && row[j - 1] - ui - self.v[j] <= 0.0) {
+                Some(j) => self.p[j] = i,
+                None => free_rows.push(i),
+            }
+        }
+        self.todo.clear();
+        self.todo.extend(1..=n);
+        let mut m = Full { a, n };
+        for i in free_rows {
+            if !augment(self, &mut m, i) {
+                return None;
+            }
+        }
+        let mut total = 0.0;
+        for j in 1..=n {
+            total += a[(self.p[j] - 1) * n + (j - 1)];
+        }
+        Some(total)
+    }
+
     /// The least total of the square `n x n` problem `a` of the last [`Hungarian::solve`] with
     /// row `r_del` and column `c_del` removed, warm-started from its solution (one augmenting
     /// path instead of `n`: `O(n^2)`). Removing a row and a column keeps the potentials
@@ -256,6 +304,49 @@ impl Hungarian {
 #[cfg(test)]
 mod tests {
     use super::{Full, Hungarian};
+
+    #[test]
+    fn square_warm_start_matches_cold() {
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as f64 / (1u64 << 31) as f64
+        };
+        let (mut cold, mut warm) = (Hungarian::default(), Hungarian::default());
+        for case in 0..300 {
+            let n = 1 + case % 9;
+            // Many ties and zeros (as in reduced matrices), sometimes negative entries.
+            let a: Vec<f64> = (0..n * n)
+                .map(|_| {
+                    let x = next();
+                    if x < 0.4 {
+                        0.0
+                    } else if case % 3 == 0 {
+                        (x * 10.0).round() - 3.0
+                    } else {
+                        x * 5.0
+                    }
+                })
+                .collect();
+            let c = cold.solve(n, n, &a).unwrap();
+            let w = warm.solve_square(n, &a).unwrap();
+            assert!((c - w).abs() <= 1e-9 * c.abs().max(1.0), "{c} vs {w}");
+            let (u, v) = warm.duals();
+            for i in 0..n {
+                for j in 0..n {
+                    assert!(a[i * n + j] - u[i] - v[j] >= -1e-9);
+                }
+            }
+            let mut seen = vec![false; n];
+            for (j, &r) in warm.row_of_cols().iter().enumerate() {
+                assert!(r >= 1 && !seen[r - 1]);
+                seen[r - 1] = true;
+                assert!((a[(r - 1) * n + j] - u[r - 1] - v[j]).abs() <= 1e-9);
+            }
+        }
+    }
 
     #[test]
     fn small_cases() {

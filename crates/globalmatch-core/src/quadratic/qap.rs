@@ -68,6 +68,13 @@ pub struct QapOptions {
     /// at the root: every depth when the dual-ascent root bound closes at least half the gap
     /// left by Gilmore-Lawler's root bound (to the incumbent), else the root only.
     pub ascent_depth: Option<usize>,
+    /// With [`QapBound::DualAscent`]: subgradient steps on the level-1 RLT Lagrangian after
+    /// the dual-ascent rounds, at the root and (at most) at every other node.
+    pub root_subgradient: usize,
+    /// See `root_subgradient`.
+    pub node_subgradient: usize,
+    /// The Polyak factor of the first subgradient step (`0 < sg_step <= 2`).
+    pub sg_step: f64,
 }
 
 /// The bound of [`solve_qap`].
@@ -91,6 +98,9 @@ impl Default for QapOptions {
             root_rounds: 100,
             node_rounds: 8,
             ascent_depth: None,
+            root_subgradient: 150,
+            node_subgradient: 0,
+            sg_step: 0.5,
         }
     }
 }
@@ -217,6 +227,13 @@ const NONE: usize = usize::MAX;
 
 /// Largest `n` bounded by dual ascent (its form has `n^4` couplings).
 const ASCENT_MAX_N: usize = 40;
+
+/// From this many free facilities on, the coupling matrices are reduced in parallel.
+const PARALLEL_M: usize = 10;
+
+/// Subgradient steps without a gain before the step is halved, and the least step factor.
+const SG_PATIENCE: usize = 10;
+const SG_MIN_STEP: f64 = 0.005;
 
 /// Up to how many placements the search looks for symmetries of `B`.
 const SYMMETRY_DEPTH: usize = 2;
@@ -678,65 +695,138 @@ struct AscentWork {
     sub: Vec<f64>,
     /// Row of each column of the last outer assignment (local, from 0).
     assign: Vec<usize>,
+    /// Per pair `ab` and facility `c != a`: the location of `c` in the last assignment of
+    /// the coupling matrix of `ab` (`m x m x m`, local).
+    sigma: Vec<usize>,
+    /// Location of each facility in the last outer assignment (local).
+    pi: Vec<usize>,
+    /// The pairs taking part in the last round.
+    active: Vec<bool>,
 }
 
-/// One round of dual ascent on `s` (Hahn-Grant style): optionally spread the linear costs
-/// evenly over the rows of each pair's coupling matrix and balance every coupling with its
-/// twin (`r_abcd`, `r_cdab` multiply the same product); then move each coupling matrix's
-/// assignment value into `lin` (leaving reduced couplings `>= 0`), and the outer assignment's
-/// value into `k` (leaving reduced `lin >= 0`). Returns the bound `k`.
-fn ascent(s: &mut Sub, spread: bool, w: &mut AscentWork) -> f64 {
+/// Spreads the linear costs evenly over the rows of each pair's coupling matrix and balances
+/// every coupling with its twin (`r_abcd`, `r_cdab` multiply the same product): the Hahn-Grant
+/// transfer. Keeps the cost at every permutation.
+fn balance(s: &mut Sub) {
     let m = s.fac.len();
     let mm = m * m;
-    if m >= 2 {
-        if spread {
-            let share = 1.0 / (m - 1) as f64;
-            for a in 0..m {
-                for b in 0..m {
-                    let ab = a * m + b;
-                    let delta = s.lin[ab] * share;
-                    s.lin[ab] = 0.0;
-                    if delta == 0.0 {
-                        continue;
-                    }
-                    let blk = &mut s.r[ab * mm..(ab + 1) * mm];
-                    for c in (0..m).filter(|&c| c != a) {
-                        for d in (0..m).filter(|&d| d != b) {
-                            blk[c * m + d] += delta;
-                        }
-                    }
-                }
+    if m < 2 {
+        return;
+    }
+    let share = 1.0 / (m - 1) as f64;
+    for a in 0..m {
+        for b in 0..m {
+            let ab = a * m + b;
+            let delta = s.lin[ab] * share;
+            s.lin[ab] = 0.0;
+            if delta == 0.0 {
+                continue;
             }
-            for ab in 0..mm {
-                for cd in ab + 1..mm {
-                    let (x, y) = (ab * mm + cd, cd * mm + ab);
-                    let h = 0.5 * (s.r[x] + s.r[y]);
-                    s.r[x] = h;
-                    s.r[y] = h;
+            let blk = &mut s.r[ab * mm..(ab + 1) * mm];
+            for c in (0..m).filter(|&c| c != a) {
+                for d in (0..m).filter(|&d| d != b) {
+                    blk[c * m + d] += delta;
                 }
             }
         }
-        let m1 = m - 1;
-        for a in 0..m {
+    }
+    for ab in 0..mm {
+        for cd in ab + 1..mm {
+            let (x, y) = (ab * mm + cd, cd * mm + ab);
+            let h = 0.5 * (s.r[x] + s.r[y]);
+            s.r[x] = h;
+            s.r[y] = h;
+        }
+    }
+}
+
+/// Moves each pair's coupling-matrix assignment value into `lin` (leaving reduced couplings
+/// `>= 0`) and the outer assignment's value into `k` (leaving reduced `lin >= 0`); records
+/// both assignments in `w`. Returns the bound `k`.
+fn reduce(s: &mut Sub, w: &mut AscentWork, active: &[bool]) -> f64 {
+    let parallel = s.fac.len() >= PARALLEL_M;
+    reduce_with(s, w, active, parallel)
+}
+
+/// [`reduce`], on the pairs in parallel or not (same result).
+fn reduce_with(s: &mut Sub, w: &mut AscentWork, active: &[bool], parallel: bool) -> f64 {
+    let m = s.fac.len();
+    let mm = m * m;
+    w.sigma.clear();
+    w.sigma.resize(mm * m, NONE);
+    if m >= 2 {
+        // The pairs of one facility are one task (their couplings are one contiguous slice):
+        // each task writes only its own rows, so the result does not depend on the threads.
+        let task = |a: usize,
+                    r: &mut [f64],
+                    lin: &mut [f64],
+                    sigma: &mut [usize],
+                    (hung, sub): &mut (Hungarian, Vec<f64>)| {
+            let m1 = m - 1;
+            let skip = |t: usize, o: usize| if t >= o { t + 1 } else { t };
             for b in 0..m {
-                let ab = a * m + b;
-                w.sub.clear();
+                let blk = &mut r[b * mm..(b + 1) * mm];
+                if !active[a * m + b] {
+                    // Row minima only (a lower bound on the assignment value, O(m^2)).
+                    let mut g = 0.0;
+                    for c in (0..m).filter(|&c| c != a) {
+                        let row = &mut blk[c * m..(c + 1) * m];
+                        let lo = (0..m)
+                            .filter(|&d| d != b)
+                            .map(|d| row[d])
+                            .fold(f64::INFINITY, f64::min);
+                        for (d, x) in row.iter_mut().enumerate() {
+                            if d != b {
+                                *x -= lo;
+                            }
+                        }
+                        g += lo;
+                    }
+                    lin[b] += g;
+                    continue;
+                }
+                sub.clear();
                 for c in (0..m).filter(|&c| c != a) {
                     for d in (0..m).filter(|&d| d != b) {
-                        w.sub.push(s.r[ab * mm + c * m + d]);
+                        sub.push(blk[c * m + d]);
                     }
                 }
-                let Some(g) = w.hung.solve(m1, m1, &w.sub) else {
+                let Some(g) = hung.solve_square(m1, sub) else {
                     continue;
                 };
-                let (u, v) = w.hung.duals();
+                let (u, v) = hung.duals();
                 for (c1, c) in (0..m).filter(|&c| c != a).enumerate() {
                     for (d1, d) in (0..m).filter(|&d| d != b).enumerate() {
-                        s.r[ab * mm + c * m + d] -= u[c1] + v[d1];
+                        blk[c * m + d] -= u[c1] + v[d1];
                     }
                 }
-                s.lin[ab] += g;
+                for (d1, &c1) in hung.row_of_cols().iter().enumerate() {
+                    sigma[b * m + skip(c1 - 1, a)] = skip(d1, b);
+                }
+                lin[b] += g;
             }
+        };
+        if parallel {
+            use rayon::prelude::*;
+            s.r.par_chunks_mut(m * mm)
+                .zip(s.lin.par_chunks_mut(m))
+                .zip(w.sigma.par_chunks_mut(m * m))
+                .enumerate()
+                .for_each_init(
+                    || (Hungarian::default(), Vec::new()),
+                    |scratch, (a, ((r, lin), sigma))| task(a, r, lin, sigma, scratch),
+                );
+        } else {
+            let mut scratch = (std::mem::take(&mut w.hung), std::mem::take(&mut w.sub));
+            for (a, ((r, lin), sigma)) in
+                s.r.chunks_mut(m * mm)
+                    .zip(s.lin.chunks_mut(m))
+                    .zip(w.sigma.chunks_mut(m * m))
+                    .enumerate()
+            {
+                task(a, r, lin, sigma, &mut scratch);
+            }
+            (w.hung, w.sub) = scratch;
         }
     }
     let h = w.hung.solve(m, m, &s.lin).unwrap_or(f64::INFINITY);
@@ -748,8 +838,70 @@ fn ascent(s: &mut Sub, spread: bool, w: &mut AscentWork) -> f64 {
     }
     w.assign.clear();
     w.assign.extend(w.hung.row_of_cols().iter().map(|&r| r - 1));
+    w.pi.clear();
+    w.pi.resize(m, NONE);
+    for (col, &row) in w.assign.iter().enumerate() {
+        w.pi[row] = col;
+    }
     s.k += h;
     s.k
+}
+
+/// One round of Hahn-Grant dual ascent on `s`: optionally [`balance`], then [`reduce`].
+/// Only the pairs whose linear cost is below `limit` take part (the others keep their
+/// couplings and linear cost: a pair that costs at least the gap cannot be in a better
+/// completion, its child is pruned without them).
+fn ascent(s: &mut Sub, spread: bool, w: &mut AscentWork, limit: f64) -> f64 {
+    let mut active = std::mem::take(&mut w.active);
+    active.clear();
+    active.extend(s.lin.iter().map(|&l| l < limit));
+    if spread {
+        balance(s);
+    }
+    let k = reduce(s, w, &active);
+    w.active = active;
+    k
+}
+
+/// The couplings the last [`reduce`] selected (`r_abcd` with `pi(a) = b`, `sigma_ab(c) = d`)
+/// whose twin `r_cdab` it did not select: the subgradient of the level-1 RLT Lagrangian
+/// (the twin equalities dualised) at the current transfers is `+1` on these and `-1` on
+/// their twins.
+fn mismatches(s: &Sub, w: &AscentWork) -> Vec<(usize, usize)> {
+    let m = s.fac.len();
+    let mut out = Vec::new();
+    if w.pi.len() != m || w.sigma.len() != m * m * m {
+        return out;
+    }
+    for a in 0..m {
+        let b = w.pi[a];
+        if b == NONE {
+            continue;
+        }
+        let ab = a * m + b;
+        for c in (0..m).filter(|&c| c != a) {
+            let d = w.sigma[ab * m + c];
+            if d == NONE {
+                continue;
+            }
+            let cd = c * m + d;
+            if w.pi[c] != d || w.sigma[cd * m + a] != b {
+                out.push((ab, cd));
+            }
+        }
+    }
+    out
+}
+
+/// A subgradient step of size `t` on the twin transfers: each coupling in `mis` gains `t`,
+/// its twin loses `t` (the cost at every permutation is kept: twins multiply the same
+/// product).
+fn transfer(s: &mut Sub, mis: &[(usize, usize)], t: f64) {
+    let mm = s.fac.len() * s.fac.len();
+    for &(ab, cd) in mis {
+        s.r[ab * mm + cd] += t;
+        s.r[cd * mm + ab] -= t;
+    }
 }
 
 /// Depth-first search on dual-ascent bounds.
@@ -769,6 +921,11 @@ struct AscentSearch<'a> {
     /// Dual-ascent rounds at the root and at the other nodes.
     root_rounds: usize,
     node_rounds: usize,
+    /// Subgradient steps at the root and (at most) at the other nodes, and the first step's
+    /// Polyak factor.
+    root_subgradient: usize,
+    node_subgradient: usize,
+    sg_step: f64,
     /// Nodes this deep and deeper are searched with the (much cheaper) Gilmore-Lawler bound
     /// by `gl`.
     ascent_depth: usize,
@@ -873,7 +1030,13 @@ impl AscentSearch<'_> {
         let mut idle = 0;
         let mut last_best = true;
         for round in 0..rounds.max(1) {
-            let value = ascent(&mut s, round > 0 || depth > 0, &mut self.work);
+            // Below the root only the pairs that might still be in a better completion.
+            let limit = if depth == 0 {
+                f64::INFINITY
+            } else {
+                self.incumbent - s.k
+            };
+            let value = ascent(&mut s, round > 0 || depth > 0, &mut self.work, limit);
             self.consider(&s);
             if value <= bound {
                 last_best = false;
@@ -906,6 +1069,56 @@ impl AscentSearch<'_> {
         if !last_best {
             if let Some(b) = best {
                 s = b;
+            }
+        }
+        // Subgradient steps on the twin transfers (the level-1 RLT Lagrangian), from the best
+        // state so far: Polyak steps towards the incumbent, halved after `SG_PATIENCE` steps
+        // without a gain.
+        let sg_rounds = if depth == 0 {
+            self.root_subgradient
+        } else {
+            self.node_subgradient
+        };
+        if sg_rounds > 0 && m >= 2 {
+            let mut cur = s.clone();
+            let mut value = ascent(&mut cur, false, &mut self.work, f64::INFINITY);
+            let mut mu = self.sg_step;
+            let (mut idle, mut local) = (0, value);
+            for _ in 0..sg_rounds {
+                let mis = mismatches(&cur, &self.work);
+                let t = mu * (self.incumbent - value) / mis.len().max(1) as f64;
+                if mis.is_empty() || t.is_nan() || t <= 0.0 {
+                    break;
+                }
+                transfer(&mut cur, &mis, t);
+                value = ascent(&mut cur, false, &mut self.work, f64::INFINITY);
+                self.consider(&cur);
+                if value > bound {
+                    bound = value;
+                    s.clone_from(&cur);
+                    if self.pruned(bound) {
+                        if depth == 0 {
+                            self.root_bound = bound;
+                        }
+                        return None;
+                    }
+                }
+                if value > local {
+                    local = value;
+                    idle = 0;
+                } else {
+                    idle += 1;
+                    if idle >= SG_PATIENCE {
+                        mu *= 0.5;
+                        idle = 0;
+                        if mu < SG_MIN_STEP {
+                            break;
+                        }
+                    }
+                }
+                if depth == 0 && stop.should_stop() {
+                    break;
+                }
             }
         }
         if depth == 0 {
@@ -1135,6 +1348,9 @@ fn solve_oriented(
             work: AscentWork::default(),
             root_rounds: opts.root_rounds,
             node_rounds: opts.node_rounds,
+            root_subgradient: opts.root_subgradient,
+            node_subgradient: opts.node_subgradient,
+            sg_step: opts.sg_step,
         };
         let open = s.dfs(Sub::root(n, a, b), 0, stop);
         let vars = (0..n).map(|i| i * n + s.best_p[i]).collect();
@@ -1271,19 +1487,22 @@ mod tests {
             let (a, b) = random(n, &mut rng, case % 3 == 0, case % 2 == 0);
             let opt = brute(n, &a, &b);
             let tol = 1e-9 * opt.abs().max(1.0);
-            for (tabu_starts, bound, ascent_depth) in [
-                (0, QapBound::GilmoreLawler, None),
-                (2, QapBound::GilmoreLawler, None),
-                (0, QapBound::DualAscent, None),
-                (2, QapBound::DualAscent, None),
-                (0, QapBound::DualAscent, Some(usize::MAX)),
-                (0, QapBound::DualAscent, Some(1)),
+            for (tabu_starts, bound, ascent_depth, root_subgradient, node_subgradient) in [
+                (0, QapBound::GilmoreLawler, None, 0, 0),
+                (2, QapBound::GilmoreLawler, None, 0, 0),
+                (0, QapBound::DualAscent, None, 150, 0),
+                (2, QapBound::DualAscent, None, 0, 0),
+                (0, QapBound::DualAscent, Some(usize::MAX), 150, 0),
+                (0, QapBound::DualAscent, Some(usize::MAX), 300, 5),
+                (0, QapBound::DualAscent, Some(1), 150, 0),
             ] {
                 let opts = QapOptions {
                     tabu_starts,
                     tabu_iters: 20,
                     bound,
                     ascent_depth,
+                    root_subgradient,
+                    node_subgradient,
                     ..QapOptions::default()
                 };
                 let s = solve_qap(n, &a, &b, &opts, &stop).unwrap();
@@ -1297,6 +1516,8 @@ mod tests {
                     tabu_starts: 0,
                     bound,
                     ascent_depth,
+                    root_subgradient,
+                    node_subgradient,
                     limits: Limits {
                         node_limit: Some(2),
                         ..Limits::default()
@@ -1312,6 +1533,144 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `k + sum lin x + sum r x x` of the form `s` at the permutation `p` of its facilities.
+    fn form_cost(s: &Sub, p: &[usize]) -> f64 {
+        let m = s.fac.len();
+        let mut c = s.k;
+        for a in 0..m {
+            c += s.lin[a * m + p[a]];
+            for (cc, &d) in p.iter().enumerate() {
+                if cc != a {
+                    c += s.r[(a * m + p[a]) * m * m + cc * m + d];
+                }
+            }
+        }
+        c
+    }
+
+    fn permutations(n: usize) -> Vec<Vec<usize>> {
+        fn rec(n: usize, p: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
+            if p.len() == n {
+                out.push(p.clone());
+                return;
+            }
+            for j in 0..n {
+                if !p.contains(&j) {
+                    p.push(j);
+                    rec(n, p, out);
+                    p.pop();
+                }
+            }
+        }
+        let mut out = Vec::new();
+        rec(n, &mut Vec::new(), &mut out);
+        out
+    }
+
+    #[test]
+    fn ascent_and_subgradient_keep_the_cost_and_bound_it() {
+        // Every step (Hahn-Grant rounds, subgradient transfers, reductions on some pairs
+        // only, a child) keeps k + lin + couplings equal to the QAP cost at every
+        // permutation, and k (after a reduction) at most the optimum: zeros, asymmetric,
+        // integer and real data.
+        let mut rng = Rng::new(21);
+        for case in 0..24 {
+            let n = 2 + case % 5;
+            let (a, b) = if case % 8 == 7 {
+                (vec![0.0; n * n], vec![0.0; n * n])
+            } else {
+                random(n, &mut rng, case % 3 == 0, case % 2 == 0)
+            };
+            let perms = permutations(n);
+            let opt = brute(n, &a, &b);
+            let tol = 1e-8 * opt.abs().max(1.0);
+            let mut s = Sub::root(n, &a, &b);
+            let mut w = AscentWork::default();
+            let check = |s: &Sub| {
+                for p in &perms {
+                    assert!((form_cost(s, p) - qap_cost(n, &a, &b, p)).abs() <= tol);
+                }
+            };
+            let mut best = f64::NEG_INFINITY;
+            for round in 0..6 {
+                let k = ascent(&mut s, round > 0, &mut w, f64::INFINITY);
+                check(&s);
+                assert!(k <= opt + tol, "dual ascent {k} above the optimum {opt}");
+                best = best.max(k);
+            }
+            for step in 0..20 {
+                let mis = mismatches(&s, &w);
+                let t = 0.5 * (opt + 1.0 - s.k).max(0.0) / mis.len().max(1) as f64;
+                transfer(&mut s, &mis, t);
+                check(&s);
+                // Some rounds reduce only the pairs cheaper than a limit.
+                let limit = if step % 3 == 2 { 1.0 } else { f64::INFINITY };
+                let k = ascent(&mut s, step % 4 == 3, &mut w, limit);
+                check(&s);
+                assert!(k <= opt + tol, "subgradient {k} above the optimum {opt}");
+                best = best.max(k);
+            }
+            assert!(best <= opt + tol);
+            if n >= 3 {
+                let c = s.child(1, 2);
+                for q in &permutations(n - 1) {
+                    // Facility 1 at location 2 (the root's numbering), the rest by q.
+                    let mut full = vec![0; n];
+                    full[1] = 2;
+                    for (x, &y) in q.iter().enumerate() {
+                        full[c.fac[x]] = c.loc[y];
+                    }
+                    assert!((form_cost(&c, q) - qap_cost(n, &a, &b, &full)).abs() <= tol);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn parallel_reduction_matches_sequential() {
+        let mut rng = Rng::new(8);
+        let n = 11;
+        let (a, b) = random(n, &mut rng, false, false);
+        let mut s1 = Sub::root(n, &a, &b);
+        let mut w1 = AscentWork::default();
+        let all = vec![true; n * n];
+        reduce_with(&mut s1, &mut w1, &all, false);
+        balance(&mut s1);
+        let mut s2 = s1.clone();
+        let mut w2 = AscentWork::default();
+        let some: Vec<bool> = (0..n * n).map(|ab| ab % 3 != 1).collect();
+        let k1 = reduce_with(&mut s1, &mut w1, &some, false);
+        let k2 = reduce_with(&mut s2, &mut w2, &some, true);
+        assert_eq!(k1.to_bits(), k2.to_bits());
+        assert!(s1
+            .r
+            .iter()
+            .zip(&s2.r)
+            .all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert!(s1
+            .lin
+            .iter()
+            .zip(&s2.lin)
+            .all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert_eq!(w1.sigma, w2.sigma);
+        // Same input, same output: the whole solve, twice, on a size reduced in parallel.
+        let stop = Stopper::new(None, &no_interrupt);
+        let o = QapOptions {
+            ascent_depth: Some(usize::MAX),
+            limits: Limits {
+                node_limit: Some(40),
+                ..Limits::default()
+            },
+            ..QapOptions::default()
+        };
+        let x = solve_qap(n, &a, &b, &o, &stop).unwrap();
+        let y = solve_qap(n, &a, &b, &o, &stop).unwrap();
+        assert_eq!(x.vars, y.vars);
+        assert_eq!(x.lower_bound.to_bits(), y.lower_bound.to_bits());
+        assert_eq!(x.root_bound.to_bits(), y.root_bound.to_bits());
+        assert_eq!(x.nodes, y.nodes);
     }
 
     #[test]
