@@ -16,6 +16,7 @@ Usage::
     python benchmarks/bench_quadratic.py --quick          # < 1 minute
     python benchmarks/bench_quadratic.py                  # full: about 25 minutes on 2 cores
     python benchmarks/bench_quadratic.py --part hotel --table hotel.md
+    python benchmarks/bench_quadratic.py --part qaplib --extra-dir DIR   # more instances
 """
 
 from __future__ import annotations
@@ -125,14 +126,20 @@ def scip_rlt1(a: np.ndarray, b: np.ndarray, time_limit: float) -> dict[str, Any]
 
 
 def qaplib_rows(args) -> list[dict[str, Any]]:
-    root = data_root() / "qaplib_small"
-    names = sorted(p.stem for p in (root / "qapdata").glob("*.dat"))
+    roots = [data_root() / "qaplib_small"]
+    if args.extra_dir:
+        roots.append(Path(args.extra_dir))
     insts = []
-    for name in names:
-        inst = io_qaplib.read_instance(
-            root / "qapdata" / f"{name}.dat", root / "qapsoln" / f"{name}.sln"
-        )
-        insts.append(inst)
+    seen = set()
+    for root in roots:
+        for name in sorted(p.stem for p in (root / "qapdata").glob("*.dat")):
+            if name in seen:
+                continue
+            seen.add(name)
+            inst = io_qaplib.read_instance(
+                root / "qapdata" / f"{name}.dat", root / "qapsoln" / f"{name}.sln"
+            )
+            insts.append(inst)
     insts.sort(key=lambda i: (i.n, i.name))
     if args.quick:
         insts = [i for i in insts if i.n <= 14][:4]
@@ -276,7 +283,7 @@ def qaplib_table(rows) -> str:
 
         def excess(key):
             return 100 * np.mean(
-                [(r[key]["objective"] - r["optimum"]) / r["optimum"] for r in rows]
+                [(r[key]["objective"] - r["optimum"]) / max(1.0, abs(r["optimum"])) for r in rows]
             )
 
         lines.append("")
@@ -430,6 +437,11 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="small subset, short limits (< 1 min)")
     ap.add_argument("--part", choices=("qaplib", "hotel", "all"), default="all")
     ap.add_argument("--only", default="", help="comma-separated QAPLIB instance names")
+    ap.add_argument(
+        "--extra-dir",
+        default="",
+        help="more QAPLIB instances (qapdata/*.dat with qapsoln/*.sln), e.g. held-out ones",
+    )
     ap.add_argument("--time-limit", type=float, default=60.0, help="s, instances with n <= 15")
     ap.add_argument("--large-time-limit", type=float, default=30.0, help="s, instances n > 15")
     ap.add_argument("--ranking-limit", type=float, default=5.0)

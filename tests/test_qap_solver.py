@@ -53,6 +53,32 @@ def test_tiny_qaps_against_brute_force(case):
         assert cut.status == "node_limit" and cut.gap > 0
 
 
+@pytest.mark.parametrize("zero", ["both", "A", "B"])
+def test_zero_matrices(zero):
+    rng = np.random.default_rng(3)
+    a, b = random_qap(rng, 6, integer=False, symmetric=False)
+    if zero in ("both", "A"):
+        a = np.zeros_like(a)
+    if zero in ("both", "B"):
+        b = np.zeros_like(b)
+    best = brute_force(a, b)
+    res = gm.solve_quadratic(gm.QuadraticProblem.from_qap(a, b))
+    assert res.status == "optimal" and res.objective == pytest.approx(best, abs=1e-12)
+    assert res.root_bound <= best + 1e-12
+
+
+def test_same_input_same_output_at_a_size_reduced_in_parallel():
+    # n >= 10: the dual ascent reduces its coupling matrices on several threads.
+    rng = np.random.default_rng(5)
+    a, b = random_qap(rng, 12, integer=True, symmetric=True)
+    p = gm.QuadraticProblem.from_qap(a, b)
+    runs = [gm.solve_quadratic(p, node_limit=300) for _ in range(2)]
+    assert np.array_equal(runs[0].x, runs[1].x)
+    assert runs[0].lower_bound == runs[1].lower_bound
+    assert runs[0].root_bound == runs[1].root_bound and runs[0].nodes == runs[1].nodes
+    assert runs[0].lower_bound <= runs[0].objective
+
+
 @pytest.mark.parametrize(
     ("options", "status"), [({"node_limit": 1}, "node_limit"), ({"time_limit": 1e-9}, "time_limit")]
 )
@@ -75,4 +101,5 @@ def test_qaplib_small_instances_reach_the_published_optimum(name, data_dir):
     res = gm.solve_quadratic(inst.problem(), time_limit=60)
     assert res.solved_by == "qap" and res.status == "optimal"
     assert res.objective == inst.optimum == res.lower_bound
+    assert res.root_bound <= inst.optimum
     assert io_qaplib.qap_cost(inst.A, inst.B, res.pairs[0][:, 1]) == inst.optimum

@@ -226,10 +226,13 @@ def solve_quadratic(
     level-1 RLT form :math:`k + \sum l_{ab} x_{ab} + \sum r_{abcd} x_{ab} x_{cd}`, equal to
     the cost at every permutation: spread the linear costs over the couplings, balance each
     coupling with its twin, move each coupling matrix's assignment value into :math:`l` and
-    the outer assignment's into :math:`k`; :math:`O(m^5)` per round, up to 100 rounds). When
-    it closes at least half the gap that Gilmore-Lawler leaves at the root, every node uses
-    dual ascent (children inherit the reduced form, up to 8 rounds each); otherwise the
-    nodes below the root use Gilmore-Lawler. Children are pruned by the assignment's reduced
+    the outer assignment's into :math:`k`; :math:`O(m^5)` per round, up to 100 rounds),
+    followed by up to 150 subgradient steps on the twin transfers (the Lagrangian of the
+    level-1 RLT relaxation with the twin equalities dualised; Polyak steps towards the
+    incumbent). When it closes at least half the gap that Gilmore-Lawler leaves at the root,
+    every node uses dual ascent (children inherit the reduced form, up to 8 rounds each, in
+    which only the pairs cheaper than the gap get an assignment per coupling matrix, the
+    others their row minima); otherwise the nodes below the root use Gilmore-Lawler. Children are pruned by the assignment's reduced
     costs; the search branches on the free facility or location with the fewest surviving
     children; near the root, when ``B`` has automorphisms (found by a bounded search), a
     facility is placed on one location per orbit of those fixing the placed locations; with

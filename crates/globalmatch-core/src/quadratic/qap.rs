@@ -21,7 +21,14 @@
 //!   assignment value into `lin` and the outer assignment value into `k`, the bound
 //!   (`O(m^5)` per round). Every step keeps the cost at every permutation, so every round's
 //!   `k` is valid; children inherit the reduced form. Up to 100 rounds at the root (stopping
-//!   after 20 without gain), up to 8 at other nodes.
+//!   after 20 without gain), up to 8 at other nodes, where only the pairs whose linear cost is
+//!   below the gap get a coupling-matrix assignment (the others: row minima, `O(m^2)`). The
+//!   coupling matrices are reduced in parallel (one task per facility, same result).
+//! * **Subgradient steps (root):** the level-1 RLT relaxation with the twin equalities
+//!   `y_abcd = y_cdab` dualised is a Lagrangian whose multipliers are the transfers between
+//!   twins; its subgradient is `+1` on the couplings the last reduction selected whose twin it
+//!   did not, `-1` on their twins. Up to 150 Polyak steps towards the incumbent (factor 0.5,
+//!   halved after 10 steps without gain) follow the rounds; the best form is kept.
 //! * **Which bound where:** the root gets both bounds. When dual ascent closes at least half
 //!   of the gap Gilmore-Lawler leaves at the root (to the incumbent), every node uses dual
 //!   ascent (tai20b, chr18a); otherwise the nodes below the root use Gilmore-Lawler, a few
