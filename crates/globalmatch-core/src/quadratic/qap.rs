@@ -794,17 +794,22 @@ fn reduce_with(s: &mut Sub, w: &mut AscentWork, active: &[bool], parallel: bool)
                 }
                 sub.clear();
                 for c in (0..m).filter(|&c| c != a) {
-                    for d in (0..m).filter(|&d| d != b) {
-                        sub.push(blk[c * m + d]);
-                    }
+                    let row = &blk[c * m..(c + 1) * m];
+                    sub.extend_from_slice(&row[..b]);
+                    sub.extend_from_slice(&row[b + 1..]);
                 }
                 let Some(g) = hung.solve_square(m1, sub) else {
                     continue;
                 };
                 let (u, v) = hung.duals();
                 for (c1, c) in (0..m).filter(|&c| c != a).enumerate() {
-                    for (d1, d) in (0..m).filter(|&d| d != b).enumerate() {
-                        blk[c * m + d] -= u[c1] + v[d1];
+                    let row = &mut blk[c * m..(c + 1) * m];
+                    let uc = u[c1];
+                    for (x, &vd) in row[..b].iter_mut().zip(&v[..b]) {
+                        *x -= uc + vd;
+                    }
+                    for (x, &vd) in row[b + 1..].iter_mut().zip(&v[b..]) {
+                        *x -= uc + vd;
                     }
                 }
                 for (d1, &c1) in hung.row_of_cols().iter().enumerate() {
