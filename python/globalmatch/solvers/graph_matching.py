@@ -41,6 +41,8 @@ __all__ = [
     "graph_edges",
     "length_angle_cost",
     "match_graphs",
+    "shape_context",
+    "shape_context_costs",
     "solve_graph_matching",
 ]
 
@@ -372,6 +374,107 @@ def length_angle_cost(
     return out
 
 
+def shape_context(
+    points: ArrayLike, *, n_radial: int = 5, n_angular: int = 12
+) -> NDArray[np.float64]:
+    r"""Shape-context descriptors of a point set (Belongie, Malik & Puzicha 2002).
+
+    The descriptor of point ``i`` is the histogram of the other points in log-polar bins
+    around it: ``n_radial`` rings of radius ``r / mean_r`` from 1/8 to 2 (log-spaced, with
+    ``mean_r`` the mean distance between two points of the set, which makes it invariant to
+    a common scale) times ``n_angular`` sectors of the absolute direction (translation
+    invariant, not rotation invariant), normalised to sum 1. Points beyond the outer ring are
+    not counted. Computed in row blocks: memory ``O(n)`` per block row, never ``n^2 x bins``.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+    n_radial, n_angular : int
+        Rings and sectors.
+
+    Returns
+    -------
+    ndarray of float64, shape (n, n_radial * n_angular)
+        Bin ``r * n_angular + a``.
+    """
+    pts = _v.as_points(points, "points")
+    nr = _v.check_positive_int(n_radial, "n_radial")
+    na = _v.check_positive_int(n_angular, "n_angular")
+    n = len(pts)
+    out = np.zeros((n, nr * na))
+    if n < 2:
+        return out
+    block = max(1, 2_000_000 // max(n, 1))
+    total = 0.0
+    for s0 in range(0, n, block):
+        d = pts[None, :, :] - pts[s0 : s0 + block, None, :]
+        total += float(np.hypot(d[..., 0], d[..., 1]).sum())
+    mean_r = total / (n * (n - 1))
+    ring = np.logspace(np.log10(0.125), np.log10(2.0), nr + 1)
+    for s0 in range(0, n, block):
+        d = pts[None, :, :] - pts[s0 : s0 + block, None, :]
+        r = np.hypot(d[..., 0], d[..., 1]) / max(mean_r, 1e-300)
+        rb = np.searchsorted(ring, r, side="right") - 1
+        th = np.mod(np.arctan2(d[..., 1], d[..., 0]), 2.0 * np.pi)
+        ab = np.minimum((th * (na / (2.0 * np.pi))).astype(np.int64), na - 1)
+        ok = (rb >= 0) & (rb < nr)
+        ok[np.arange(ok.shape[0]), np.arange(s0, s0 + ok.shape[0])] = False
+        ii, _ = np.nonzero(ok)
+        np.add.at(out, (s0 + ii, rb[ok] * na + ab[ok]), 1.0)
+    out /= np.maximum(out.sum(axis=1, keepdims=True), 1.0)
+    return out
+
+
+def shape_context_costs(
+    h1: NDArray[np.float64],
+    h2: NDArray[np.float64],
+    rows: NDArray[np.int64],
+    cols: NDArray[np.int64],
+) -> NDArray[np.float64]:
+    r"""The :math:`\chi^2` distance :math:`\tfrac12 \sum_b (g - h)^2 / (g + h)` between the
+    histograms ``h1[rows]`` and ``h2[cols]`` (0 where both bins are empty; values in
+    ``[0, 1]`` for normalised histograms)."""
+    out = np.empty(len(rows))
+    step = 200_000
+    for s0 in range(0, len(rows), step):
+        a = h1[rows[s0 : s0 + step]]
+        b = h2[cols[s0 : s0 + step]]
+        tot = a + b
+        diff = np.divide((a - b) ** 2, tot, out=np.zeros_like(tot), where=tot > 0)
+        out[s0 : s0 + step] = 0.5 * diff.sum(axis=1)
+    return out
+
+
+def _shape_context_support(
+    h1: NDArray[np.float64], h2: NDArray[np.float64], n_candidates: int
+) -> Support:
+    """The ``n_candidates`` columns of least chi-square distance of every row and the
+    ``n_candidates`` rows of every column (exact, in row blocks; ties by index)."""
+    n1, n2 = len(h1), len(h2)
+    k2, k1 = min(n_candidates, n2), min(n_candidates, n1)
+    best_c = np.empty((n1, k2), dtype=np.int64)
+    # per column: running best rows
+    col_cost = np.full((k1, n2), np.inf)
+    col_row = np.zeros((k1, n2), dtype=np.int64)
+    block = max(1, 200_000 // max(n2, 1))
+    cols_all = np.arange(n2, dtype=np.int64)
+    for s0 in range(0, n1, block):
+        r = np.arange(s0, min(n1, s0 + block), dtype=np.int64)
+        c = shape_context_costs(h1, h2, np.repeat(r, n2), np.tile(cols_all, len(r)))
+        c = c.reshape(len(r), n2)
+        best_c[r] = np.argsort(c, axis=1, kind="stable")[:, :k2]
+        cand_cost = np.vstack([col_cost, c])
+        cand_row = np.vstack([col_row, np.repeat(r[:, None], n2, axis=1)])
+        # stable: earlier (smaller) row indices first among ties
+        keyed = np.lexsort((cand_row, cand_cost), axis=0)[:k1]
+        col_cost = np.take_along_axis(cand_cost, keyed, axis=0)
+        col_row = np.take_along_axis(cand_row, keyed, axis=0)
+    rows = np.concatenate([np.repeat(np.arange(n1, dtype=np.int64), k2), col_row.T.ravel()])
+    cols = np.concatenate([best_c.ravel(), np.repeat(cols_all, k1)])
+    code = np.unique(rows * n2 + cols)
+    return Support((n1, n2), code // n2, code % n2)
+
+
 PairwiseFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
 
 
@@ -422,6 +525,7 @@ def build_graph_matching(
     descriptor_weight: float = 1.0,
     edge_terms: str = "first",
     n_neighbors: int = 6,
+    shape_weight: float | None = 3.0,
 ) -> GraphMatchingProblem:
     """The sparse problem of :func:`match_graphs` (see there for the parameters)."""
     p1 = _v.as_points(points1, "points1")
@@ -457,13 +561,24 @@ def build_graph_matching(
         if not np.all(np.isfinite(un)):
             raise ValueError("`unary` must be finite")
     nc = _v.check_positive_int(n_candidates, "n_candidates")
-    if support is None:
-        sup = _candidate_support(n1, n2, d1, d2, un, nc)
-    else:
+    sw = None
+    if shape_weight is not None:
+        sw = _v.check_positive(shape_weight, "shape_weight", allow_zero=True)
+    points_only = d1 is None and un is None and sw is not None
+    h1 = h2 = None
+    if points_only:
+        h1, h2 = shape_context(p1), shape_context(p2)
+    if support is not None:
         sup = _v.as_support_type(support, (n1, n2))
+    elif h1 is not None and h2 is not None:
+        sup = _shape_context_support(h1, h2, nc)
+    else:
+        sup = _candidate_support(n1, n2, d1, d2, un, nc)
     rows, cols = sup.rows, sup.cols
     m = len(rows)
     u = np.zeros(m)
+    if h1 is not None and h2 is not None and sw:
+        u += sw * shape_context_costs(h1, h2, rows, cols)
     if un is not None:
         u += un[rows, cols]
     if d1 is not None and d2 is not None:
@@ -540,10 +655,11 @@ def match_graphs(
     n_candidates: int = 10,
     edges: str = "delaunay",
     descriptor_weight: float = 1.0,
+    shape_weight: float | None = 3.0,
     tol: float = 1e-4,
     node_limit: int | None = None,
 ) -> GraphMatchingResult:
-    """Match two point sets by their geometry (and descriptors), globally, with a proof.
+    r"""Match two point sets by their geometry (and descriptors), globally, with a proof.
 
     Parameters
     ----------
@@ -555,6 +671,18 @@ def match_graphs(
     unary : array_like, shape (n1, n2), optional
         Unary costs (added to the descriptor term); without descriptors the support is the
         ``n_candidates`` lowest per row.
+    shape_weight : float or None
+        Points only (no descriptors, no unary): every point gets its :func:`shape_context`
+        (the log-polar histogram of the other points), the support is the ``n_candidates``
+        nearest shape contexts of every point both ways (:math:`\chi^2` distance; or the
+        given ``support``), and the unary cost is ``shape_weight`` times that distance (in
+        ``[0, 1]``). This is the points-only model of the CMU house / hotel literature
+        (Belongie et al. 2002; Torresani et al. 2008). Fewer candidates make the relaxation
+        tighter and the solve faster; a positive unary lets an outlier stay unmatched rather
+        than take a column. ``None``: every pair is a candidate, with zero unary (the
+        geometry alone, a much looser bound). Measured on CMU hotel with 15 outliers per
+        side (benchmarks/README.md): 3.0 certified 20 of 21 pairs within 5 s against 0 of
+        21 for ``None``, with higher accuracy.
     pairwise : "length_angle" or callable
         Cost of two assignments ``(i, j)``, ``(k, l)`` from the edge vectors
         ``v1 = p1[k] - p1[i]`` and ``v2 = p2[l] - p2[j]`` (arrays ``(t, 2)`` each):
@@ -564,14 +692,14 @@ def match_graphs(
         of :func:`build_graph_matching` adds the edges of graph 2 the same way: a looser
         bound, measured). Costs below 1e-3 of the largest are dropped.
     support : Support, optional
-        The allowed pairs (overrides the candidate search). Without support, descriptors or
-        unary, every pair is a candidate.
+        The allowed pairs (overrides the candidate search). Without support, descriptors,
+        unary or shape contexts (``shape_weight=None``), every pair is a candidate.
     k : int, optional
         Exactly ``k`` pairs; by default rows may stay unmatched (free).
     time_limit : float or None
         Seconds for the solve.
     n_candidates : int
-        Candidates per point for the descriptor / unary support.
+        Candidates per point for the descriptor / unary / shape-context support.
     edges : {"delaunay", "knn"}
         The graph on each side (:func:`graph_edges`).
     descriptor_weight : float
@@ -612,6 +740,7 @@ def match_graphs(
         n_candidates=n_candidates,
         edges=edges,
         descriptor_weight=descriptor_weight,
+        shape_weight=shape_weight,
     )
     return solve_graph_matching(
         problem,
