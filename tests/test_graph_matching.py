@@ -262,3 +262,57 @@ def test_required_row_without_candidates_is_infeasible() -> None:
     res = gm.solve_graph_matching(problem)  # free: row 2 simply stays unmatched
     assert res.objective == pytest.approx(-0.5)  # 0 + 0.5 - 1, the best of 4 matchings
     assert res.pairs.tolist() == [[0, 0], [1, 1]]
+
+
+def test_shape_context_against_a_point_by_point_loop() -> None:
+    rng = np.random.default_rng(11)
+    p = rng.uniform(0, 50, (17, 2))
+    h = gm.shape_context(p, n_radial=4, n_angular=6)
+    n = len(p)
+    mean_r = np.mean([np.hypot(*(p[i] - p[j])) for i in range(n) for j in range(n) if i != j])
+    rings = [0.125 * 16.0 ** (t / 4) for t in range(5)]  # log-spaced 1/8 .. 2
+    want = np.zeros((n, 24))
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                continue
+            dx, dy = p[j] - p[i]
+            r = np.hypot(dx, dy) / mean_r
+            ring = [t for t in range(4) if rings[t] <= r < rings[t + 1]]
+            if ring:
+                a = int((np.arctan2(dy, dx) % (2 * np.pi)) // (2 * np.pi / 6))
+                want[i, ring[0] * 6 + min(a, 5)] += 1
+        want[i] /= max(want[i].sum(), 1)
+    np.testing.assert_allclose(h, want, atol=1e-12)
+    # invariant to translation and a common scale
+    np.testing.assert_allclose(gm.shape_context(p * 2.5 + 7.0, n_radial=4, n_angular=6), h)
+
+
+def test_points_only_support_is_the_chi_square_nearest_both_ways() -> None:
+    rng = np.random.default_rng(12)
+    p1 = rng.uniform(0, 100, (14, 2))
+    p2 = rng.uniform(0, 100, (11, 2))
+    h1, h2 = gm.shape_context(p1), gm.shape_context(p2)
+    chi = np.array(
+        [
+            [
+                0.5 * sum((a - b) ** 2 / (a + b) for a, b in zip(g, q, strict=True) if a + b > 0)
+                for q in h2
+            ]
+            for g in h1
+        ]
+    )
+    problem = build_graph_matching(p1, p2, n_candidates=3)
+    want = set()
+    for i in range(14):
+        want |= {(i, int(j)) for j in np.argsort(chi[i], kind="stable")[:3]}
+    for j in range(11):
+        want |= {(int(i), j) for i in np.argsort(chi[:, j], kind="stable")[:3]}
+    sup = problem.support
+    assert set(zip(sup.rows.tolist(), sup.cols.tolist(), strict=True)) == want
+    np.testing.assert_allclose(problem.unary, 3.0 * chi[sup.rows, sup.cols], atol=1e-12)
+    # shape_weight=None: every pair, zero unary (the geometry alone)
+    plain = build_graph_matching(p1, p2, shape_weight=None)
+    assert len(plain.support.rows) == 14 * 11 and not plain.unary.any()
+    with pytest.raises(ValueError, match="shape_weight"):
+        build_graph_matching(p1, p2, shape_weight=-1.0)

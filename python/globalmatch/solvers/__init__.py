@@ -26,6 +26,7 @@ from globalmatch.solvers.graph_matching import (
     GraphMatchingProblem,
     GraphMatchingResult,
     match_graphs,
+    shape_context,
     solve_graph_matching,
 )
 from globalmatch.solvers.kbest import KBestResult, k_best_assignments
@@ -51,6 +52,7 @@ __all__ = [
     "k_best_assignments",
     "match_graphs",
     "minimize_c2",
+    "shape_context",
     "solve_assignment",
     "solve_assignment_batch",
     "solve_graph_matching",
