@@ -44,6 +44,18 @@ def with_outliers(p: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray
     return np.vstack([p, rng.uniform(lo, hi, (n, 2))])
 
 
+def shuffled(
+    p: np.ndarray, n_inliers: int, rng: np.random.Generator
+) -> tuple[np.ndarray, dict[int, int]]:
+    """``p`` in a seeded random order, and the truth ``{inlier i: its new index}``: with the
+    inliers first on both sides the truth would be the identity, which a method returning
+    the identity on ties or a degenerate output would score as 100 % (pygmtools IPFP did
+    on the Willow duck before this shuffle)."""
+    perm = rng.permutation(len(p))
+    inv = np.argsort(perm)
+    return p[perm], {i: int(inv[i]) for i in range(n_inliers)}
+
+
 def accuracy(pairs: np.ndarray, truth: dict[int, int]) -> float:
     got = {int(i): int(j) for i, j in pairs}
     return float(np.mean([got.get(i, -1) == j for i, j in truth.items()]))
@@ -163,10 +175,11 @@ def hotel(time_limit: float, step: int) -> dict[str, Any]:
             rng = np.random.default_rng(1000 * f + gap)
             p1 = with_outliers(np.loadtxt(d / f"hotel{f + 1}.txt") - 1.0, 15, rng)
             p2 = with_outliers(np.loadtxt(d / f"hotel{f + gap + 1}.txt") - 1.0, 15, rng)
+            p2, truth = shuffled(p2, 30, rng)
             t = time.perf_counter()
             problem = build_graph_matching(p1, p2)
             build = time.perf_counter() - t
-            e = one_pair(problem, {i: i for i in range(30)}, time_limit)
+            e = one_pair(problem, truth, time_limit)
             e["build_time"] = build
             e["gap"] = gap
             out[f"{f}-{f + gap}"] = e
@@ -198,7 +211,7 @@ def cars(time_limit: float) -> dict[str, Any]:
         m = loadmat(path)
         nf = int(m["nF1"][0, 0])
         p1 = m["features1"][:, [1, 0]] - 1.0
-        p2 = m["features2"][:, [1, 0]] - 1.0
+        p2, truth = shuffled(m["features2"][:, [1, 0]] - 1.0, nf, np.random.default_rng(nf))
         x1 = landmark_patches(to_gray(m["I1"]), p1, 21)
         x2 = landmark_patches(to_gray(m["I2"]), p2, 21)
         n1, n2 = len(p1), len(p2)
@@ -206,7 +219,7 @@ def cars(time_limit: float) -> dict[str, Any]:
         cols = np.tile(np.arange(n2, dtype=np.int64), n1)
         ncc = patch_correlation(x1, x2, rows, cols).reshape(n1, n2)
         problem = build_graph_matching(p1, p2, unary=-ncc, n_candidates=10)
-        e = one_pair(problem, {i: i for i in range(nf)}, time_limit)
+        e = one_pair(problem, truth, time_limit)
         out[f"{path.parent.name}/{path.stem}"] = e
         r = e["match_graphs"]
         print(
@@ -230,8 +243,9 @@ def willow(time_limit: float) -> dict[str, Any]:
         rng = np.random.default_rng(100 * a + b)
         p1 = with_outliers(pts[a], 10, rng)
         p2 = with_outliers(pts[b], 10, rng)
+        p2, truth = shuffled(p2, 10, rng)
         problem = build_graph_matching(p1, p2)
-        e = one_pair(problem, {i: i for i in range(10)}, time_limit)
+        e = one_pair(problem, truth, time_limit)
         out[f"{files[a].stem}-{files[b].stem}"] = e
         r = e["match_graphs"]
         print(

@@ -15,7 +15,7 @@
   ``P23`` and the compound ``P13 = P12 P23``), exactly (:class:`TrinocularResult`).
 - :func:`match_graphs`, :class:`GraphMatchingProblem`, :func:`solve_graph_matching`: graph
   matching with outliers on a sparse support, with a Lagrangian lower bound
-  (:class:`GraphMatchingResult`).
+  (:class:`GraphMatchingResult`); :func:`shape_context`, the descriptors of points-only matching.
 """
 
 from globalmatch.solvers.assignment import AssignmentResult, SparseCost, solve_assignment

@@ -12,7 +12,8 @@ columns. :class:`GraphMatchingProblem` holds it sparsely; nothing of size
 
 :func:`build_graph_matching` makes it from two point sets: a candidate support (the
 ``n_candidates`` nearest descriptors or lowest unaries per row, or the caller's
-:class:`~globalmatch.Support`, or every pair when neither is given), edges on each side
+:class:`~globalmatch.Support`; with points only, the nearest :func:`shape_context` s both ways
+with their chi-square distance as unary, or every pair with ``shape_weight=None``), edges on each side
 (Delaunay or k-nearest neighbours) and the edge length-and-angle affinity (see
 :func:`length_angle_cost`). :func:`solve_graph_matching` solves it in Rust: a Lagrangian
 decomposition into an exact linear assignment and one subproblem per edge, with dual ascent
