@@ -9,8 +9,10 @@ Run from the repository root (peers: ``pip install -e ".[bench]"``)::
 Data from ``$GLOBALMATCH_DATA`` (cmu_hotel, leordeanu_cars_motorbikes, willow_duck_winebottle,
 qaplib_small). Every method's matching is scored on the objective ``J`` of the problem that
 ``build_graph_matching`` makes (pygmtools gets it as the affinity ``K = -W`` in its column-wise
-vec order, pylibmgm as assignments and edges); accuracy is the fraction of the inliers matched
-to their true partner. Writes ``bench_graph_matching.json`` and ``bench_graph_matching.png``.
+vec order, pylibmgm as assignments and edges); with points only (hotel, duck) that is the
+shape-context model of ``match_graphs``' defaults. The second point set is shuffled (seeded),
+so the truth is not the identity. Accuracy is the fraction of the inliers matched to their
+true partner. ``--shape-weight none`` runs the geometry-only, all-pairs problem instead. Writes ``bench_graph_matching.json`` and ``bench_graph_matching.png``.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ import globalmatch as gm
 from globalmatch.solvers.graph_matching import GraphMatchingProblem, build_graph_matching
 
 HERE = Path(__file__).resolve().parent
+#: ``shape_weight`` of the points-only problems (hotel, duck); ``--shape-weight`` sets it.
+SHAPE_WEIGHT: float | None = 5.0
 
 
 def data_root() -> Path:
@@ -177,7 +181,7 @@ def hotel(time_limit: float, step: int) -> dict[str, Any]:
             p2 = with_outliers(np.loadtxt(d / f"hotel{f + gap + 1}.txt") - 1.0, 15, rng)
             p2, truth = shuffled(p2, 30, rng)
             t = time.perf_counter()
-            problem = build_graph_matching(p1, p2)
+            problem = build_graph_matching(p1, p2, shape_weight=SHAPE_WEIGHT)
             build = time.perf_counter() - t
             e = one_pair(problem, truth, time_limit)
             e["build_time"] = build
@@ -244,7 +248,7 @@ def willow(time_limit: float) -> dict[str, Any]:
         p1 = with_outliers(pts[a], 10, rng)
         p2 = with_outliers(pts[b], 10, rng)
         p2, truth = shuffled(p2, 10, rng)
-        problem = build_graph_matching(p1, p2)
+        problem = build_graph_matching(p1, p2, shape_weight=SHAPE_WEIGHT)
         e = one_pair(problem, truth, time_limit)
         out[f"{files[a].stem}-{files[b].stem}"] = e
         r = e["match_graphs"]
@@ -323,17 +327,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--time-limit", type=float, default=10.0)
     ap.add_argument("--step", type=int, default=20, help="frame step of the hotel pairs")
     ap.add_argument("--qaplib", action="store_true")
+    ap.add_argument(
+        "--shape-weight",
+        default="5.0",
+        help="shape_weight of the points-only problems ('none': geometry alone, every pair)",
+    )
+    ap.add_argument("--only", choices=("hotel",), help="run the hotel part alone")
     ap.add_argument("--out", default="bench_graph_matching.json")
     args = ap.parse_args(argv)
     results: dict[str, Any] = {"date": time.strftime("%Y-%m-%d"), "machine": os.uname().machine}
+    global SHAPE_WEIGHT
+    SHAPE_WEIGHT = None if args.shape_weight.lower() == "none" else float(args.shape_weight)
+    results["shape_weight"] = SHAPE_WEIGHT
     results["hotel"] = hotel(args.time_limit, args.step)
-    results["cars"] = cars(args.time_limit)
-    results["willow_duck"] = willow(args.time_limit)
-    results["memory"] = memory()
+    if args.only is None:
+        results["cars"] = cars(args.time_limit)
+        results["willow_duck"] = willow(args.time_limit)
+        results["memory"] = memory()
     if args.qaplib:
         results["qaplib"] = qaplib(60.0)
     summary: dict[str, Any] = {}
-    for part in ("hotel", "cars", "willow_duck"):
+    for part in [p for p in ("hotel", "cars", "willow_duck") if p in results]:
         methods = {k for e in results[part].values() for k, v in e.items() if isinstance(v, dict)}
         summary[part] = {
             mth: float(np.mean([e[mth]["accuracy"] for e in results[part].values() if mth in e]))

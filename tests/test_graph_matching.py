@@ -310,7 +310,7 @@ def test_points_only_support_is_the_chi_square_nearest_both_ways() -> None:
         want |= {(int(i), j) for i in np.argsort(chi[:, j], kind="stable")[:3]}
     sup = problem.support
     assert set(zip(sup.rows.tolist(), sup.cols.tolist(), strict=True)) == want
-    np.testing.assert_allclose(problem.unary, 3.0 * chi[sup.rows, sup.cols], atol=1e-12)
+    np.testing.assert_allclose(problem.unary, 5.0 * chi[sup.rows, sup.cols], atol=1e-12)
     # shape_weight=None: every pair, zero unary (the geometry alone)
     plain = build_graph_matching(p1, p2, shape_weight=None)
     assert len(plain.support.rows) == 14 * 11 and not plain.unary.any()

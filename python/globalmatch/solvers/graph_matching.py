@@ -14,7 +14,7 @@ columns. :class:`GraphMatchingProblem` holds it sparsely; nothing of size
 ``n_candidates`` nearest descriptors or lowest unaries per row, or the caller's
 :class:`~globalmatch.Support`; with points only, the nearest :func:`shape_context` s both ways
 with their chi-square distance as unary, or every pair with ``shape_weight=None``), edges on each side
-(Delaunay or k-nearest neighbours) and the edge length-and-angle affinity (see
+(k-nearest neighbours or Delaunay) and the edge length-and-angle affinity (see
 :func:`length_angle_cost`). :func:`solve_graph_matching` solves it in Rust: a Lagrangian
 decomposition into an exact linear assignment and one subproblem per edge, with dual ascent
 (MPLP star updates between LAP solves) for the lower bound, local search for the primal, and
@@ -522,11 +522,11 @@ def build_graph_matching(
     pairwise: str | PairwiseFn = "length_angle",
     support: Support | None = None,
     n_candidates: int = 10,
-    edges: str = "delaunay",
+    edges: str = "knn",
     descriptor_weight: float = 1.0,
     edge_terms: str = "first",
     n_neighbors: int = 6,
-    shape_weight: float | None = 3.0,
+    shape_weight: float | None = 5.0,
 ) -> GraphMatchingProblem:
     """The sparse problem of :func:`match_graphs` (see there for the parameters)."""
     p1 = _v.as_points(points1, "points1")
@@ -654,9 +654,9 @@ def match_graphs(
     k: int | None = None,
     time_limit: float | None = 10.0,
     n_candidates: int = 10,
-    edges: str = "delaunay",
+    edges: str = "knn",
     descriptor_weight: float = 1.0,
-    shape_weight: float | None = 3.0,
+    shape_weight: float | None = 5.0,
     tol: float = 1e-4,
     node_limit: int | None = None,
 ) -> GraphMatchingResult:
@@ -682,8 +682,9 @@ def match_graphs(
         tighter and the solve faster; a positive unary lets an outlier stay unmatched rather
         than take a column. ``None``: every pair is a candidate, with zero unary (the
         geometry alone, a much looser bound). Measured on CMU hotel with 15 outliers per
-        side (benchmarks/README.md): 3.0 certified 20 of 21 pairs within 5 s against 0 of
-        21 for ``None``, with higher accuracy.
+        side (21 pairs, 5 s each, benchmarks/README.md): 5.0 with k-NN edges proves 15
+        optimal at mean inlier accuracy 0.88; ``None`` none, at 0.85; larger weights leave
+        inliers unmatched (8.0: 0.86).
     pairwise : "length_angle" or callable
         Cost of two assignments ``(i, j)``, ``(k, l)`` from the edge vectors
         ``v1 = p1[k] - p1[i]`` and ``v2 = p2[l] - p2[j]`` (arrays ``(t, 2)`` each):
@@ -701,8 +702,13 @@ def match_graphs(
         Seconds for the solve.
     n_candidates : int
         Candidates per point for the descriptor / unary / shape-context support.
-    edges : {"delaunay", "knn"}
-        The graph on each side (:func:`graph_edges`).
+    edges : {"knn", "delaunay"}
+        The graph on each side (:func:`graph_edges`): the 6 nearest neighbours of every
+        point (symmetrised), or the Delaunay triangulation. k-NN is the default: local, and an
+        outlier changes only its own neighbourhood, where it can reshape several Delaunay
+        triangles (CMU hotel with outliers, 5 s per pair: accuracy 0.88 against 0.86 for
+        Delaunay with ``shape_weight=3``, which proves more pairs optimal, 18 of 21 against
+        15).
     descriptor_weight : float
     tol : float
         Relative gap at which the solve is optimal.
