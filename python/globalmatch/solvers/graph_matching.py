@@ -432,9 +432,21 @@ def shape_context_costs(
     rows: NDArray[np.int64],
     cols: NDArray[np.int64],
 ) -> NDArray[np.float64]:
-    r"""The :math:`\chi^2` distance :math:`\tfrac12 \sum_b (g - h)^2 / (g + h)` between the
-    histograms ``h1[rows]`` and ``h2[cols]`` (0 where both bins are empty; values in
-    ``[0, 1]`` for normalised histograms)."""
+    r"""The :math:`\chi^2` distance :math:`\tfrac12 \sum_b (g_b - h_b)^2 / (g_b + h_b)` between
+    histograms, for the listed pairs only (bins empty on both sides count 0).
+
+    Parameters
+    ----------
+    h1, h2 : ndarray of float64, shape (n1, B), (n2, B)
+        Histograms, e.g. from :func:`shape_context`.
+    rows, cols : ndarray of int64, shape (m,)
+        The pairs ``(h1[rows[v]], h2[cols[v]])``.
+
+    Returns
+    -------
+    ndarray of float64, shape (m,)
+        In ``[0, 1]`` for histograms that sum to 1.
+    """
     out = np.empty(len(rows))
     step = 200_000
     for s0 in range(0, len(rows), step):
