@@ -208,7 +208,7 @@ def solve_graph_matching(
     node_limit: int | None = None,
     tol: float = 1e-4,
     root_iterations: int = 500,
-    node_iterations: int = 60,
+    node_iterations: int = 20,
     branch: bool = True,
     exact_lap_marginals: bool = False,
 ) -> GraphMatchingResult:
@@ -230,7 +230,9 @@ def solve_graph_matching(
         Relative gap at which the search stops with ``status="optimal"``.
     root_iterations, node_iterations : int
         Dual-ascent iterations at the root and per branch-and-bound node at most (each stops
-        earlier once the bound stalls).
+        earlier once the bound stalls). 20 per node (more nodes, each bounded
+        more roughly) proved 20 of the 21 CMU hotel pairs with outliers within 10 s, 60 and 30
+        19 (measured on a shared machine).
     branch : bool
         Branch-and-bound when the root gap stays open (else ``"iteration_limit"``).
     exact_lap_marginals : bool
