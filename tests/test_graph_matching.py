@@ -295,10 +295,7 @@ def test_points_only_support_is_the_chi_square_nearest_both_ways() -> None:
     h1, h2 = gm.shape_context(p1), gm.shape_context(p2)
     chi = np.array(
         [
-            [
-                0.5 * sum((a - b) ** 2 / (a + b) for a, b in zip(g, q, strict=True) if a + b > 0)
-                for q in h2
-            ]
+            [0.5 * sum((a - b) ** 2 / (a + b) for a, b in zip(g, q) if a + b > 0) for q in h2]
             for g in h1
         ]
     )
@@ -309,7 +306,7 @@ def test_points_only_support_is_the_chi_square_nearest_both_ways() -> None:
     for j in range(11):
         want |= {(int(i), j) for i in np.argsort(chi[:, j], kind="stable")[:3]}
     sup = problem.support
-    assert set(zip(sup.rows.tolist(), sup.cols.tolist(), strict=True)) == want
+    assert set(zip(sup.rows.tolist(), sup.cols.tolist())) == want
     np.testing.assert_allclose(problem.unary, 5.0 * chi[sup.rows, sup.cols], atol=1e-12)
     # shape_weight=None: every pair, zero unary (the geometry alone)
     plain = build_graph_matching(p1, p2, shape_weight=None)

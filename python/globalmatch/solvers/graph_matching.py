@@ -12,8 +12,9 @@ columns. :class:`GraphMatchingProblem` holds it sparsely; nothing of size
 
 :func:`build_graph_matching` makes it from two point sets: a candidate support (the
 ``n_candidates`` nearest descriptors or lowest unaries per row, or the caller's
-:class:`~globalmatch.Support`; with points only, the nearest :func:`shape_context` s both ways
-with their chi-square distance as unary, or every pair with ``shape_weight=None``), edges on each side
+:class:`~globalmatch.Support`; with points only, the nearest shape contexts both ways
+(:func:`shape_context`) with their chi-square distance as unary, or every pair with
+``shape_weight=None``), edges on each side
 (k-nearest neighbours or Delaunay) and the edge length-and-angle affinity (see
 :func:`length_angle_cost`). :func:`solve_graph_matching` solves it in Rust: a Lagrangian
 decomposition into an exact linear assignment and one subproblem per edge, with dual ascent
