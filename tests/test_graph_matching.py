@@ -313,3 +313,19 @@ def test_points_only_support_is_the_chi_square_nearest_both_ways() -> None:
     assert len(plain.support.rows) == 14 * 11 and not plain.unary.any()
     with pytest.raises(ValueError, match="shape_weight"):
         build_graph_matching(p1, p2, shape_weight=-1.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_points_only_defaults_against_brute_force(seed: int) -> None:
+    # the default points-only problem (shape-context support and unary, k-NN edges) on
+    # 5 + 1 outlier per side: the bound never passes the brute-force optimum
+    rng = np.random.default_rng(40 + seed)
+    p1 = rng.uniform(0, 100, (5, 2))
+    p2 = np.vstack([p1[rng.permutation(5)] + rng.normal(0, 3, (5, 2)), rng.uniform(0, 100, (1, 2))])
+    p1 = np.vstack([p1, rng.uniform(0, 100, (1, 2))])
+    problem = build_graph_matching(p1, p2, n_candidates=2)
+    res = gm.solve_graph_matching(problem, time_limit=None)
+    best = brute_force(problem)
+    assert res.lower_bound <= best + 1e-9
+    assert res.status == "optimal"
+    assert res.objective == pytest.approx(best, abs=1e-6 * max(1.0, abs(best)))
