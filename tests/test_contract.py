@@ -271,7 +271,8 @@ def test_every_public_solver_is_covered():
     solvers = {
         name
         for name in gm.__all__
-        if isinstance(getattr(gm, name), types.FunctionType) and name != "concavify"
+        if isinstance(getattr(gm, name), types.FunctionType)
+        and name not in ("concavify", "shape_context")  # no result: a transform, descriptors
     }
     covered = {name.split("/")[0] for name in SOLVERS}
     assert solvers <= covered, solvers - covered
