@@ -697,9 +697,9 @@ def match_graphs(
         tighter and the solve faster; a positive unary lets an outlier stay unmatched rather
         than take a column. ``None``: every pair is a candidate, with zero unary (the
         geometry alone, a much looser bound). Measured on CMU hotel with 15 outliers per
-        side (21 pairs, 5 s each, benchmarks/README.md): 5.0 with k-NN edges proves 15
-        optimal at mean inlier accuracy 0.88; ``None`` none, at 0.85; larger weights leave
-        inliers unmatched (8.0: 0.86).
+        side (21 pairs, benchmarks/README.md): the defaults prove 20 optimal within 10 s
+        each at mean inlier accuracy 0.884, ``None`` none (gaps 2-14 %) at 0.849; larger
+        weights leave inliers unmatched (8.0: 0.86 in a 5-s sweep).
     pairwise : "length_angle" or callable
         Cost of two assignments ``(i, j)``, ``(k, l)`` from the edge vectors
         ``v1 = p1[k] - p1[i]`` and ``v2 = p2[l] - p2[j]`` (arrays ``(t, 2)`` each):
