@@ -408,7 +408,7 @@ def shape_context(
     out = np.zeros((n, nr * na))
     if n < 2:
         return out
-    block = max(1, 2_000_000 // max(n, 1))
+    block = max(1, 500_000 // max(n, 1))
     total = 0.0
     for s0 in range(0, n, block):
         d = pts[None, :, :] - pts[s0 : s0 + block, None, :]
@@ -451,7 +451,7 @@ def shape_context_costs(
         In ``[0, 1]`` for histograms that sum to 1.
     """
     out = np.empty(len(rows))
-    step = 200_000
+    step = 50_000
     for s0 in range(0, len(rows), step):
         a = h1[rows[s0 : s0 + step]]
         b = h2[cols[s0 : s0 + step]]
@@ -472,7 +472,7 @@ def _shape_context_support(
     # per column: running best rows
     col_cost = np.full((k1, n2), np.inf)
     col_row = np.zeros((k1, n2), dtype=np.int64)
-    block = max(1, 200_000 // max(n2, 1))
+    block = max(1, 50_000 // max(n2, 1))
     cols_all = np.arange(n2, dtype=np.int64)
     for s0 in range(0, n1, block):
         r = np.arange(s0, min(n1, s0 + block), dtype=np.int64)
