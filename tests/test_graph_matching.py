@@ -329,3 +329,81 @@ def test_points_only_defaults_against_brute_force(seed: int) -> None:
     assert res.lower_bound <= best + 1e-9
     assert res.status == "optimal"
     assert res.objective == pytest.approx(best, abs=1e-6 * max(1.0, abs(best)))
+
+
+def local_polytope_lp(problem: GraphMatchingProblem) -> float:
+    """HiGHS on the LP that the Lagrangian decomposition dualises: ``x`` in the matching
+    polytope (rows and columns at most once), and per pair of rows with a pairwise term a
+    joint table over their labels (unmatched included, never one column twice) whose
+    marginals are ``x``."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    rows, cols = problem.support.rows, problem.support.cols
+    n1, n2 = problem.shape
+    m = len(rows)
+    labels = [[*np.flatnonzero(rows == i).tolist(), -1] for i in range(n1)]
+    table: dict[tuple[int, int], dict[tuple[int, int], float]] = {}
+    for u, v, w in zip(problem.pair_u.tolist(), problem.pair_v.tolist(), problem.pair_cost):
+        if rows[u] > rows[v]:
+            u, v = v, u
+        if rows[u] == rows[v] or cols[u] == cols[v]:
+            continue
+        t = table.setdefault((int(rows[u]), int(rows[v])), {})
+        t[(u, v)] = t.get((u, v), 0.0) + float(w)
+    cost = list(problem.unary)
+    er, ec, ev, rhs = [], [], [], []
+    for (a, b), t in table.items():
+        joint = {}
+        for x in labels[a]:
+            for y in labels[b]:
+                if x < 0 or y < 0 or cols[x] != cols[y]:
+                    joint[(x, y)] = len(cost)
+                    cost.append(t.get((x, y), 0.0))
+        for side, row in ((0, a), (1, b)):
+            for lab in labels[row]:
+                r = len(rhs)
+                er += [r] * sum(1 for key in joint if key[side] == lab)
+                ec += [k for key, k in joint.items() if key[side] == lab]
+                ev += [1.0] * (len(er) - len(ev))
+                own = [s for s in labels[row] if s >= 0] if lab < 0 else [lab]
+                er += [r] * len(own)
+                ec += own
+                ev += [1.0 if lab < 0 else -1.0] * len(own)
+                rhs.append(1.0 if lab < 0 else 0.0)
+    a_eq = sp.csr_array((ev, (er, ec)), shape=(len(rhs), len(cost)))
+    a_ub = sp.csr_array(
+        (np.ones(2 * m), (np.concatenate([rows, n1 + cols]), np.tile(np.arange(m), 2))),
+        shape=(n1 + n2, len(cost)),
+    )
+    res = linprog(
+        np.asarray(cost),
+        A_ub=a_ub,
+        b_ub=np.ones(n1 + n2),
+        A_eq=a_eq,
+        b_eq=np.asarray(rhs),
+        bounds=(0, 1),
+        method="highs",
+    )
+    assert res.status == 0
+    return float(res.fun)
+
+
+@pytest.mark.parametrize("seed", [3, 4, 7, 10])
+def test_root_bound_below_the_highs_lp(seed: int) -> None:
+    # the dual ascent's root bound is a dual value of this LP: never above HiGHS's optimum,
+    # which is never above the brute-force optimum (all three differ on these seeds)
+    rng = np.random.default_rng(60 + seed)
+    rand = random_problem(rng, 5, 5)
+    p1 = rng.uniform(0, 100, (6, 2))
+    p2 = np.vstack(
+        [p1[rng.permutation(6)] + rng.normal(0, 10, (6, 2)), rng.uniform(0, 100, (1, 2))]
+    )
+    p1 = np.vstack([p1, rng.uniform(0, 100, (1, 2))])
+    points = build_graph_matching(p1, p2, n_candidates=3, shape_weight=1.0)
+    for problem in (rand, points):
+        lp = local_polytope_lp(problem)
+        best = brute_force(problem)
+        res = gm.solve_graph_matching(problem, time_limit=None, branch=False)
+        assert res.root_bound <= lp + 1e-7 * max(1.0, abs(lp))
+        assert lp <= best + 1e-7 * max(1.0, abs(best))
