@@ -262,3 +262,148 @@ def test_required_row_without_candidates_is_infeasible() -> None:
     res = gm.solve_graph_matching(problem)  # free: row 2 simply stays unmatched
     assert res.objective == pytest.approx(-0.5)  # 0 + 0.5 - 1, the best of 4 matchings
     assert res.pairs.tolist() == [[0, 0], [1, 1]]
+
+
+def test_shape_context_against_a_point_by_point_loop() -> None:
+    rng = np.random.default_rng(11)
+    p = rng.uniform(0, 50, (17, 2))
+    h = gm.shape_context(p, n_radial=4, n_angular=6)
+    n = len(p)
+    mean_r = np.mean([np.hypot(*(p[i] - p[j])) for i in range(n) for j in range(n) if i != j])
+    rings = [0.125 * 16.0 ** (t / 4) for t in range(5)]  # log-spaced 1/8 .. 2
+    want = np.zeros((n, 24))
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                continue
+            dx, dy = p[j] - p[i]
+            r = np.hypot(dx, dy) / mean_r
+            ring = [t for t in range(4) if rings[t] <= r < rings[t + 1]]
+            if ring:
+                a = int((np.arctan2(dy, dx) % (2 * np.pi)) // (2 * np.pi / 6))
+                want[i, ring[0] * 6 + min(a, 5)] += 1
+        want[i] /= max(want[i].sum(), 1)
+    np.testing.assert_allclose(h, want, atol=1e-12)
+    # invariant to translation and a common scale
+    np.testing.assert_allclose(gm.shape_context(p * 2.5 + 7.0, n_radial=4, n_angular=6), h)
+
+
+def test_points_only_support_is_the_chi_square_nearest_both_ways() -> None:
+    rng = np.random.default_rng(12)
+    p1 = rng.uniform(0, 100, (14, 2))
+    p2 = rng.uniform(0, 100, (11, 2))
+    h1, h2 = gm.shape_context(p1), gm.shape_context(p2)
+    chi = np.array(
+        [
+            [0.5 * sum((a - b) ** 2 / (a + b) for a, b in zip(g, q) if a + b > 0) for q in h2]
+            for g in h1
+        ]
+    )
+    problem = build_graph_matching(p1, p2, n_candidates=3)
+    want = set()
+    for i in range(14):
+        want |= {(i, int(j)) for j in np.argsort(chi[i], kind="stable")[:3]}
+    for j in range(11):
+        want |= {(int(i), j) for i in np.argsort(chi[:, j], kind="stable")[:3]}
+    sup = problem.support
+    assert set(zip(sup.rows.tolist(), sup.cols.tolist())) == want
+    np.testing.assert_allclose(problem.unary, 5.0 * chi[sup.rows, sup.cols], atol=1e-12)
+    # shape_weight=None: every pair, zero unary (the geometry alone)
+    plain = build_graph_matching(p1, p2, shape_weight=None)
+    assert len(plain.support.rows) == 14 * 11 and not plain.unary.any()
+    with pytest.raises(ValueError, match="shape_weight"):
+        build_graph_matching(p1, p2, shape_weight=-1.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_points_only_defaults_against_brute_force(seed: int) -> None:
+    # the default points-only problem (shape-context support and unary, k-NN edges) on
+    # 5 + 1 outlier per side: the bound never passes the brute-force optimum
+    rng = np.random.default_rng(40 + seed)
+    p1 = rng.uniform(0, 100, (5, 2))
+    p2 = np.vstack([p1[rng.permutation(5)] + rng.normal(0, 3, (5, 2)), rng.uniform(0, 100, (1, 2))])
+    p1 = np.vstack([p1, rng.uniform(0, 100, (1, 2))])
+    problem = build_graph_matching(p1, p2, n_candidates=2)
+    res = gm.solve_graph_matching(problem, time_limit=None)
+    best = brute_force(problem)
+    assert res.lower_bound <= best + 1e-9
+    assert res.status == "optimal"
+    assert res.objective == pytest.approx(best, abs=1e-6 * max(1.0, abs(best)))
+
+
+def local_polytope_lp(problem: GraphMatchingProblem) -> float:
+    """HiGHS on the LP that the Lagrangian decomposition dualises: ``x`` in the matching
+    polytope (rows and columns at most once), and per pair of rows with a pairwise term a
+    joint table over their labels (unmatched included, never one column twice) whose
+    marginals are ``x``."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    rows, cols = problem.support.rows, problem.support.cols
+    n1, n2 = problem.shape
+    m = len(rows)
+    labels = [[*np.flatnonzero(rows == i).tolist(), -1] for i in range(n1)]
+    table: dict[tuple[int, int], dict[tuple[int, int], float]] = {}
+    for u, v, w in zip(problem.pair_u.tolist(), problem.pair_v.tolist(), problem.pair_cost):
+        if rows[u] > rows[v]:
+            u, v = v, u
+        if rows[u] == rows[v] or cols[u] == cols[v]:
+            continue
+        t = table.setdefault((int(rows[u]), int(rows[v])), {})
+        t[(u, v)] = t.get((u, v), 0.0) + float(w)
+    cost = list(problem.unary)
+    er, ec, ev, rhs = [], [], [], []
+    for (a, b), t in table.items():
+        joint = {}
+        for x in labels[a]:
+            for y in labels[b]:
+                if x < 0 or y < 0 or cols[x] != cols[y]:
+                    joint[(x, y)] = len(cost)
+                    cost.append(t.get((x, y), 0.0))
+        for side, row in ((0, a), (1, b)):
+            for lab in labels[row]:
+                r = len(rhs)
+                er += [r] * sum(1 for key in joint if key[side] == lab)
+                ec += [k for key, k in joint.items() if key[side] == lab]
+                ev += [1.0] * (len(er) - len(ev))
+                own = [s for s in labels[row] if s >= 0] if lab < 0 else [lab]
+                er += [r] * len(own)
+                ec += own
+                ev += [1.0 if lab < 0 else -1.0] * len(own)
+                rhs.append(1.0 if lab < 0 else 0.0)
+    a_eq = sp.csr_array((ev, (er, ec)), shape=(len(rhs), len(cost)))
+    a_ub = sp.csr_array(
+        (np.ones(2 * m), (np.concatenate([rows, n1 + cols]), np.tile(np.arange(m), 2))),
+        shape=(n1 + n2, len(cost)),
+    )
+    res = linprog(
+        np.asarray(cost),
+        A_ub=a_ub,
+        b_ub=np.ones(n1 + n2),
+        A_eq=a_eq,
+        b_eq=np.asarray(rhs),
+        bounds=(0, 1),
+        method="highs",
+    )
+    assert res.status == 0
+    return float(res.fun)
+
+
+@pytest.mark.parametrize("seed", [3, 4, 7, 10])
+def test_root_bound_below_the_highs_lp(seed: int) -> None:
+    # the dual ascent's root bound is a dual value of this LP: never above HiGHS's optimum,
+    # which is never above the brute-force optimum (all three differ on these seeds)
+    rng = np.random.default_rng(60 + seed)
+    rand = random_problem(rng, 5, 5)
+    p1 = rng.uniform(0, 100, (6, 2))
+    p2 = np.vstack(
+        [p1[rng.permutation(6)] + rng.normal(0, 10, (6, 2)), rng.uniform(0, 100, (1, 2))]
+    )
+    p1 = np.vstack([p1, rng.uniform(0, 100, (1, 2))])
+    points = build_graph_matching(p1, p2, n_candidates=3, shape_weight=1.0)
+    for problem in (rand, points):
+        lp = local_polytope_lp(problem)
+        best = brute_force(problem)
+        res = gm.solve_graph_matching(problem, time_limit=None, branch=False)
+        assert res.root_bound <= lp + 1e-7 * max(1.0, abs(lp))
+        assert lp <= best + 1e-7 * max(1.0, abs(best))

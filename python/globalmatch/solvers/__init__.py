@@ -15,7 +15,7 @@
   ``P23`` and the compound ``P13 = P12 P23``), exactly (:class:`TrinocularResult`).
 - :func:`match_graphs`, :class:`GraphMatchingProblem`, :func:`solve_graph_matching`: graph
   matching with outliers on a sparse support, with a Lagrangian lower bound
-  (:class:`GraphMatchingResult`).
+  (:class:`GraphMatchingResult`); :func:`shape_context`, the descriptors of points-only matching.
 """
 
 from globalmatch.solvers.assignment import AssignmentResult, SparseCost, solve_assignment
@@ -26,6 +26,7 @@ from globalmatch.solvers.graph_matching import (
     GraphMatchingProblem,
     GraphMatchingResult,
     match_graphs,
+    shape_context,
     solve_graph_matching,
 )
 from globalmatch.solvers.kbest import KBestResult, k_best_assignments
@@ -51,6 +52,7 @@ __all__ = [
     "k_best_assignments",
     "match_graphs",
     "minimize_c2",
+    "shape_context",
     "solve_assignment",
     "solve_assignment_batch",
     "solve_graph_matching",
