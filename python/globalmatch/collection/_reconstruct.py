@@ -79,13 +79,18 @@ def mapper_options(**overrides: Any) -> Any:
     COLMAP's defaults, except that the focal length may reach 100 times the image size
     (``max_focal_length_ratio``, COLMAP: 10): sequences filmed from afar with a long lens
     (CMU hotel, near-orthographic) have focal lengths past 10 times the image size, and
-    COLMAP rejects their cameras as bogus otherwise. ``overrides`` set other fields
+    COLMAP rejects their cameras as bogus otherwise; and one thread (``num_threads``,
+    COLMAP: all cores), so that the same database gives the same model: the multi-threaded
+    bundle adjustment sums in an order that varies, and on near-degenerate collections the
+    model hangs on it (CMU hotel, 10 frames: 10 registered with 673 points on one thread,
+    6 without any point on two; 101 frames: 2383 or 2474 points from one database). Pass
+    ``num_threads=2`` (or more) for speed. ``overrides`` set other fields
     (``"mapper.init_min_tri_angle"`` style names reach the nested options).
     """
     pc = import_pycolmap()
     opts = pc.IncrementalPipelineOptions()
     opts.max_focal_length_ratio = 100.0
-    opts.num_threads = min(os.cpu_count() or 1, 8)
+    opts.num_threads = 1
     opts.random_seed = 0
     for name, value in overrides.items():
         target = opts
@@ -127,8 +132,8 @@ def reconstruct(
         near-degenerate collections its outcome hangs on the seed: on CMU hotel (101
         frames, a near-orthographic camera) one seed registers all the frames and the next
         only 3, for the same matches. When the largest model holds fewer than half of the
-        images, the mapper runs again with the next seed (``options.random_seed + 1``, ...)
-        and the largest model of all the runs is kept. Deterministic for given options.
+        images, or fewer than 10 points per image, the mapper runs again with the next seed (``options.random_seed + 1``, ...)
+        and the largest sound model of all the runs is kept. Deterministic for given options.
 
     Returns
     -------
@@ -158,12 +163,9 @@ def reconstruct(
         with tempfile.TemporaryDirectory(dir=out) as models:
             recs = pc.incremental_mapping(os.fspath(database), os.fspath(image_path), models, opts)
         for r in recs.values():
-            if best is None or (r.num_reg_images(), r.num_points3D()) > (
-                best.num_reg_images(),
-                best.num_points3D(),
-            ):
+            if best is None or _rank(r, n_images) > _rank(best, n_images):
                 best, best_seed, n_models = r, seed0 + t, len(recs)
-        if best is not None and 2 * best.num_reg_images() >= n_images:
+        if best is not None and _sound(best, n_images):
             break
     opts.random_seed = seed0
     if best is None:
@@ -189,6 +191,18 @@ def reconstruct(
         attempts=runs,
         random_seed=best_seed,
     )
+
+
+def _sound(model: Any, n_images: int) -> bool:
+    """The model holds at least half of the images, with at least 10 points per image (a
+    model of cameras without points is a failed run)."""
+    reg = int(model.num_reg_images())
+    return 2 * reg >= n_images and int(model.num_points3D()) >= 10 * reg
+
+
+def _rank(model: Any, n_images: int) -> tuple[bool, int, int]:
+    """Sound models first, then more images, then more points."""
+    return (_sound(model, n_images), int(model.num_reg_images()), int(model.num_points3D()))
 
 
 def plot_reconstruction(
