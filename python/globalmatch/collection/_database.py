@@ -3,6 +3,7 @@ matches file."""
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Sequence
 from typing import Any
@@ -131,7 +132,8 @@ class ColmapWriter:
         """Drop the inlier matches of ``pairs`` (image id pairs, finished) that would put two
         keypoints of one image into one track; returns how many were dropped.
 
-        The inlier matches of all the pairs are links between keypoints; their connected
+        Descriptors are compared by Euclidean distance (SIFT) or Hamming distance (ORB),
+        read a few images at a time. The inlier matches of all the pairs are links between keypoints; their connected
         components are the tracks the mapper triangulates. A track with two keypoints of one
         image holds a wrong match (to the wrong one of two similar points along the epipolar
         line, which no two-view test rejects). The links are taken from the most similar
@@ -147,14 +149,22 @@ class ColmapWriter:
         if not pairs or not ids:
             return 0
         offset, total = {}, 0
-        desc = {}
         for a in ids:
             offset[a] = total
             total += int(self.db.num_keypoints_for_image(a))
-            desc[a] = np.asarray(self.db.read_descriptors(a).data, dtype=np.float32)
         image = np.empty(total, dtype=np.uint32)
         for t, a in enumerate(ids):
-            image[offset[a] : offset[a] + len(desc[a])] = t
+            image[offset[a] : offset[a] + int(self.db.num_keypoints_for_image(a))] = t
+        sift = pc.FeatureExtractorType.SIFT
+
+        @functools.lru_cache(maxsize=256)  # a few images at a time, not the collection's
+        def descriptors(a: int) -> np.ndarray:
+            d = self.db.read_descriptors(a)
+            data = np.asarray(d.data)
+            if d.type != sift and data.dtype == np.uint8 and data.shape[1] == 32:
+                return np.unpackbits(data, axis=1).astype(np.float32)  # ORB: Hamming
+            return data.astype(np.float32)
+
         geos, us, vs, dist = [], [], [], []
         for a, b in pairs:
             g = self.db.read_two_view_geometry(a, b)
@@ -162,7 +172,9 @@ class ColmapWriter:
             geos.append(g)
             us.append(offset[a] + m[:, 0])
             vs.append(offset[b] + m[:, 1])
-            dist.append(np.linalg.norm(desc[a][m[:, 0]] - desc[b][m[:, 1]], axis=1))
+            diff = descriptors(a)[m[:, 0]] - descriptors(b)[m[:, 1]]
+            dist.append(np.einsum("ij,ij->i", diff, diff))
+        descriptors.cache_clear()
         sizes = np.array([len(u) for u in us])
         d = np.concatenate(dist) if dist else np.empty(0)
         order = np.argsort(d, kind="stable").astype(np.uint32)
