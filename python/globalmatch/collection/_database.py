@@ -132,15 +132,16 @@ class ColmapWriter:
         """Drop the inlier matches of ``pairs`` (image id pairs, finished) that would put two
         keypoints of one image into one track; returns how many were dropped.
 
-        Descriptors are compared by Euclidean distance (SIFT) or Hamming distance (ORB),
-        read a few images at a time. The inlier matches of all the pairs are links between keypoints; their connected
+        The inlier matches of all the pairs are links between keypoints; their connected
         components are the tracks the mapper triangulates. A track with two keypoints of one
         image holds a wrong match (to the wrong one of two similar points along the epipolar
         line, which no two-view test rejects). The links are taken from the most similar
         descriptors to the least (ties: pair order, then match order) and a link is dropped
         when its two tracks share an image (:func:`globalmatch._core.conflict_free_tracks`).
         Consistent tracks keep every link, so a second pass drops nothing. The pairs whose
-        links change get their two-view geometry rewritten, in one transaction.
+        links change get their two-view geometry rewritten, in one transaction. Descriptors
+        are compared by Euclidean distance (SIFT) or Hamming distance (ORB), read a few
+        images at a time.
         """
         from globalmatch import _core
 

@@ -84,7 +84,7 @@ def mapper_options(**overrides: Any) -> Any:
     bundle adjustment sums in an order that varies, and on near-degenerate collections the
     model hangs on it (CMU hotel, 10 frames: 10 registered with 673 points on one thread,
     6 without any point on two; 101 frames: 2383 or 2474 points from one database). Pass
-    ``num_threads=2`` (or more) for speed. ``overrides`` set other fields
+    ``num_threads=2`` (or more) here for speed. ``overrides`` set other fields
     (``"mapper.init_min_tri_angle"`` style names reach the nested options).
     """
     pc = import_pycolmap()
@@ -132,8 +132,9 @@ def reconstruct(
         near-degenerate collections its outcome hangs on the seed: on CMU hotel (101
         frames, a near-orthographic camera) one seed registers all the frames and the next
         only 3, for the same matches. When the largest model holds fewer than half of the
-        images, or fewer than 10 points per image, the mapper runs again with the next seed (``options.random_seed + 1``, ...)
-        and the largest sound model of all the runs is kept. Deterministic for given options.
+        images, or fewer than 10 points per image, the mapper runs again with the next seed
+        (``options.random_seed + 1``, ...) and the largest sound model of all the runs is
+        kept. Deterministic for given options (on one thread, the default).
 
     Returns
     -------

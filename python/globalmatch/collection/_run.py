@@ -284,8 +284,9 @@ def match_collection(
        ``model`` defaults to ``"fundamental"`` here (``match_images``: ``"auto"``): the
        guided support of a homography keeps only matches within ``radius`` of its transfer,
        which drops the off-plane matches that structure from motion needs (CMU hotel,
-       sequential:5: 2365 3D points and 0.35 px with ``"fundamental"``, 2119 and 0.41 px with
-       ``"auto"``, which chose homographies for neighbouring frames).
+       sequential:5, before the track check of step 5: 2365 3D points and 0.35 px with
+       ``"fundamental"``, 2119 and 0.41 px with ``"auto"``, which chose homographies for
+       neighbouring frames).
     4. **Writing**: this process alone writes to ``database`` (``pycolmap.Database``):
        cameras, images, keypoints, descriptors, then each chunk's matches and two-view
        geometries (``F``: ``UNCALIBRATED``, ``H``: ``PLANAR_OR_PANORAMIC``, with the inlier
@@ -373,6 +374,7 @@ def match_collection(
     n_points = _v.check_int(n_points, "n_points", 1)
     send_bytes = _v.check_bool(send_bytes, "send_bytes")
     progress = _v.check_bool(progress, "progress")
+    consistent_tracks = _v.check_bool(consistent_tracks, "consistent_tracks")
     if chunk_size is not None:
         chunk_size = _v.check_int(chunk_size, "chunk_size", 1)
     options = {"model": "fundamental", **_matcher_options(matcher_options)}
