@@ -143,4 +143,16 @@ impl<'a> Stopper<'a> {
         }
         self.timed_out()
     }
+    /// The status a search ends with if it must stop now ([`Status::Interrupted`] or
+    /// [`Status::TimeLimit`]), or `None` to go on.
+    pub fn stop_status(&self) -> Option<Status> {
+        if !self.should_stop() {
+            return None;
+        }
+        Some(if self.interrupted.get() {
+            Status::Interrupted
+        } else {
+            Status::TimeLimit
+        })
+    }
 }

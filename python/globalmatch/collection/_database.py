@@ -149,13 +149,9 @@ class ColmapWriter:
         ids = sorted({a for ab in pairs for a in ab})
         if not pairs or not ids:
             return 0
-        offset, total = {}, 0
-        for a in ids:
-            offset[a] = total
-            total += int(self.db.num_keypoints_for_image(a))
-        image = np.empty(total, dtype=np.uint32)
-        for t, a in enumerate(ids):
-            image[offset[a] : offset[a] + int(self.db.num_keypoints_for_image(a))] = t
+        counts = [int(self.db.num_keypoints_for_image(a)) for a in ids]
+        offset = dict(zip(ids, np.concatenate([[0], np.cumsum(counts)[:-1]]).tolist()))
+        image = np.repeat(np.arange(len(ids), dtype=np.uint32), counts)
         sift = pc.FeatureExtractorType.SIFT
 
         @functools.lru_cache(maxsize=256)  # a few images at a time, not the collection's

@@ -414,18 +414,6 @@ impl Backoff {
     }
 }
 
-/// The status of a search that the caller stops (interrupt or time limit), if it does now.
-fn stopped(stop: &Stopper<'_>) -> Option<Status> {
-    if !stop.should_stop() {
-        return None;
-    }
-    Some(if stop.interrupted.get() {
-        Status::Interrupted
-    } else {
-        Status::TimeLimit
-    })
-}
-
 /// The children of `node` still below `cutoff`: their states and parent-side bounds, and the
 /// variables forced by the ones that force a pair (the warm-started path bounds those). The
 /// child forbidding the whole branching row, if any, comes last.
@@ -685,7 +673,7 @@ fn search(
             open.heap.clear();
             break;
         }
-        if let Some(st) = stopped(stop) {
+        if let Some(st) = stop.stop_status() {
             floor = floor.min(node.bound);
             status = st;
             break;
@@ -714,7 +702,7 @@ fn search(
             let limit = if opts.limits.nodes_reached(nodes) {
                 Some(Status::NodeLimit)
             } else {
-                stopped(stop)
+                stop.stop_status()
             };
             if let Some(st) = limit {
                 floor = floor.min(node.bound);

@@ -746,24 +746,13 @@ impl<'a> Solver<'a> {
                 lab[i] = x;
             }
         }
-        for i in 0..p.n_rows {
-            if st.fixed[i].is_some() {
-                continue;
-            }
-            let o = self.poff[i];
-            for x in 0..p.n_labels(i) {
-                if st.allowed[o + x] {
-                    st.psi[o + x] -= st.v[p.col[p.start[i] + x]] + st.t;
-                }
-            }
-        }
+        self.shift_by_duals(st, -1.0);
         Ok(Some(lab))
     }
 
-    /// Moves `st` to the form `psi = phi` (column and cardinality duals zero): the
-    /// separable bound stays valid (`v = 0` is dual feasible), the next [`Self::lap`]
-    /// restores the tight form.
-    fn to_phi(&self, st: &mut State) {
+    /// Adds `sign * (v[column] + t)` to `psi` on every allowed label of a free row (`sign`
+    /// is +1 or -1: exact, the same as adding or subtracting).
+    fn shift_by_duals(&self, st: &mut State, sign: f64) {
         let p = self.p;
         for i in 0..p.n_rows {
             if st.fixed[i].is_some() {
@@ -772,10 +761,17 @@ impl<'a> Solver<'a> {
             let o = self.poff[i];
             for x in 0..p.n_labels(i) {
                 if st.allowed[o + x] {
-                    st.psi[o + x] += st.v[p.col[p.start[i] + x]] + st.t;
+                    st.psi[o + x] += sign * (st.v[p.col[p.start[i] + x]] + st.t);
                 }
             }
         }
+    }
+
+    /// Moves `st` to the form `psi = phi` (column and cardinality duals zero): the
+    /// separable bound stays valid (`v = 0` is dual feasible), the next [`Self::lap`]
+    /// restores the tight form.
+    fn to_phi(&self, st: &mut State) {
+        self.shift_by_duals(st, 1.0);
         st.v.iter_mut().for_each(|v| *v = 0.0);
         st.t = 0.0;
     }
@@ -1302,12 +1298,8 @@ pub fn solve_graph_matching(
             if closed(lower, s.best) {
                 break;
             }
-            if stop.should_stop() {
-                status = if stop.interrupted.get() {
-                    Status::Interrupted
-                } else {
-                    Status::TimeLimit
-                };
+            if let Some(st) = stop.stop_status() {
+                status = st;
                 break;
             }
             if opts.limits.nodes_reached(nodes) {

@@ -434,15 +434,11 @@ impl Search<'_> {
     /// was left unexplored (a limit was reached).
     fn dfs(&mut self, depth: usize, fixed: f64, stop: &Stopper<'_>) -> Option<f64> {
         if self.stopped.is_none() {
-            if stop.should_stop() {
-                self.stopped = Some(if stop.interrupted.get() {
-                    Status::Interrupted
-                } else {
-                    Status::TimeLimit
-                });
-            } else if self.limits.nodes_reached(self.nodes) {
-                self.stopped = Some(Status::NodeLimit);
-            }
+            self.stopped = stop.stop_status().or_else(|| {
+                self.limits
+                    .nodes_reached(self.nodes)
+                    .then_some(Status::NodeLimit)
+            });
         }
         if self.stopped.is_some() {
             return Some(f64::NEG_INFINITY); // replaced by the caller's estimate
@@ -1011,15 +1007,11 @@ impl AscentSearch<'_> {
 
     fn dfs(&mut self, mut s: Sub, depth: usize, stop: &Stopper<'_>) -> Option<f64> {
         if self.stopped.is_none() {
-            if stop.should_stop() {
-                self.stopped = Some(if stop.interrupted.get() {
-                    Status::Interrupted
-                } else {
-                    Status::TimeLimit
-                });
-            } else if self.limits.nodes_reached(self.nodes) {
-                self.stopped = Some(Status::NodeLimit);
-            }
+            self.stopped = stop.stop_status().or_else(|| {
+                self.limits
+                    .nodes_reached(self.nodes)
+                    .then_some(Status::NodeLimit)
+            });
         }
         if self.stopped.is_some() {
             return Some(f64::NEG_INFINITY);

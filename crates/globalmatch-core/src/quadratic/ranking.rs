@@ -142,14 +142,13 @@ fn rank(
             heap.clear();
             break;
         }
-        if opts.limits.nodes_reached(nodes) || stop.should_stop() {
-            status = if opts.limits.nodes_reached(nodes) {
-                Status::NodeLimit
-            } else if stop.interrupted.get() {
-                Status::Interrupted
-            } else {
-                Status::TimeLimit
-            };
+        let limit = if opts.limits.nodes_reached(nodes) {
+            Some(Status::NodeLimit)
+        } else {
+            stop.stop_status()
+        };
+        if let Some(st) = limit {
+            status = st;
             floor = top.key;
             break;
         }

@@ -878,17 +878,11 @@ pub fn solve_trinocular(
             lower_bound = node.bound.min(search.best.2);
             break;
         }
-        let limit = if stop.should_stop() {
-            Some(if stop.interrupted.get() {
-                Status::Interrupted
-            } else {
-                Status::TimeLimit
-            })
-        } else if opts.limits.nodes_reached(nodes) {
-            Some(Status::NodeLimit)
-        } else {
-            None
-        };
+        let limit = stop.stop_status().or_else(|| {
+            opts.limits
+                .nodes_reached(nodes)
+                .then_some(Status::NodeLimit)
+        });
         if let Some(st) = limit {
             status = st;
             lower_bound = node.bound;
