@@ -1,16 +1,27 @@
 """The result contract shared by every solver and pipeline.
 
-- :data:`Status`: the one set of words for how a solve ended. ``"optimal"``: proven optimal
-  (the gap is closed); ``"time_limit"``, ``"node_limit"``, ``"iteration_limit"``: a limit was
-  reached first (an outcome with the best solution found, never an exception);
-  ``"interrupted"``: Ctrl-C; ``"heuristic"``: a solution without a proof of optimality;
-  ``"ambiguous"``: optimal, but another solution has the same objective (3D registration: a
-  pose more than a few degrees away fits about as well, see
-  :class:`globalmatch.registration.Confidence`).
-- ``success`` is ``status == "optimal"`` everywhere (registration: ``status == "converged"``).
-- A result that holds a matching has ``row_ind``, ``col_ind`` ((k,) int64) and ``pairs``
-  ((k, 2) int64); a result over several blocks has one of each per block.
-- ``time`` is seconds in the solver; ``stage_times`` is seconds per stage of a pipeline.
+- :data:`Status`: the one set of words for how a solve or a pipeline ended.
+
+  - An answer that is what its method promises (``success`` is True): ``"optimal"`` (proven
+    optimal: the gap is closed), ``"converged"`` (an iterative refinement met its tolerance),
+    ``"estimated"`` (a robust model fit that passed its consensus test), ``"given"`` (the
+    caller's model, used as given), ``"completed"`` (a pipeline ran every step).
+  - An answer without that promise: ``"heuristic"`` (no proof of optimality), ``"ambiguous"``
+    (another answer, far from this one, fits about as well).
+  - A limit reached first, with the best answer found (an outcome, never an exception):
+    ``"time_limit"``, ``"node_limit"``, ``"iteration_limit"``, ``"interrupted"`` (Ctrl-C).
+  - No answer (the result holds an empty matching): ``"too_few_matches"``,
+    ``"no_consensus"`` (nothing beyond what chance explains), ``"degenerate"``, ``"not_run"``.
+
+- ``success`` is one property, :class:`Succeeds`: ``status in SUCCESS_STATUSES``.
+- A result that holds a matching has ``pairs`` ((k, 2) int64) and the same pairs as
+  ``row_ind`` / ``col_ind`` ((k,) int64). A result over several blocks also has ``blocks``
+  (one ``(k_b, 2)`` array of each block's own indices); its ``pairs`` are those of the
+  block-diagonal problem (block ``b``'s rows and columns offset by the sizes of the blocks
+  before it).
+- ``objective`` is the value the method minimised at the answer; ``time`` is the seconds
+  spent on this result; ``nit`` counts iterations and ``nodes`` branch-and-bound nodes;
+  ``stage_times`` is seconds per stage of a pipeline.
 """
 
 from __future__ import annotations
@@ -22,6 +33,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "STATUSES",
+    "SUCCESS_STATUSES",
     "BlockMatchings",
     "ChainMatching",
     "Matching",
@@ -34,14 +46,27 @@ __all__ = [
 
 Status = Literal[
     "optimal",
+    "converged",
+    "estimated",
+    "given",
+    "completed",
+    "heuristic",
+    "ambiguous",
     "time_limit",
     "node_limit",
     "iteration_limit",
     "interrupted",
-    "heuristic",
-    "ambiguous",
+    "too_few_matches",
+    "no_consensus",
+    "degenerate",
+    "not_run",
 ]
+#: Every word of :data:`Status`.
 STATUSES: tuple[str, ...] = get_args(Status)
+#: The words for which ``success`` is True.
+SUCCESS_STATUSES: frozenset[str] = frozenset(
+    {"optimal", "converged", "estimated", "given", "completed"}
+)
 
 
 def readonly(arr: NDArray[Any]) -> NDArray[Any]:
@@ -72,41 +97,68 @@ class Matching:
 
 
 class BlockMatchings:
-    """Mixin of the results that hold one matching per block as ``pairs`` (a tuple of
-    ``(k_b, 2)`` arrays): ``row_ind`` and ``col_ind`` per block."""
+    """Mixin of the results that hold one matching per block.
+
+    A subclass provides ``blocks`` (a tuple of ``(k_b, 2)`` int64 arrays, each in its block's
+    own indices) and ``block_shapes`` (a tuple of ``(n1_b, n2_b)``); ``pairs``, ``row_ind``
+    and ``col_ind`` are the pairs of the block-diagonal problem.
+    """
+
+    blocks: tuple[NDArray[np.int64], ...]
+    block_shapes: tuple[tuple[int, int], ...]
 
     @property
-    def row_ind(self) -> tuple[NDArray[np.int64], ...]:
-        """The matched rows of each block."""
-        return tuple(p[:, 0] for p in self.pairs)  # type: ignore[attr-defined]
+    def pairs(self) -> NDArray[np.int64]:
+        """All pairs as one ``(k, 2)`` int64 array, in the block-diagonal problem's indices."""
+        shapes = np.asarray(self.block_shapes, dtype=np.int64).reshape(-1, 2)
+        offsets = np.zeros_like(shapes)
+        if len(shapes):
+            offsets[1:] = np.cumsum(shapes, axis=0)[:-1]
+        parts = [
+            np.asarray(b, dtype=np.int64).reshape(-1, 2) + o for b, o in zip(self.blocks, offsets)
+        ]
+        return np.concatenate(parts, axis=0) if parts else np.empty((0, 2), dtype=np.int64)
 
     @property
-    def col_ind(self) -> tuple[NDArray[np.int64], ...]:
-        """The matched columns of each block."""
-        return tuple(p[:, 1] for p in self.pairs)  # type: ignore[attr-defined]
+    def row_ind(self) -> NDArray[np.int64]:
+        """The matched rows, in the block-diagonal problem's indices."""
+        return self.pairs[:, 0]
+
+    @property
+    def col_ind(self) -> NDArray[np.int64]:
+        """The matched columns, in the block-diagonal problem's indices."""
+        return self.pairs[:, 1]
 
 
 class ChainMatching(BlockMatchings):
-    """Mixin of the results over a chain of three views: ``pairs = (pairs12, pairs23)``."""
+    """Mixin of the results over a chain of three views (``shape = (n1, n2, n3)``):
+    ``blocks = (pairs12, pairs23)``."""
 
     pairs12: NDArray[np.int64]
     pairs23: NDArray[np.int64]
+    shape: tuple[int, int, int]
 
     @property
-    def pairs(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    def blocks(self) -> tuple[NDArray[np.int64], ...]:  # type: ignore[override]
         """``(pairs12, pairs23)``: the matching of each view pair of the chain."""
         return (self.pairs12, self.pairs23)
 
+    @property
+    def block_shapes(self) -> tuple[tuple[int, int], ...]:  # type: ignore[override]
+        """``((n1, n2), (n2, n3))``."""
+        n1, n2, n3 = self.shape
+        return ((n1, n2), (n2, n3))
+
 
 class Succeeds:
-    """Mixin: ``success`` is ``status == "optimal"``."""
+    """Mixin: ``success`` is ``status in SUCCESS_STATUSES``."""
 
     status: Any
 
     @property
     def success(self) -> bool:
-        """``status == "optimal"``."""
-        return bool(self.status == "optimal")
+        """True when the answer is what the method promises (see :data:`SUCCESS_STATUSES`)."""
+        return self.status in SUCCESS_STATUSES
 
 
 def gap_and_message(status: str, objective: float, lower: float, found: str) -> tuple[float, str]:

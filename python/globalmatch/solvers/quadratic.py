@@ -55,11 +55,14 @@ class QuadraticResult(BlockMatchings):
 
     Attributes
     ----------
-    pairs : tuple of ndarray of int64, shape (k_b, 2)
-        The matching of each block as ``(row, col)`` pairs, sorted by row (``blocks``, its
-        old name, is deprecated).
-    row_ind, col_ind : tuple of ndarray of int64, shape (k_b,)
-        The same per block, as rows and columns (properties).
+    blocks : tuple of ndarray of int64, shape (k_b, 2)
+        The matching of each block as ``(row, col)`` pairs in the block's own indices, sorted
+        by row.
+    block_shapes : tuple of (int, int)
+        The shape of each block.
+    pairs : ndarray of int64, shape (k, 2)
+        All pairs in the block-diagonal problem's indices (property; ``row_ind``, ``col_ind``
+        likewise).
     x : ndarray of float64, shape (n_vars,)
         The same vertex as a 0/1 vector over the variables.
     objective : float
@@ -88,7 +91,8 @@ class QuadraticResult(BlockMatchings):
     message : str
     """
 
-    pairs: tuple[NDArray[np.int64], ...]
+    blocks: tuple[NDArray[np.int64], ...]
+    block_shapes: tuple[tuple[int, int], ...]
     x: NDArray[np.float64]
     objective: float
     lower_bound: float
@@ -101,8 +105,6 @@ class QuadraticResult(BlockMatchings):
     method: str
     solved_by: SolvedBy
     message: str
-
-    blocks = renamed("QuadraticResult", "blocks", "pairs")
 
     def __repr__(self) -> str:
         return (
@@ -336,7 +338,8 @@ def _from_trinocular(problem: QuadraticProblem, res: TrinocularResult) -> Quadra
     x[res.index12] = 1.0
     x[problem.blocks[0].nnz + res.index23] = 1.0
     return QuadraticResult(
-        pairs=(res.pairs12, res.pairs23),
+        blocks=(res.pairs12, res.pairs23),
+        block_shapes=tuple(b.shape for b in problem.blocks),
         x=x,
         objective=res.objective,
         lower_bound=res.lower_bound,
@@ -369,7 +372,8 @@ def _result(
     status: Status = out["status"]
     gap, message = gap_and_message(status, objective, lower, "vertex")
     return QuadraticResult(
-        pairs=tuple(blocks),
+        blocks=tuple(blocks),
+        block_shapes=tuple(blk.shape for blk in problem.blocks),
         x=x,
         objective=objective,
         lower_bound=lower,
