@@ -753,11 +753,11 @@ def test_support_mask_round_trip(rng):
     assert Support.full((2, 3)).nnz == 6
 
 
-def test_support_unpacking_is_deprecated():
+def test_support_does_not_unpack():
     s = Support((2, 2), [0, 1], [1, 0])
-    with pytest.warns(DeprecationWarning, match=r"use `support.rows, support.cols`"):
-        rows, cols = s
-    assert rows.tolist() == [0, 1] and cols.tolist() == [1, 0]
+    with pytest.raises(TypeError):
+        rows, cols = s  # type: ignore[misc]
+    assert s.rows.tolist() == [0, 1] and s.cols.tolist() == [1, 0]
 
 
 def test_support_errors_name_the_argument():

@@ -441,7 +441,6 @@ __all__ += [
     "as_fundamental",
     "as_matrix",
     "as_nonnegative",
-    "as_support",
     "check_pairs",
     "check_positive_int",
     "check_unique_pairs",
@@ -531,46 +530,12 @@ def check_unique_pairs(
         )
 
 
-def as_support(
-    support: object, shape: tuple[int, int], name: str = "support"
-) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """A support ``(rows, cols)``: a :class:`~globalmatch.Support` of this shape, or a pair of
-    index arrays checked by :func:`check_pairs` (order and duplicates not checked)."""
-    from globalmatch.solvers.sparsity import Support
-
-    if isinstance(support, Support):
-        if support.shape != tuple(shape):
-            raise ValueError(f"`{name}` must have shape {tuple(shape)}, got {support.shape}")
-        return support.rows, support.cols
-    if isinstance(support, np.ndarray) or not isinstance(support, (tuple, list)):
-        raise TypeError(
-            f"`{name}` must be a Support or a pair (rows, cols) of index arrays, got "
-            f"{_type_name(support)}"
-        )
-    if len(support) != 2:
-        raise ValueError(f"`{name}` must be a pair (rows, cols), got {len(support)} entries")
-    return check_pairs(support[0], support[1], shape, f"{name} rows", f"{name} cols")
-
-
-def as_support_type(support: object, shape: tuple[int, int], name: str = "support") -> Any:
-    """``support`` as a :class:`~globalmatch.Support` of ``shape`` (from a Support or a pair
-    ``(rows, cols)`` in any order; duplicates merged)."""
-    from globalmatch.solvers.sparsity import Support
-
-    if isinstance(support, Support):
-        as_support(support, shape, name)
-        return support
-    rows, cols = as_support(support, shape, name)
-    return Support(shape, rows, cols)
-
-
 # --------------------------------------------------------------------------------------------
 # batch solving and registration (globalmatch.solvers.batch, globalmatch.registration)
 
 __all__ += [
     "as_batch_values",
     "as_point_set",
-    "as_support_type",
     "check_count",
     "check_fraction",
     "check_n_threads",

@@ -47,7 +47,7 @@ def _as_index(a, name: str, bound: int, what: str) -> np.ndarray:
 def _as_pairs(
     rows, cols, n1: int, n2: int, what1: str, what2: str
 ) -> tuple[np.ndarray, np.ndarray]:
-    from globalmatch.solvers.sparsity import Support
+    from globalmatch.solvers.support import Support
 
     if isinstance(rows, Support):
         if cols is not None:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from globalmatch import _validation as _v
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support, as_support, as_support_type
 
 __all__ = [
     "Support",
@@ -359,7 +359,7 @@ def epipolar_distance(
     if isinstance(rows, Support):
         if cols is not None:
             raise TypeError("`cols` must be None when `rows` is a Support (it holds the columns)")
-        r, c = _v.as_support(rows, (len(p1), len(p2)), "rows")
+        r, c = as_support(rows, (len(p1), len(p2)), "rows")
     elif cols is None:
         raise TypeError("`cols` is required unless `rows` is a Support")
     else:
@@ -841,7 +841,7 @@ def _as_supports(supports, shape) -> list[Support]:
     n_shape = _v.as_shape(shape, "shape")
     if not supports:
         raise ValueError("`supports` must hold at least one support, got none")
-    return [_v.as_support_type(s, n_shape, f"supports[{k}]") for k, s in enumerate(supports)]
+    return [as_support_type(s, n_shape, f"supports[{k}]") for k, s in enumerate(supports)]
 
 
 def intersect_supports(*supports, shape) -> Support:

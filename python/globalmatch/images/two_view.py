@@ -41,7 +41,7 @@ from globalmatch import _validation as _v
 from globalmatch._deprecation import renamed
 from globalmatch._stages import StageTimer
 from globalmatch.solvers.outcome import Matching, Status, Succeeds
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support
 
 __all__ = [
     "MatchResult",

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
 from globalmatch.solvers.graph_matching import GraphMatchingProblem
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support
 
 __all__ = ["DDFile", "read_dd", "write_dd"]
 

@@ -32,7 +32,7 @@ from globalmatch.solvers.graph_matching import (
 from globalmatch.solvers.kbest import KBestResult, k_best_assignments
 from globalmatch.solvers.quadratic import QuadraticResult, solve_quadratic
 from globalmatch.solvers.quadratic_problem import Block, QuadraticProblem
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support
 from globalmatch.solvers.trinocular import TrinocularProblem, TrinocularResult, solve_trinocular
 
 __all__ = [

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
 from globalmatch.solvers.outcome import Status
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support, as_support
 
 try:
     from globalmatch import _core
@@ -481,7 +481,7 @@ def solve_assignment(
 
     dense = _v.as_dense_cost(cost, "cost")
     if isinstance(support, Support):
-        _v.as_support(support, dense.shape, "support")
+        as_support(support, dense.shape, "support")
         values = dense[support.rows, support.cols]
         on_support = SparseCost(support.shape, support.rows, support.cols, values)
         return _solve_sparse(on_support, k, constraint, maximize, curve, warm_start)

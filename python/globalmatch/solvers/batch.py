@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
 from globalmatch.solvers.assignment import AssignmentResult, _empty_result, _result
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support, as_support
 
 try:
     from globalmatch import _core
@@ -46,7 +46,7 @@ def _pattern(
             cols = np.tile(np.arange(n_shape[1], dtype=np.int64), n_shape[0])
             return n_shape, rows, cols, dense
         if isinstance(support, Support):
-            _v.as_support(support, n_shape, "support")
+            as_support(support, n_shape, "support")
             flat = support.rows * n_shape[1] + support.cols
             return n_shape, support.rows, support.cols, np.ascontiguousarray(dense[:, flat])
         mask = _v.as_support_mask(support, n_shape, "support")

@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 from globalmatch import _core
 from globalmatch import _validation as _v
 from globalmatch.solvers.outcome import Matching, Status, Succeeds, gap_and_message, readonly
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support, as_support_type
 
 __all__ = [
     "GraphMatchingProblem",
@@ -585,7 +585,7 @@ def build_graph_matching(
     if points_only:
         h1, h2 = shape_context(p1), shape_context(p2)
     if support is not None:
-        sup = _v.as_support_type(support, (n1, n2))
+        sup = as_support_type(support, (n1, n2))
     elif h1 is not None and h2 is not None:
         sup = _shape_context_support(h1, h2, nc)
     else:

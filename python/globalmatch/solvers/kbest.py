@@ -18,7 +18,7 @@ from globalmatch import _validation as _v
 from globalmatch._deprecation import warn_renamed
 from globalmatch.solvers.assignment import SparseCost
 from globalmatch.solvers.outcome import Status, pairs_array
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support, as_support
 
 __all__ = ["KBestResult", "k_best_assignments"]
 
@@ -87,7 +87,7 @@ def _as_coo(cost: Any, support: Any) -> SparseCost:
         isinstance(cost, SparseCost) or _v.is_scipy_sparse(cost)
     ):
         dense = _v.as_dense_cost(cost, "cost")
-        _v.as_support(support, dense.shape, "support")
+        as_support(support, dense.shape, "support")
         values = dense[support.rows, support.cols]
         return SparseCost(support.shape, support.rows, support.cols, values)
     if isinstance(cost, SparseCost):

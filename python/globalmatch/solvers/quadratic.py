@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
-from globalmatch._deprecation import renamed, warn_renamed
+from globalmatch._deprecation import warn_renamed
 from globalmatch.solvers.concave import concavify
 from globalmatch.solvers.outcome import BlockMatchings, Status, gap_and_message, pairs_array
 from globalmatch.solvers.quadratic_problem import QuadraticProblem

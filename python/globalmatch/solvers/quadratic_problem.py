@@ -15,7 +15,7 @@ from globalmatch import _validation as _v
 from globalmatch.errors import InfeasibleError
 from globalmatch.solvers.outcome import readonly as _readonly
 from globalmatch.solvers.problem_file import read_problem_file, write_problem_file
-from globalmatch.solvers.sparsity import Support
+from globalmatch.solvers.support import Support
 
 __all__ = ["Block", "QuadraticProblem"]
 

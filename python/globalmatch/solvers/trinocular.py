@@ -26,6 +26,7 @@ from globalmatch import _validation as _v
 from globalmatch._deprecation import renamed
 from globalmatch.solvers.outcome import ChainMatching, Status, gap_and_message, pairs_array
 from globalmatch.solvers.outcome import readonly as _readonly
+from globalmatch.solvers.support import as_support
 
 __all__ = [
     "TrinocularProblem",
@@ -75,8 +76,8 @@ def chain_pairs(
     ([0, 0, 1, 1], [0, 1, 0, 1])
     """
     n = _as_shape3(shape)
-    r12, c12 = _v.as_support(pairs12, (n[0], n[1]), "pairs12")
-    r23, _ = _v.as_support(pairs23, (n[1], n[2]), "pairs23")
+    r12, c12 = as_support(pairs12, (n[0], n[1]), "pairs12")
+    r23, _ = as_support(pairs23, (n[1], n[2]), "pairs23")
     order = np.argsort(r23, kind="stable")
     starts = np.searchsorted(r23[order], np.arange(n[1] + 1))
     counts = np.diff(starts)[c12]
@@ -149,13 +150,13 @@ class TrinocularProblem:
 
     def __post_init__(self) -> None:
         n = _as_shape3(self.shape)
-        r12, c12 = _v.as_support(self.pairs12, (n[0], n[1]), "pairs12")
-        r23, c23 = _v.as_support(self.pairs23, (n[1], n[2]), "pairs23")
+        r12, c12 = as_support(self.pairs12, (n[0], n[1]), "pairs12")
+        r23, c23 = as_support(self.pairs23, (n[1], n[2]), "pairs23")
         _v.check_unique_pairs(r12, c12, n[1], "`pairs12`")
         _v.check_unique_pairs(r23, c23, n[2], "`pairs23`")
         w12 = self._costs(self.cost12, len(r12), "cost12", "pairs12")
         w23 = self._costs(self.cost23, len(r23), "cost23", "pairs23")
-        e, f = _v.as_support(self.triplets, (len(r12), len(r23)), "triplets")
+        e, f = as_support(self.triplets, (len(r12), len(r23)), "triplets")
         if np.any(c12[e] != r23[f]):
             t = int(np.argmax(c12[e] != r23[f]))
             raise ValueError(

@@ -6,14 +6,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
-from globalmatch._deprecation import warn_renamed
 
 __all__ = ["Support"]
 
@@ -205,11 +203,6 @@ class Support:
 
     __hash__ = None  # type: ignore[assignment]
 
-    def __iter__(self) -> Iterator[NDArray[np.int64]]:
-        """Deprecated: ``rows, cols = support``; use ``support.rows, support.cols``."""
-        warn_renamed("rows, cols = support", "support.rows, support.cols")
-        return iter((self._rows, self._cols))
-
     def __repr__(self) -> str:
         return f"Support(shape={self._shape}, nnz={self.nnz})"
 
@@ -220,3 +213,32 @@ class Support:
 def _decode(keys: NDArray[np.int64], n2: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     n2 = max(n2, 1)
     return (keys // n2).astype(np.int64), (keys % n2).astype(np.int64)
+
+
+def as_support(
+    support: object, shape: tuple[int, int], name: str = "support"
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """A support ``(rows, cols)``: a :class:`~globalmatch.Support` of this shape, or a pair of
+    index arrays checked by :func:`check_pairs` (order and duplicates not checked)."""
+    if isinstance(support, Support):
+        if support.shape != tuple(shape):
+            raise ValueError(f"`{name}` must have shape {tuple(shape)}, got {support.shape}")
+        return support.rows, support.cols
+    if isinstance(support, np.ndarray) or not isinstance(support, (tuple, list)):
+        raise TypeError(
+            f"`{name}` must be a Support or a pair (rows, cols) of index arrays, got "
+            f"{_v._type_name(support)}"
+        )
+    if len(support) != 2:
+        raise ValueError(f"`{name}` must be a pair (rows, cols), got {len(support)} entries")
+    return _v.check_pairs(support[0], support[1], shape, f"{name} rows", f"{name} cols")
+
+
+def as_support_type(support: object, shape: tuple[int, int], name: str = "support") -> Any:
+    """``support`` as a :class:`~globalmatch.Support` of ``shape`` (from a Support or a pair
+    ``(rows, cols)`` in any order; duplicates merged)."""
+    if isinstance(support, Support):
+        as_support(support, shape, name)
+        return support
+    rows, cols = as_support(support, shape, name)
+    return Support(shape, rows, cols)
