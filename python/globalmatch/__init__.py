@@ -36,15 +36,12 @@ The package is layered (each layer uses only the ones listed before it):
   ``plotting``; ``cli``: the ``globalmatch`` command, one module per subcommand.
 
 Every submodule is imported on first use, so optional dependencies (scikit-image, matplotlib)
-load only when needed. The old flat modules (``globalmatch.images.support``, ``matching``,
-``sequence``, ``trinocular``, ``costs``, ``features``, ``io_qaplib``) still import for one
-release, with a DeprecationWarning naming the new place.
+load only when needed.
 """
 
 import importlib as _importlib
 from types import ModuleType as _ModuleType
 
-from globalmatch import _deprecation
 from globalmatch.errors import GlobalmatchError, InfeasibleError
 from globalmatch.solvers import (
     AssignmentResult,
@@ -130,15 +127,10 @@ _LAZY_SUBMODULES = frozenset(
         "solvers",
     }
 )
-# Modules that moved (imported with a DeprecationWarning that names the new place).
-_MOVED = frozenset(
-    name.rpartition(".")[2] for name in _deprecation.MOVED_MODULES if name.count(".") == 1
-)
-_deprecation.install()
 
 
 def __getattr__(name: str) -> _ModuleType:
-    if name in _LAZY_SUBMODULES or name in _MOVED:
+    if name in _LAZY_SUBMODULES:
         return _importlib.import_module(f"globalmatch.{name}")
     raise AttributeError(f"module 'globalmatch' has no attribute {name!r}")
 

@@ -74,6 +74,10 @@ def solve_dense(
 ) -> SolveOutput:
     """Solve on a dense C-contiguous cost; ``mask`` (same shape) is the support, None = all."""
 
+class BatchSolveOutput(SolveOutput):
+    seconds: float
+    """Seconds this problem's own solve took (on its worker thread)."""
+
 def solve_csr_batch(
     n_rows: int,
     n_cols: int,
@@ -86,7 +90,7 @@ def solve_csr_batch(
     maximize: bool,
     curve: bool = False,
     n_threads: int | None = None,
-) -> list[SolveOutput]:
+) -> list[BatchSolveOutput]:
     """Solve ``values.shape[0]`` problems sharing one CSR support; ``values`` is C-contiguous
     (n_problems, nnz), row b holding problem b's costs in the storage order of ``indices``."""
 
@@ -177,6 +181,8 @@ class GeneralOutput(TypedDict):
     """Evaluations of ``fun``."""
     seconds: float
     interrupted: bool
+    timed_out: bool
+    """The time limit had passed when the search stopped."""
 
 def minimize_general(
     blocks: list[_CoreBlock],

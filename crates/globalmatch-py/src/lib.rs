@@ -559,12 +559,12 @@ fn minimize_general<'py>(
         let p = problem?;
         let stop = Stopper::new(time_limit, &interrupt);
         let r = quad::frank_wolfe_general(&p, call, &opts, &stop)?;
-        Ok((r, stop.elapsed(), stop.interrupted.get()))
+        Ok((r, stop.elapsed(), stop.interrupted.get(), stop.timed_out()))
     });
     if let Some(e) = failure.lock().ok().and_then(|mut s| s.take()) {
         return Err(e);
     }
-    let (r, seconds, interrupted) = out?;
+    let (r, seconds, interrupted, timed_out) = out?;
     let d = PyDict::new(py);
     let vars: Vec<i64> = r.vars.iter().map(|&v| v as i64).collect();
     d.set_item("vars", vars.into_pyarray(py))?;
@@ -572,6 +572,7 @@ fn minimize_general<'py>(
     d.set_item("nodes", r.n_eval)?;
     d.set_item("seconds", seconds)?;
     d.set_item("interrupted", interrupted)?;
+    d.set_item("timed_out", timed_out)?;
     Ok(d)
 }
 
@@ -606,8 +607,10 @@ fn solve_csr_batch<'py>(
         assign::solve_batch(&pattern, v, n_problems, &opts, n_threads)
     })?;
     let list = PyList::empty(py);
-    for a in out {
-        list.append(to_dict(py, a)?)?;
+    for (a, seconds) in out {
+        let d = to_dict(py, a)?;
+        d.set_item("seconds", seconds)?;
+        list.append(d)?;
     }
     Ok(list)
 }

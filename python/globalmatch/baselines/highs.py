@@ -24,7 +24,7 @@ def highs_trinocular(problem: Any, *, time_limit: float | None = None) -> dict[s
     -------
     dict
         ``status`` (HiGHS model status), ``objective``, ``bound`` (HiGHS' dual bound),
-        ``seconds`` (the solve, model building excluded) and ``variables``.
+        ``time`` (seconds of the solve, model building excluded) and ``variables``.
     """
     import highspy
     import scipy.sparse as sp
@@ -63,7 +63,7 @@ def highs_trinocular(problem: Any, *, time_limit: float | None = None) -> dict[s
                     cols.append(k)
     nr, nv = n1 + n2 + n3, len(cost)
     if nv == 0:
-        return {"status": "Optimal", "objective": 0.0, "bound": 0.0, "seconds": 0.0, "variables": 0}
+        return {"status": "Optimal", "objective": 0.0, "bound": 0.0, "time": 0.0, "variables": 0}
     a = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape=(nr, nv))
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
@@ -87,6 +87,6 @@ def highs_trinocular(problem: Any, *, time_limit: float | None = None) -> dict[s
         "status": h.modelStatusToString(h.getModelStatus()),
         "objective": float(info.objective_function_value),
         "bound": float(info.mip_dual_bound),
-        "seconds": seconds,
+        "time": seconds,
         "variables": nv,
     }

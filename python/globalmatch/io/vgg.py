@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from globalmatch._deprecation import warn_renamed
 from globalmatch.io.points import read_points
 
 __all__ = ["MultiView", "read_vgg_views"]
@@ -47,11 +46,6 @@ class MultiView:
         t = self.tracks
         seen = (t[:, i] >= 0) & (t[:, j] >= 0)
         return np.asarray(t[seen][:, [i, j]], dtype=np.int64)
-
-    def pairs(self, i: int, j: int) -> NDArray[np.int64]:
-        """Deprecated: :meth:`true_pairs` (``pairs`` is always an array, never a method)."""
-        warn_renamed("MultiView.pairs(i, j)", "MultiView.true_pairs(i, j)")
-        return self.true_pairs(i, j)
 
 
 def read_vgg_views(path: str | os.PathLike[str]) -> MultiView:

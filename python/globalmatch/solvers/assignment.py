@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
-from globalmatch.solvers.outcome import Status
+from globalmatch.solvers.outcome import Matching, Status, Succeeds
 from globalmatch.solvers.support import Support, as_support
 
 try:
@@ -152,19 +152,21 @@ class SparseCost:
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class AssignmentResult:
+class AssignmentResult(Matching, Succeeds):
     """The optimal matching found by :func:`solve_assignment`, with its LP certificate.
 
     Attributes
     ----------
     row_ind, col_ind : ndarray of int64, shape (k,)
-        The matched pairs ``(row_ind[t], col_ind[t])``, sorted by row.
-    cost : float
-        Sum of the cost values of the matched pairs.
+        The matched pairs ``(row_ind[t], col_ind[t])``, sorted by row (``pairs`` is the
+        ``(k, 2)`` array).
+    objective : float
+        Sum of the cost values of the matched pairs (``cost`` is the same value, under
+        scipy's name).
     status : Status
         ``"optimal"`` (the solver has no limits).
     success : bool
-        True when ``status == "optimal"``.
+        True when ``status`` is a success (property).
     message : str
         A one-line description of the outcome.
     nit : int
@@ -184,15 +186,14 @@ class AssignmentResult:
     maximize : bool
         Whether the cost was maximised.
     time : float
-        Seconds in the solver (for :func:`~globalmatch.solve_assignment_batch`: of the whole
-        batch).
+        Seconds in the solver for this problem (each result of
+        :func:`~globalmatch.solve_assignment_batch` its own).
     """
 
     row_ind: NDArray[np.int64]
     col_ind: NDArray[np.int64]
-    cost: float
+    objective: float
     status: Status
-    success: bool
     message: str
     nit: int
     k: int
@@ -207,35 +208,35 @@ class AssignmentResult:
     def __repr__(self) -> str:
         shape = (int(self.row_dual.shape[0]), int(self.col_dual.shape[0]))
         return (
-            f"AssignmentResult(k={self.k}, cost={self.cost!r}, status={self.status!r}, "
-            f"nit={self.nit}, constraint={self.constraint!r}, maximize={self.maximize}, "
-            f"shape={shape})"
+            f"AssignmentResult(k={self.k}, objective={self.objective!r}, "
+            f"status={self.status!r}, nit={self.nit}, constraint={self.constraint!r}, "
+            f"maximize={self.maximize}, shape={shape})"
         )
 
     @property
-    def pairs(self) -> NDArray[np.int64]:
-        """The matched pairs as a ``(k, 2)`` int64 array of ``(row, col)``."""
-        return np.column_stack((self.row_ind, self.col_ind)).astype(np.int64, copy=False)
+    def cost(self) -> float:
+        """The total cost of the matched pairs: the same value as ``objective`` (scipy's
+        name)."""
+        return self.objective
 
     @property
     def dual_objective(self) -> float:
-        """``sum(row_dual) + sum(col_dual) + k * k_dual``; equals ``cost`` at the optimum."""
+        """``sum(row_dual) + sum(col_dual) + k * k_dual``; equals ``objective`` at the
+        optimum."""
         return float(np.sum(self.row_dual) + np.sum(self.col_dual) + self.k * self.k_dual)
 
 
 def _result(
-    out: SolveOutput, constraint: str, maximize: bool, seconds: float = 0.0
+    out: SolveOutput | dict[str, Any], constraint: str, maximize: bool, seconds: float
 ) -> AssignmentResult:
     row_ind = np.asarray(out["row_ind"], dtype=np.int64)
     k = int(row_ind.shape[0])
-    status: Status = "optimal"  # the assignment solver has no limits: it always finishes
     goal = "maximum" if maximize else "minimum"
     return AssignmentResult(
         row_ind=row_ind,
         col_ind=np.asarray(out["col_ind"], dtype=np.int64),
-        cost=float(out["cost"]),
-        status=status,
-        success=status == "optimal",
+        objective=float(out["cost"]),
+        status="optimal",  # the assignment solver has no limits: it always finishes
         message=f"optimal: {k} pairs of {goal} total cost (constraint={constraint!r})",
         nit=int(out["nit"]),
         k=k,
@@ -245,7 +246,7 @@ def _result(
         curve=None if out["curve"] is None else np.asarray(out["curve"], dtype=np.float64),
         constraint=constraint,
         maximize=maximize,
-        time=seconds,
+        time=float(seconds),
     )
 
 
@@ -263,7 +264,7 @@ def _empty_result(
         "curve": np.zeros(1) if curve else None,
         "nit": 0,
     }
-    return _result(out, constraint, maximize)  # type: ignore[arg-type]
+    return _result(out, constraint, maximize, 0.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -340,8 +341,9 @@ def solve_assignment(
     Returns
     -------
     AssignmentResult
-        The pairs ``row_ind``, ``col_ind`` (int64, sorted by row), ``cost``, ``status``, the
-        LP duals ``row_dual``, ``col_dual``, ``k_dual``, the cost ``curve`` and ``nit``.
+        The pairs ``row_ind``, ``col_ind`` (int64, sorted by row), ``objective`` (also
+        ``cost``), ``status``, the LP duals ``row_dual``, ``col_dual``, ``k_dual``, the cost
+        ``curve`` and ``nit``.
 
     Raises
     ------
@@ -418,7 +420,7 @@ def solve_assignment(
     :math:`u_i + v_j + \lambda \le c_{ij}` on every support pair, with equality on the matched
     pairs; :math:`u \le 0`, :math:`v \le 0`, :math:`u_i = 0` on unmatched rows and
     :math:`v_j = 0` on unmatched columns; and
-    :math:`\sum_i u_i + \sum_j v_j + k \lambda` = ``cost`` (``dual_objective``, zero duality
+    :math:`\sum_i u_i + \sum_j v_j + k \lambda` = ``objective`` (``dual_objective``, zero duality
     gap). ``"free"``: the same with :math:`\lambda = 0`. ``"rows"``: :math:`u` has free sign,
     :math:`v \le 0`, :math:`v_j = 0` on unmatched columns, :math:`\lambda = 0`. With
     ``maximize=True`` every inequality flips (:math:`u_i + v_j + \lambda \ge c_{ij}`,
@@ -441,11 +443,11 @@ def solve_assignment(
     >>> res = gm.solve_assignment(cost)
     >>> res.pairs.tolist()
     [[0, 1], [1, 0], [2, 2]]
-    >>> res.cost
+    >>> res.objective
     5.0
     >>> gm.solve_assignment(cost, curve=True).curve.tolist()  # best with 0, 1, 2, 3 pairs
     [0.0, 0.0, 2.0, 5.0]
-    >>> bool(np.isclose(res.dual_objective, res.cost))  # zero duality gap
+    >>> bool(np.isclose(res.dual_objective, res.objective))  # zero duality gap
     True
 
     Two pairs only, then a support that forbids the diagonal:
@@ -453,7 +455,7 @@ def solve_assignment(
     >>> gm.solve_assignment(cost, k=2).pairs.tolist()
     [[1, 1], [2, 2]]
     >>> res = gm.solve_assignment(cost, support=~np.eye(3, dtype=bool))
-    >>> res.pairs.tolist(), res.cost
+    >>> res.pairs.tolist(), res.objective
     ([[0, 2], [1, 0], [2, 1]], 7.0)
 
     The same with the allowed pairs given as a :class:`~globalmatch.Support`:

@@ -6,7 +6,6 @@ The public entry point is :func:`solve_assignment_batch`. The problems are solve
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -134,7 +133,7 @@ def solve_assignment_batch(
     list of AssignmentResult
         ``results[b]`` for problem ``b``; identical to
         ``solve_assignment(SparseCost(shape, rows, cols, costs[b]), ...)``, whatever
-        ``n_threads``.
+        ``n_threads``, except ``time``: the seconds of problem ``b``'s own solve.
 
     Raises
     ------
@@ -159,7 +158,7 @@ def solve_assignment_batch(
     >>> costs = np.array([[[4, 1], [2, 0]], [[0, 3], [3, 0]]], dtype=float)
     >>> [r.pairs.tolist() for r in gm.solve_assignment_batch(costs, k=2)]
     [[[0, 1], [1, 0]], [[0, 0], [1, 1]]]
-    >>> [r.cost for r in gm.solve_assignment_batch(costs, k=1, maximize=True, n_threads=2)]
+    >>> [r.objective for r in gm.solve_assignment_batch(costs, k=1, maximize=True, n_threads=2)]
     [4.0, 3.0]
     """
     constraint = _v.check_constraint(constraint)
@@ -186,7 +185,6 @@ def solve_assignment_batch(
     indptr = np.zeros(n_shape[0] + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n_shape[0]), out=indptr[1:])
     cols = np.ascontiguousarray(cols, dtype=np.int64)
-    tic = time.perf_counter()
     outs = _core.solve_csr_batch(
         n_shape[0],
         n_shape[1],
@@ -199,5 +197,4 @@ def solve_assignment_batch(
         curve=curve,
         n_threads=n_threads,
     )
-    seconds = time.perf_counter() - tic
-    return [_result(out, constraint, maximize, seconds) for out in outs]
+    return [_result(out, constraint, maximize, out["seconds"]) for out in outs]

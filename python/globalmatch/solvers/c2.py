@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
+from globalmatch.solvers.outcome import Status
 from globalmatch.solvers.quadratic import QuadraticResult, _result
 from globalmatch.solvers.quadratic_problem import Block, QuadraticProblem
 
@@ -58,8 +59,9 @@ def minimize_c2(
     Returns
     -------
     QuadraticResult
-        ``status="heuristic"`` (no certificate) unless ``lower_bound`` is given and met;
-        ``nodes`` counts the evaluations of ``fun``.
+        ``status="heuristic"`` (no certificate) unless ``lower_bound`` is given and met
+        (``"time_limit"`` or ``"interrupted"`` when the search stopped early); ``nit``
+        counts the evaluations of ``fun``.
 
     Raises
     ------
@@ -88,7 +90,7 @@ def minimize_c2(
     >>> def fun(q):  # J(q) = sum_v log(1 + d_v q_v)
     ...     return float(np.sum(np.log1p(d * q))), d / (1 + d * q)
     >>> res = gm.minimize_c2(fun, [blk], hessian_bound=0.0)
-    >>> res.pairs[0].tolist(), res.status
+    >>> res.pairs.tolist(), res.status
     ([[0, 1], [1, 2], [2, 0]], 'heuristic')
     """
     if not callable(fun):
@@ -119,10 +121,13 @@ def minimize_c2(
         time_limit=time_limit,
     )
     objective = float(out["objective"])
-    if out["interrupted"]:
+    status: Status
+    if lb is not None and objective - lb <= 1e-9 * max(1.0, abs(objective)):
+        status = "optimal"  # proven by the caller's bound, however the search stopped
+    elif out["interrupted"]:
         status = "interrupted"
-    elif lb is not None and objective - lb <= 1e-9 * max(1.0, abs(objective)):
-        status = "optimal"
+    elif out["timed_out"]:
+        status = "time_limit"
     else:
         status = "heuristic"
     full = {

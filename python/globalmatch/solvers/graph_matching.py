@@ -165,13 +165,17 @@ class GraphMatchingResult(Matching, Succeeds):
         A proven lower bound on the minimum of ``J``.
     gap : float
         ``(objective - lower_bound) / max(1, |objective|)``; 0 when optimal.
-    status : str
+    status : Status
         ``"optimal"`` (gap within ``tol``), ``"time_limit"``, ``"node_limit"``,
         ``"iteration_limit"`` (dual ascent stalled without branching) or ``"interrupted"``.
     root_bound : float
         The bound after dual ascent at the root (before branching).
-    nodes, iterations : int
-        Branch-and-bound nodes bounded; dual-ascent iterations (LAP solve + sweep).
+    success : bool
+        True when ``status`` is a success (property).
+    nodes : int
+        Branch-and-bound nodes bounded.
+    nit : int
+        Dual-ascent iterations (LAP solve + sweep).
     time : float
         Seconds in the solver (building the problem not included).
     problem : GraphMatchingProblem
@@ -187,7 +191,7 @@ class GraphMatchingResult(Matching, Succeeds):
     status: Status
     root_bound: float
     nodes: int
-    iterations: int
+    nit: int
     time: float
     problem: GraphMatchingProblem
     message: str
@@ -302,7 +306,7 @@ def solve_graph_matching(
         status=status,
         root_bound=float(out["root_bound"]),
         nodes=int(out["nodes"]),
-        iterations=int(out["iterations"]),
+        nit=int(out["iterations"]),
         time=float(out["seconds"]),
         problem=problem,
         message=message,

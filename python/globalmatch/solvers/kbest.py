@@ -15,24 +15,29 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
-from globalmatch._deprecation import warn_renamed
 from globalmatch.solvers.assignment import SparseCost
-from globalmatch.solvers.outcome import Status, pairs_array
+from globalmatch.solvers.outcome import Matching, Status, Succeeds, pairs_array, readonly
 from globalmatch.solvers.support import Support, as_support
 
 __all__ = ["KBestResult", "k_best_assignments"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class KBestResult:
+class KBestResult(Matching, Succeeds):
     """The best matchings found by :func:`k_best_assignments`, best first.
 
     Attributes
     ----------
-    costs : ndarray of float64, shape (n,)
-        Total cost of each matching; non-decreasing (non-increasing with ``maximize``).
-    row_ind, col_ind : tuple of n ndarrays of int64
-        The pairs of matching ``t`` are ``(row_ind[t][s], col_ind[t][s])``, sorted by row.
+    row_ind, col_ind : ndarray of int64, shape (k,)
+        The pairs of the best matching, sorted by row (``pairs`` is the ``(k, 2)`` array).
+    objective : float
+        Total cost of the best matching (``objectives[0]``).
+    solutions : tuple of ndarray of int64, shape (k_t, 2)
+        The pairs ``(row, col)`` of every matching returned, best first, each sorted by row
+        (``solutions[0]`` equals ``pairs``).
+    objectives : ndarray of float64, shape (n,)
+        Total cost of each matching of ``solutions``; non-decreasing (non-increasing with
+        ``maximize``).
     constraint : str
         ``"k"``, ``"rows"`` or ``"free"``.
     maximize : bool
@@ -41,45 +46,30 @@ class KBestResult:
         True when fewer matchings than asked exist and all of them were returned.
     status : Status
         ``"optimal"``: the ranking is exact.
-    success : bool
-        ``status == "optimal"``.
     time : float
         Seconds in the solver.
     """
 
-    costs: NDArray[np.float64]
-    row_ind: tuple[NDArray[np.int64], ...]
-    col_ind: tuple[NDArray[np.int64], ...]
+    row_ind: NDArray[np.int64]
+    col_ind: NDArray[np.int64]
+    objective: float
+    solutions: tuple[NDArray[np.int64], ...]
+    objectives: NDArray[np.float64]
     constraint: str
     maximize: bool
     complete: bool
-    status: Status = "optimal"
-    success: bool = True
-    time: float = 0.0
+    status: Status
+    time: float
 
     def __len__(self) -> int:
-        return int(self.costs.shape[0])
+        return len(self.solutions)
 
     def __repr__(self) -> str:
-        first = f", best={float(self.costs[0])!r}" if len(self) else ""
         return (
-            f"KBestResult(n_solutions={len(self)}{first}, constraint={self.constraint!r}, "
+            f"KBestResult(n_solutions={len(self)}, objective={self.objective!r}, "
+            f"status={self.status!r}, constraint={self.constraint!r}, "
             f"maximize={self.maximize}, complete={self.complete})"
         )
-
-    @property
-    def pairs(self) -> _PairsPerSolution:
-        """The pairs of every matching: ``pairs[t]`` is a ``(k_t, 2)`` int64 array of
-        ``(row, col)``. (Calling it, ``pairs(t)``, is deprecated: index it.)"""
-        return _PairsPerSolution(pairs_array(r, c) for r, c in zip(self.row_ind, self.col_ind))
-
-
-class _PairsPerSolution(tuple):  # type: ignore[type-arg]
-    """A tuple of ``(k_t, 2)`` pair arrays; calling it (the old method) is deprecated."""
-
-    def __call__(self, t: int) -> NDArray[np.int64]:
-        warn_renamed("KBestResult.pairs(t)", "KBestResult.pairs[t]")
-        return self[t]  # type: ignore[no-any-return]
 
 
 def _as_coo(cost: Any, support: Any) -> SparseCost:
@@ -127,7 +117,7 @@ def k_best_assignments(
         The cost, as for :func:`~globalmatch.solve_assignment` (sparse input is never
         densified; a dense array with ``support`` keeps only the supported entries).
     n_solutions : int
-        How many matchings to return (``>= 0``); fewer when fewer exist.
+        How many matchings to return (``>= 1``); fewer when fewer exist.
     support : array_like of bool, shape (n_rows, n_cols), optional
         Only with a dense ``cost``: True where a pair is allowed.
     k : int, optional
@@ -142,12 +132,13 @@ def k_best_assignments(
     Returns
     -------
     KBestResult
-        ``costs`` and the pairs of each matching (``row_ind[t]``, ``col_ind[t]``).
+        The best matching (``pairs``, ``objective``), and every matching returned
+        (``solutions[t]``, ``objectives[t]``).
 
     Raises
     ------
     TypeError, ValueError
-        As :func:`~globalmatch.solve_assignment`, and for ``n_solutions`` not an int >= 0.
+        As :func:`~globalmatch.solve_assignment`, and for ``n_solutions`` not an int >= 1.
     InfeasibleError
         The support admits no matching of the family.
 
@@ -175,14 +166,16 @@ def k_best_assignments(
     >>> import globalmatch as gm
     >>> cost = np.array([[1.0, 2.0], [3.0, 5.0]])
     >>> res = gm.k_best_assignments(cost, 3, constraint="rows")
-    >>> res.costs.tolist(), res.complete
+    >>> res.objectives.tolist(), res.complete
     ([5.0, 6.0], True)
-    >>> res.pairs[0].tolist()
+    >>> res.pairs.tolist()
     [[0, 1], [1, 0]]
-    >>> gm.k_best_assignments(cost, 4, constraint="free").costs.tolist()
+    >>> res.solutions[1].tolist()
+    [[0, 0], [1, 1]]
+    >>> gm.k_best_assignments(cost, 4, constraint="free").objectives.tolist()
     [0.0, 1.0, 2.0, 3.0]
     """
-    n = _v.check_int(n_solutions, "n_solutions", minimum=0)
+    n = _v.check_int(n_solutions, "n_solutions", minimum=1)
     constraint = _v.check_constraint(constraint)
     maximize = _v.check_bool(maximize, "maximize")
     sc = _as_coo(cost, support)
@@ -202,19 +195,20 @@ def k_best_assignments(
     )
     seconds = time.perf_counter() - tic
     ptr = np.asarray(out["indptr"], dtype=np.int64)
-    rows = np.asarray(out["row_ind"], dtype=np.int64)
-    cols = np.asarray(out["col_ind"], dtype=np.int64)
-    costs = np.asarray(out["costs"], dtype=np.float64)
-    row_ind = tuple(rows[ptr[t] : ptr[t + 1]] for t in range(len(costs)))
-    col_ind = tuple(cols[ptr[t] : ptr[t + 1]] for t in range(len(costs)))
+    pairs = pairs_array(
+        np.asarray(out["row_ind"], dtype=np.int64), np.asarray(out["col_ind"], dtype=np.int64)
+    )
+    objectives = np.asarray(out["costs"], dtype=np.float64)
+    solutions = tuple(readonly(pairs[ptr[t] : ptr[t + 1]]) for t in range(len(objectives)))
     return KBestResult(
-        costs=costs,
-        row_ind=row_ind,
-        col_ind=col_ind,
+        row_ind=np.ascontiguousarray(solutions[0][:, 0]),
+        col_ind=np.ascontiguousarray(solutions[0][:, 1]),
+        objective=float(objectives[0]),
+        solutions=solutions,
+        objectives=readonly(objectives),
         constraint=constraint,
         maximize=maximize,
-        complete=len(costs) < n,
+        complete=len(objectives) < n,
         status="optimal",
-        success=True,
         time=seconds,
     )

@@ -19,38 +19,25 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
-from globalmatch._deprecation import warn_renamed
 from globalmatch.solvers.concave import concavify
-from globalmatch.solvers.outcome import BlockMatchings, Status, gap_and_message, pairs_array
+from globalmatch.solvers.outcome import (
+    BlockMatchings,
+    Status,
+    Succeeds,
+    gap_and_message,
+    pairs_array,
+)
 from globalmatch.solvers.quadratic_problem import QuadraticProblem
 from globalmatch.solvers.trinocular import TrinocularResult, as_trinocular, solve_trinocular
 
 __all__ = ["QuadraticResult", "solve_quadratic"]
-
-# Names that lived here before quadratic.py was split by job (one release, with a warning).
-_MOVED = {
-    "Block": "globalmatch.solvers.quadratic_problem",
-    "ConcaveProblem": "globalmatch.solvers.concave",
-    "minimize_c2": "globalmatch.solvers.c2",
-    "STATUSES": "globalmatch.solvers.outcome",
-}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _MOVED:
-        import importlib
-
-        warn_renamed(f"globalmatch.solvers.quadratic.{name}", f"{_MOVED[name]}.{name}")
-        return getattr(importlib.import_module(_MOVED[name]), name)
-    raise AttributeError(f"module 'globalmatch.solvers.quadratic' has no attribute {name!r}")
-
 
 Method = Literal["bnb", "ranking", "frank_wolfe"]
 SolvedBy = Literal["bnb", "ranking", "frank_wolfe", "trinocular", "qap"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class QuadraticResult(BlockMatchings):
+class QuadraticResult(BlockMatchings, Succeeds):
     """What :func:`solve_quadratic` returns: the best vertex found and its certificate.
 
     Attributes
@@ -75,10 +62,15 @@ class QuadraticResult(BlockMatchings):
         ``"optimal"`` (the gap is closed), ``"time_limit"``, ``"node_limit"``,
         ``"interrupted"`` (Ctrl-C), or ``"heuristic"`` (Frank-Wolfe, gap not closed).
     success : bool
-        ``status == "optimal"``.
+        True when ``status`` is a success (property).
     nodes : int
-        Branch-and-bound nodes bounded (``solved_by`` ``"bnb"`` or ``"trinocular"``),
-        vertices ranked (``"ranking"``), or linear solves (``"frank_wolfe"``).
+        Branch-and-bound nodes bounded (``solved_by`` ``"bnb"``, ``"qap"`` or
+        ``"trinocular"``); 0 for ``"ranking"`` and ``"frank_wolfe"``.
+    nit : int
+        Iterations: vertices ranked (``"ranking"``), linear assignments solved
+        (``"frank_wolfe"``; for :func:`~globalmatch.minimize_c2`, evaluations of ``fun``),
+        relaxed assignments of the Lagrangian bound (``"trinocular"``); 0 for ``"bnb"`` and
+        ``"qap"``.
     root_bound : float
         The bound of the root: Gilmore-Lawler, or the trinocular Lagrangian bound.
     time : float
@@ -98,8 +90,8 @@ class QuadraticResult(BlockMatchings):
     lower_bound: float
     gap: float
     status: Status
-    success: bool
     nodes: int
+    nit: int
     root_bound: float
     time: float
     method: str
@@ -109,8 +101,8 @@ class QuadraticResult(BlockMatchings):
     def __repr__(self) -> str:
         return (
             f"QuadraticResult(objective={self.objective!r}, lower_bound={self.lower_bound!r}, "
-            f"status={self.status!r}, nodes={self.nodes}, method={self.method!r}, "
-            f"solved_by={self.solved_by!r})"
+            f"status={self.status!r}, nodes={self.nodes}, nit={self.nit}, "
+            f"method={self.method!r}, solved_by={self.solved_by!r})"
         )
 
 
@@ -148,7 +140,7 @@ def solve_quadratic(
         :func:`globalmatch.solvers.trinocular.as_trinocular`) are solved by
         :func:`globalmatch.solve_trinocular` instead, whose Lagrangian bound is far stronger
         (unless ``structured=False``); the result says so (``solved_by="trinocular"``, its
-        ``nodes`` and ``root_bound`` those of that solver). Problems made by
+        ``nodes``, ``nit`` and ``root_bound`` those of that solver). Problems made by
         :meth:`~globalmatch.QuadraticProblem.from_qap` go to the dedicated dense Koopmans-Beckmann solver
         (``solved_by="qap"``; see Notes).
         ``"ranking"``: the paper's extreme-point ranking (Cabot & Francis) on the root
@@ -273,7 +265,7 @@ def solve_quadratic(
     ('optimal', -40.0, 0.0)
     >>> res.solved_by                          # from_qap problems: the dense QAP solver
     'qap'
-    >>> q = res.pairs[0][:, 1]                 # perm, or perm composed with a square symmetry
+    >>> q = res.pairs[:, 1]                    # perm, or perm composed with a square symmetry
     >>> float(np.sum(-A * B[np.ix_(q, q)]))
     -40.0
     """
@@ -345,8 +337,8 @@ def _from_trinocular(problem: QuadraticProblem, res: TrinocularResult) -> Quadra
         lower_bound=res.lower_bound,
         gap=res.gap,
         status=res.status,
-        success=res.success,
         nodes=res.nodes,
+        nit=res.nit,
         root_bound=res.root_bound,
         time=res.time,
         method="bnb",
@@ -371,6 +363,9 @@ def _result(
     lower = float(out["lower_bound"])
     status: Status = out["status"]
     gap, message = gap_and_message(status, objective, lower, "vertex")
+    # The core counts what its method repeats: nodes of a search, iterations otherwise.
+    count = int(out["nodes"])
+    counts_iterations = method in ("ranking", "frank_wolfe")
     return QuadraticResult(
         blocks=tuple(blocks),
         block_shapes=tuple(blk.shape for blk in problem.blocks),
@@ -379,8 +374,8 @@ def _result(
         lower_bound=lower,
         gap=float(gap),
         status=status,
-        success=status == "optimal",
-        nodes=int(out["nodes"]),
+        nodes=0 if counts_iterations else count,
+        nit=count if counts_iterations else 0,
         root_bound=float(out["root_bound"]),
         time=float(out["seconds"]),
         method=method,

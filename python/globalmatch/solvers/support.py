@@ -51,8 +51,6 @@ class Support:
     -----
     Set operations (:meth:`union`, :meth:`intersection`, :meth:`difference`, and ``|``,
     ``&``, ``-``) encode a pair as ``rows * n2 + cols``: :math:`O(m \log m)`, never dense.
-    For one release a support also unpacks as ``rows, cols = support`` (deprecated: use
-    ``support.rows`` and ``support.cols``).
 
     Examples
     --------

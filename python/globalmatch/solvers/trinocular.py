@@ -23,8 +23,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _core
 from globalmatch import _validation as _v
-from globalmatch._deprecation import renamed
-from globalmatch.solvers.outcome import ChainMatching, Status, gap_and_message, pairs_array
+from globalmatch.solvers.outcome import (
+    ChainMatching,
+    Status,
+    Succeeds,
+    gap_and_message,
+    pairs_array,
+)
 from globalmatch.solvers.outcome import readonly as _readonly
 from globalmatch.solvers.support import as_support
 
@@ -287,16 +292,20 @@ class TrinocularProblem:
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class TrinocularResult(ChainMatching):
+class TrinocularResult(ChainMatching, Succeeds):
     """What :func:`solve_trinocular` returns.
 
     Attributes
     ----------
+    shape : (int, int, int)
+        ``(n1, n2, n3)``, the number of points of each view.
     index12, index23 : ndarray of int64
-        Selected positions in the problem's ``pairs12`` and ``pairs23``, increasing (``x``
-        and ``y``, their old names, are deprecated).
-    pairs : tuple of 2 ndarray of int64
-        ``(pairs12, pairs23)``: the matching of each block, as for
+        Selected positions in the problem's ``pairs12`` and ``pairs23``, increasing.
+    blocks : tuple of 2 ndarray of int64
+        ``(pairs12, pairs23)``: the matching of each view pair (property; ``block_shapes``
+        is ``((n1, n2), (n2, n3))``).
+    pairs : ndarray of int64, shape (k12 + k23, 2)
+        Both matchings in the indices of the block-diagonal problem, as for
         :class:`~globalmatch.QuadraticResult` (property; ``row_ind``, ``col_ind`` likewise).
     pairs12 : ndarray of int64, shape (k12, 2)
         Matched ``(a, b)`` of views 1-2, sorted by ``a``.
@@ -312,18 +321,19 @@ class TrinocularResult(ChainMatching):
     status : Status
         ``"optimal"``, ``"time_limit"``, ``"node_limit"`` or ``"interrupted"``.
     success : bool
-        ``status == "optimal"``.
+        True when ``status`` is a success (property).
     nodes : int
         Branch-and-bound nodes bounded.
     root_bound : float
         The Lagrangian (three-index LP) bound at the root.
-    iterations : int
+    nit : int
         Relaxed assignments solved (subgradient steps).
     time : float
         Seconds in the solver.
     message : str
     """
 
+    shape: tuple[int, int, int]
     index12: NDArray[np.int64]
     index23: NDArray[np.int64]
     pairs12: NDArray[np.int64]
@@ -333,15 +343,11 @@ class TrinocularResult(ChainMatching):
     lower_bound: float
     gap: float
     status: Status
-    success: bool
     nodes: int
     root_bound: float
-    iterations: int
+    nit: int
     time: float
     message: str
-
-    x = renamed("TrinocularResult", "x", "index12")
-    y = renamed("TrinocularResult", "y", "index23")
 
     def __repr__(self) -> str:
         return (
@@ -443,6 +449,7 @@ def solve_trinocular(
     status: Status = out["status"]  # type: ignore[assignment]
     gap, message = gap_and_message(status, objective, lower, "matching")
     return TrinocularResult(
+        shape=problem.shape,
         index12=_readonly(x),
         index23=_readonly(y),
         pairs12=_readonly(p12),
@@ -452,10 +459,9 @@ def solve_trinocular(
         lower_bound=lower,
         gap=gap,
         status=status,
-        success=status == "optimal",
         nodes=int(out["nodes"]),
         root_bound=float(out["root_bound"]),
-        iterations=int(out["iterations"]),
+        nit=int(out["iterations"]),
         time=float(out["seconds"]),
         message=message,
     )

@@ -3,7 +3,10 @@
 //! Typical use: the 16 or 512 sign-combination LPs of a registration problem, or RANSAC-like
 //! trials, which share one support and differ only in their costs. Each problem is solved by
 //! the same sequential [`solve`](super::solve) as a single call, so the results are identical
-//! to solving them one by one, whatever the number of threads.
+//! to solving them one by one, whatever the number of threads. Each assignment comes with the
+//! seconds its own solve took (on its worker thread), not the batch's.
+
+use std::time::Instant;
 
 use rayon::prelude::*;
 
@@ -38,8 +41,15 @@ fn in_pool<T: Send>(n_threads: Option<usize>, f: impl FnOnce() -> T + Send) -> R
     }
 }
 
-/// First error by problem index (deterministic), else all assignments in order.
-fn collect(results: Vec<Result<Assignment>>) -> Result<Vec<Assignment>> {
+/// `f()`, with the seconds it took.
+fn timed<T>(f: impl FnOnce() -> Result<T>) -> Result<(T, f64)> {
+    let tic = Instant::now();
+    let value = f()?;
+    Ok((value, tic.elapsed().as_secs_f64()))
+}
+
+/// First error by problem index (deterministic), else all results in order.
+fn collect<T>(results: Vec<Result<T>>) -> Result<Vec<T>> {
     let mut out = Vec::with_capacity(results.len());
     for (b, r) in results.into_iter().enumerate() {
         out.push(r.map_err(|e| with_problem(b, e))?);
@@ -51,7 +61,8 @@ fn collect(results: Vec<Result<Assignment>>) -> Result<Vec<Assignment>> {
 ///
 /// `costs` holds `n_problems` cost vectors one after the other, each of `pattern.nnz()` values
 /// in the storage order of `pattern` (whose own values are ignored). Problem `b` is exactly
-/// `solve(&pattern.with_values(&costs[b * nnz..(b + 1) * nnz]), options)`.
+/// `solve(&pattern.with_values(&costs[b * nnz..(b + 1) * nnz]), options)`, returned with the
+/// seconds that solve took.
 ///
 /// # Errors
 /// [`Error::InvalidInput`] when `costs` has the wrong length, a cost is not finite (the message
@@ -63,7 +74,7 @@ pub fn solve_batch<I: Index + 'static>(
     n_problems: usize,
     options: &Options,
     n_threads: Option<usize>,
-) -> Result<Vec<Assignment>>
+) -> Result<Vec<(Assignment, f64)>>
 where
     [I]: ToOwned<Owned = Vec<I>>,
 {
@@ -81,15 +92,18 @@ where
         (0..n_problems)
             .into_par_iter()
             .map(|b| {
-                let g = pattern.with_values(&costs[b * nnz..(b + 1) * nnz])?;
-                solve(&g, options)
+                timed(|| {
+                    let g = pattern.with_values(&costs[b * nnz..(b + 1) * nnz])?;
+                    solve(&g, options)
+                })
             })
             .collect::<Vec<_>>()
     })?;
     collect(results)
 }
 
-/// Solves independent problems given as separate graphs (supports may differ), in parallel.
+/// Solves independent problems given as separate graphs (supports may differ), in parallel;
+/// each assignment with the seconds its solve took.
 ///
 /// # Errors
 /// As [`solve_batch`].
@@ -97,11 +111,11 @@ pub fn solve_many<G: CostGraph>(
     graphs: &[G],
     options: &Options,
     n_threads: Option<usize>,
-) -> Result<Vec<Assignment>> {
+) -> Result<Vec<(Assignment, f64)>> {
     let results = in_pool(n_threads, || {
         graphs
             .par_iter()
-            .map(|g| solve(g, options))
+            .map(|g| timed(|| solve(g, options)))
             .collect::<Vec<_>>()
     })?;
     collect(results)
@@ -135,9 +149,10 @@ mod tests {
             };
             for threads in [None, Some(1), Some(2)] {
                 let got = solve_batch(&pattern, &costs, 5, &opts, threads).unwrap();
-                for (b, a) in got.iter().enumerate() {
+                for (b, (a, seconds)) in got.iter().enumerate() {
                     let g = pattern.with_values(&costs[b * 7..(b + 1) * 7]).unwrap();
                     assert_eq!(a, &solve(&g, &opts).unwrap());
+                    assert!(seconds.is_finite() && *seconds >= 0.0, "{seconds}");
                 }
             }
         }
@@ -161,7 +176,7 @@ mod tests {
         let g2 = CsrCost::from_triplets(2, 2, &[(0, 1, 3.0), (1, 0, 1.0)]).unwrap();
         let opts = Options::default();
         let got = solve_many(&[g1.clone(), g2.clone()], &opts, Some(2)).unwrap();
-        assert_eq!(got[0], solve(&g1, &opts).unwrap());
-        assert_eq!(got[1], solve(&g2, &opts).unwrap());
+        assert_eq!(got[0].0, solve(&g1, &opts).unwrap());
+        assert_eq!(got[1].0, solve(&g2, &opts).unwrap());
     }
 }
