@@ -123,7 +123,7 @@ def test_certificate_checker_rejects_a_wrong_dual():
         dataclasses.replace(res, k_dual=res.k_dual + 1e-3),
         dataclasses.replace(res, row_dual=res.row_dual - 1e-3),
         dataclasses.replace(res, col_dual=np.where(res.col_dual == 0, 1e-3, res.col_dual)),
-        dataclasses.replace(res, cost=res.cost - 1e-3),
+        dataclasses.replace(res, objective=res.objective - 1e-3),
     ]
     for r in bad:
         with pytest.raises(AssertionError):

@@ -153,3 +153,18 @@ def test_batch_errors(kwargs, exc, match):
     costs = kwargs.pop("costs")
     with pytest.raises(exc, match=match):
         gm.solve_assignment_batch(costs, **kwargs)
+
+
+def test_each_result_reports_its_own_solve_time():
+    """With one thread the problems run one after another inside the call: their own times
+    add up to at most the call's wall time (a batch time per result would add up to B times
+    it)."""
+    import time
+
+    costs = np.random.default_rng(3).random((6, 40, 40))
+    tic = time.perf_counter()
+    results = gm.solve_assignment_batch(costs, n_threads=1)
+    wall = time.perf_counter() - tic
+    times = [r.time for r in results]
+    assert all(isinstance(t, float) and np.isfinite(t) and t > 0 for t in times)
+    assert sum(times) <= wall

@@ -61,16 +61,18 @@ def test_against_enumeration(rng, constraint, maximize):
             cost, len(want) + 2, k=k, constraint=constraint, maximize=maximize
         )
         assert res.complete and len(res) == len(want)
-        np.testing.assert_allclose(res.costs, costs, atol=1e-9)
+        np.testing.assert_allclose(res.objectives, costs, atol=1e-9)
+        assert res.objective == res.objectives[0]
+        np.testing.assert_array_equal(res.pairs, res.solutions[0])
         seen = set()
         dense = inst.dense()
         for t in range(len(res)):
-            pairs = frozenset(map(tuple, res.pairs[t].tolist()))
+            pairs = frozenset(map(tuple, res.solutions[t].tolist()))
             assert pairs not in seen
             seen.add(pairs)
             assert pairs in {m for _, m in want}
-            assert np.isclose(sum(dense[i, j] for i, j in pairs), res.costs[t])
-            assert np.all(np.diff(res.row_ind[t]) > 0)
+            assert np.isclose(sum(dense[i, j] for i, j in pairs), res.objectives[t])
+            assert np.all(np.diff(res.solutions[t][:, 0]) > 0)
 
 
 def test_first_equals_solve_assignment(rng):
@@ -80,8 +82,8 @@ def test_first_equals_solve_assignment(rng):
     for constraint, k in (("k", 4), ("rows", None), ("free", None)):
         best = gm.solve_assignment(cost, support=support, k=k, constraint=constraint)
         res = gm.k_best_assignments(cost, 5, support=support, k=k, constraint=constraint)
-        assert np.isclose(res.costs[0], best.cost)
-        assert np.all(np.diff(res.costs) >= -1e-12)
+        assert np.isclose(res.objective, best.objective)
+        assert np.all(np.diff(res.objectives) >= -1e-12)
         assert len(res) == 5 and not res.complete
 
 
@@ -90,10 +92,10 @@ def test_inputs_agree(rng):
     a = gm.k_best_assignments(cost, 10, k=3)
     b = gm.k_best_assignments(sp.csr_array(cost), 10, k=3)
     c = gm.k_best_assignments(gm.SparseCost.from_dense(cost), 10, k=3)
-    np.testing.assert_array_equal(a.costs, b.costs)
-    np.testing.assert_array_equal(a.costs, c.costs)
+    np.testing.assert_array_equal(a.objectives, b.objectives)
+    np.testing.assert_array_equal(a.objectives, c.objectives)
     for t in range(10):
-        np.testing.assert_array_equal(a.pairs[t], c.pairs[t])
+        np.testing.assert_array_equal(a.solutions[t], c.solutions[t])
 
 
 def test_deterministic(rng):
@@ -101,29 +103,29 @@ def test_deterministic(rng):
     a = gm.k_best_assignments(cost, 30, constraint="rows")
     b = gm.k_best_assignments(cost.copy(), 30, constraint="rows")
     for t in range(30):
-        np.testing.assert_array_equal(a.pairs[t], b.pairs[t])
+        np.testing.assert_array_equal(a.solutions[t], b.solutions[t])
 
 
-def test_zero_solutions_and_repr():
-    res = gm.k_best_assignments(np.ones((2, 2)), 0)
-    assert len(res) == 0
-    assert repr(res) == "KBestResult(n_solutions=0, constraint='k', maximize=False, complete=False)"
+def test_repr():
     res = gm.k_best_assignments(np.ones((2, 2)), 1)
-    assert repr(res).startswith("KBestResult(n_solutions=1, best=2.0")
+    assert repr(res) == (
+        "KBestResult(n_solutions=1, objective=2.0, status='optimal', constraint='k', "
+        "maximize=False, complete=False)"
+    )
 
 
 def test_full_permutations_count():
     # A 4 x 4 problem has 4! = 24 permutations.
     res = gm.k_best_assignments(np.arange(16.0).reshape(4, 4), 100, constraint="rows")
     assert len(res) == 24 and res.complete
-    assert len({tuple(res.col_ind[t]) for t in range(24)}) == len(
+    assert len({tuple(res.solutions[t][:, 1]) for t in range(24)}) == len(
         list(itertools.permutations(range(4)))
     )
 
 
 def test_errors():
-    with pytest.raises(ValueError, match="`n_solutions` must be >= 0"):
-        gm.k_best_assignments(np.ones((2, 2)), -1)
+    with pytest.raises(ValueError, match="`n_solutions` must be >= 1"):
+        gm.k_best_assignments(np.ones((2, 2)), 0)
     with pytest.raises(TypeError, match="`n_solutions` must be an int"):
         gm.k_best_assignments(np.ones((2, 2)), 1.5)
     with pytest.raises(gm.InfeasibleError) as exc:

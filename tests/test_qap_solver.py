@@ -102,4 +102,4 @@ def test_qaplib_small_instances_reach_the_published_optimum(name, data_dir):
     assert res.solved_by == "qap" and res.status == "optimal"
     assert res.objective == inst.optimum == res.lower_bound
     assert res.root_bound <= inst.optimum
-    assert io_qaplib.qap_cost(inst.A, inst.B, res.pairs[0][:, 1]) == inst.optimum
+    assert io_qaplib.qap_cost(inst.A, inst.B, res.pairs[:, 1]) == inst.optimum

@@ -56,7 +56,7 @@ def test_small_instances_reach_the_optimum(name):
     assert res.status == "optimal"
     assert res.objective == inst.optimum
     assert res.lower_bound <= inst.optimum
-    perm = res.pairs[0][:, 1]
+    perm = res.pairs[:, 1]
     assert io_qaplib.qap_cost(inst.A, inst.B, perm) == inst.optimum
 
 

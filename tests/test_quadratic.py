@@ -84,7 +84,7 @@ def test_methods_against_enumeration(rng, n_blocks, coupled):
         for res in (bnb, rank, fw):
             assert res.lower_bound <= best + 1e-9 <= res.objective + 2e-9
             assert p.value(res.x) == pytest.approx(res.objective, abs=1e-9)
-            assert np.array_equal(p.indicator(res.pairs), res.x)
+            assert np.array_equal(p.indicator(res.blocks), res.x)
             assert res.root_bound <= best + 1e-9
         assert fw.status in ("optimal", "heuristic")
         if fw.status == "optimal":
@@ -95,7 +95,8 @@ def test_each_block_keeps_its_family(rng):
     for _ in range(10):
         p = random_problem(rng, 3)
         res = gm.solve_quadratic(p)
-        for blk, pairs in zip(p.blocks, res.pairs):
+        assert len(res.blocks) == len(p.blocks)
+        for blk, pairs in zip(p.blocks, res.blocks):
             assert len(set(pairs[:, 0])) == len(pairs) == len(set(pairs[:, 1]))
             if blk.constraint == "rows":
                 assert len(pairs) == blk.shape[0]
@@ -166,7 +167,8 @@ def test_limits_are_reached_and_reported(options, status):
     p = hard_qap()  # the general branch-and-bound (the dense QAP solver has its own test)
     kw = {"reformulate": False, "structured": False}
     exact = gm.solve_quadratic(p, method=options.get("method", "bnb"), **kw)
-    assert exact.status == "optimal" and exact.nodes > 2  # the limits below cut it short
+    searched = exact.nit if options.get("method") == "ranking" else exact.nodes
+    assert exact.status == "optimal" and searched > 2  # the limits below cut it short
     limited = gm.solve_quadratic(p, n_starts=1, **kw, **options)
     assert limited.status == status and not limited.success and limited.gap > 0
     assert limited.lower_bound <= exact.objective + 1e-9 <= limited.objective + 2e-9
@@ -195,17 +197,22 @@ def test_ctrl_c_interrupts_with_the_incumbent():
     import signal
     import threading
 
+    # A random dense QAP of 30 facilities: no machine proves it optimal (the tree has 30!
+    # leaves and Gilmore-Lawler bounds leave a wide gap), so the interrupt always comes first.
     rng = np.random.default_rng(7)
-    a = rng.integers(0, 10, size=(16, 16)).astype(float)
-    b = rng.integers(0, 10, size=(16, 16)).astype(float)
-    p = gm.QuadraticProblem.from_qap(a + a.T, b + b.T)  # far too hard to finish in 60 s
+    a = rng.integers(0, 10, size=(30, 30)).astype(float)
+    b = rng.integers(0, 10, size=(30, 30)).astype(float)
+    p = gm.QuadraticProblem.from_qap(a + a.T, b + b.T)
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:
-        res = gm.solve_quadratic(p, time_limit=60)
+        res = gm.solve_quadratic(p)
     finally:
         timer.cancel()
     assert res.status == "interrupted" and not res.success
+    perm = res.pairs[:, 1]
+    assert sorted(perm.tolist()) == list(range(30))  # the incumbent: a full permutation
+    assert res.objective == pytest.approx(float(np.sum((a + a.T) * (b + b.T)[np.ix_(perm, perm)])))
     assert res.lower_bound <= res.objective and res.time < 30
 
 
@@ -243,7 +250,7 @@ def test_minimize_c2_non_quadratic(rng):
         for perm in itertools.permutations(range(4))
     ]
     assert res.objective >= min(values) - 1e-12
-    assert len(res.pairs[0]) == 4
+    assert res.pairs.shape == (4, 2) and res.blocks[0].shape == (4, 2)
 
 
 def test_minimize_c2_errors():

@@ -164,7 +164,7 @@ def test_solve_quadratic_recognises_the_chained_structure(rng):
     ref = gm.solve_trinocular(p)
     assert res.objective == pytest.approx(ref.objective, abs=1e-9)
     assert res.objective == pytest.approx(q.value(res.x), abs=1e-9)
-    assert np.array_equal(res.pairs[0], ref.pairs12) and np.array_equal(res.pairs[1], ref.pairs23)
+    assert np.array_equal(res.blocks[0], ref.pairs12) and np.array_equal(res.blocks[1], ref.pairs23)
     # Diagonal entries of Q join the linear costs (q_v^2 = q_v at a vertex).
 
     d = rng.uniform(-1, 1, q.n_vars)
