@@ -1,63 +1,208 @@
-"""One result contract across every public solver and pipeline (issue 14).
+"""One result contract across every public result class, found from the package itself.
 
-Every result that holds a matching has ``pairs`` ((k, 2) int64; one per block for results over
-several blocks) and the same pairs as ``row_ind`` / ``col_ind``; ``status`` is one of the
-words of :data:`globalmatch.solvers.outcome.STATUSES` (registration: ``converged``,
-``iteration_limit`` or, in 3D, ``ambiguous``), ``success`` is ``status == "optimal"`` (registration: ``"converged"``);
-solvers report ``time`` in seconds, pipelines ``stage_times``; ``x``, where present, is a 0/1
-vector. The matchings themselves are checked against oracles in the other test modules; here
-each result is also checked against an independent fact of its instance (a brute-force
-optimum, a planted answer).
+The classes: every class named in a module's ``__all__``, defined in that module, that carries
+a ``status`` (a dataclass field, a named-tuple field or a property). The instances: the cases
+of ``tests/contract_cases/*.py`` (each module's ``CASES``, merged), made by real public calls
+and checked there against a fact found another way. Every class needs a case.
+
+For each instance (see :mod:`globalmatch.solvers.outcome`): ``status`` is a word of
+``STATUSES`` in a field typed ``Status``; ``success`` is the one property of ``Succeeds``;
+``pairs`` is a ``(k, 2)`` int64 array equal to ``row_ind`` / ``col_ind``, and results over
+several blocks have ``blocks`` / ``block_shapes`` that make up ``pairs``; no answer means no
+pairs; ``time`` and ``stage_times`` are finite seconds; ``nit`` and ``nodes`` are counts;
+``objective`` is finite where the status has an answer; none of the retired names (``cost``
+but for AssignmentResult, ``costs``, ``scores``, ``seconds``, ``iterations``) is an attribute;
+the repr is one short line without arrays.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
-import types
+import importlib
+import inspect
+import math
+import pkgutil
+import sys
+import typing
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
-import scipy.sparse as sparse
 
 import globalmatch as gm
-from globalmatch.solvers.outcome import STATUSES
+from globalmatch.solvers.outcome import STATUSES, SUCCESS_STATUSES, Status, Succeeds
 
-COST = np.array([[4.0, 1.0, 3.0], [2.0, 0.0, 5.0], [3.0, 2.0, 2.0]])
-BEST = 5.0  # the least total of a perfect matching of COST (brute force below)
-
-
-def brute_force_best(cost: np.ndarray) -> float:
-    n = cost.shape[0]
-    return min(sum(cost[i, p[i]] for i in range(n)) for p in itertools.permutations(range(n)))
-
-
-def qap() -> gm.QuadraticProblem:
-    a = np.array([[0, 1, 2, 1], [1, 0, 1, 2], [2, 1, 0, 1], [1, 2, 1, 0.0]])
-    return gm.QuadraticProblem.from_qap(-a, a + 1.0)
+CASES_DIR = Path(__file__).parent / "contract_cases"
+#: Statuses whose result holds no answer (an empty matching).
+NO_ANSWER = frozenset({"too_few_matches", "no_consensus", "degenerate", "not_run"})
+RETIRED = frozenset({"cost", "costs", "scores", "seconds", "iterations"})
+#: scipy's word, kept beside ``objective`` (the same value).
+KEEPS_COST = "globalmatch.solvers.assignment.AssignmentResult"
 
 
-def chain() -> gm.TrinocularProblem:
-    return gm.TrinocularProblem(
-        (2, 2, 2),
-        gm.Support((2, 2), [0, 1], [0, 1]),
-        [-1.0, -1.0],
-        gm.Support((2, 2), [0, 1], [0, 1]),
-        [-1.0, -1.0],
-        triplets=([0, 1], [0, 1]),
-        triplet_cost=[-0.5, -0.5],
-    )
+def carries_status(cls: type) -> bool:
+    if dataclasses.is_dataclass(cls) and "status" in {f.name for f in dataclasses.fields(cls)}:
+        return True
+    if "status" in getattr(cls, "_fields", ()):  # a NamedTuple
+        return True
+    return isinstance(inspect.getattr_static(cls, "status", None), property)
 
 
-def c2_problem():
-    a, b = np.array([0.0, 1.0, 3.0]), np.array([3.1, -0.1, 0.9])
-    blk = gm.Block.full(3, 3, constraint="rows")
-    d = (a[blk.rows] - b[blk.cols]) ** 2
+def _raise(name: str) -> None:
+    raise ImportError(f"cannot import {name} while walking the package")
 
-    def fun(q):
-        return float(np.sum(np.log1p(d * q))), d / (1 + d * q)
 
-    return fun, blk
+def public_result_classes() -> dict[str, type]:
+    found: dict[str, type] = {}
+    for info in pkgutil.walk_packages(gm.__path__, "globalmatch.", onerror=_raise):
+        module = importlib.import_module(info.name)
+        for name in getattr(module, "__all__", ()):
+            obj = getattr(module, name)
+            if isinstance(obj, type) and obj.__module__ == module.__name__ and carries_status(obj):
+                found[f"{obj.__module__}.{obj.__qualname__}"] = obj
+    return found
+
+
+def load_cases() -> dict[str, list[Callable[[], object]]]:
+    merged: dict[str, list[Callable[[], object]]] = {}
+    for path in sorted(CASES_DIR.glob("*.py")):
+        if path.stem == "__init__":
+            continue
+        module = importlib.import_module(f"contract_cases.{path.stem}")
+        for key, makers in module.CASES.items():
+            merged.setdefault(key, []).extend(makers)
+    return merged
+
+
+CLASSES = public_result_classes()
+CASES = load_cases()
+INSTANCES = [
+    pytest.param(key, make, id=f"{key.rpartition('.')[2]}-{getattr(make, '__name__', t)}")
+    for key in sorted(CASES)
+    for t, make in enumerate(CASES[key])
+]
+
+
+def test_the_walk_finds_the_solver_results():
+    """The discovery itself works: the classes the package documents are found."""
+    for cls in (gm.AssignmentResult, gm.KBestResult, gm.QuadraticResult, gm.TrinocularResult):
+        assert f"{cls.__module__}.{cls.__qualname__}" in CLASSES
+
+
+def test_every_public_result_class_has_a_case():
+    missing = sorted(set(CLASSES) - set(CASES))
+    assert not missing, f"no case in tests/contract_cases/ for {missing}"
+    unknown = sorted(set(CASES) - set(CLASSES))
+    assert not unknown, f"cases for classes that are not public result classes: {unknown}"
+    assert all(CASES[key] for key in CASES)
+
+
+def annotation(cls: type, name: str) -> object:
+    """The evaluated annotation of ``name`` on ``cls`` (a field, or a property's return)."""
+    prop = inspect.getattr_static(cls, name, None)
+    if isinstance(prop, property):
+        return typing.get_type_hints(prop.fget).get("return")
+    for klass in cls.__mro__:
+        raw = inspect.get_annotations(klass).get(name)
+        if raw is not None:
+            if isinstance(raw, str):
+                return eval(raw, vars(sys.modules[klass.__module__]))
+            return raw
+    return None
+
+
+def field_names(cls: type) -> set[str]:
+    if dataclasses.is_dataclass(cls):
+        names = {f.name for f in dataclasses.fields(cls)}
+    else:
+        names = set(getattr(cls, "_fields", ()))
+    return names | {n for n in dir(cls) if not n.startswith("_")}
+
+
+def check_pairs(res: object) -> None:
+    pairs = res.pairs
+    assert isinstance(pairs, np.ndarray) and pairs.dtype == np.int64, type(pairs)
+    assert pairs.ndim == 2 and pairs.shape[1] == 2, pairs.shape
+    for name, column in (("row_ind", 0), ("col_ind", 1)):
+        ind = getattr(res, name)
+        assert isinstance(ind, np.ndarray) and ind.dtype == np.int64, name
+        np.testing.assert_array_equal(ind, pairs[:, column])
+
+
+def check_blocks(res: object) -> None:
+    blocks, shapes = res.blocks, res.block_shapes
+    assert isinstance(blocks, tuple) and isinstance(shapes, tuple)
+    assert len(blocks) == len(shapes) >= 1
+    offset = np.zeros(2, dtype=np.int64)
+    parts = []
+    for block, shape in zip(blocks, shapes):
+        assert isinstance(block, np.ndarray) and block.dtype == np.int64
+        assert block.ndim == 2 and block.shape[1] == 2, block.shape
+        assert len(shape) == 2 and all(isinstance(n, (int, np.integer)) for n in shape)
+        assert np.all(block >= 0) and np.all(block < np.asarray(shape)), "outside its block"
+        parts.append(block + offset)
+        offset = offset + np.asarray(shape, dtype=np.int64)
+    np.testing.assert_array_equal(res.pairs, np.concatenate(parts).reshape(-1, 2))
+    if hasattr(res, "shape") and len(res.shape) == 3:  # a chain of three views
+        n1, n2, n3 = res.shape
+        assert shapes == ((n1, n2), (n2, n3))
+
+
+def check_seconds(value: object, what: str) -> None:
+    assert isinstance(value, float) and math.isfinite(value) and value >= 0, (what, value)
+
+
+@pytest.mark.parametrize(("key", "make"), INSTANCES)
+def test_result_contract(key, make):
+    cls = CLASSES.get(key)
+    assert cls is not None, f"{key} is not a public result class"
+    res = make()
+    assert type(res) is cls, f"the case returned a {type(res).__name__}, not a {cls.__name__}"
+
+    assert res.status in STATUSES, res.status
+    assert annotation(cls, "status") == Status, annotation(cls, "status")
+
+    assert issubclass(cls, Succeeds)
+    assert inspect.getattr_static(cls, "success") is Succeeds.__dict__["success"]
+    fields = {f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else set()
+    assert "success" not in fields and "success" not in getattr(cls, "_fields", ())
+    assert res.success is (res.status in SUCCESS_STATUSES)
+
+    if hasattr(res, "pairs"):
+        check_pairs(res)
+        if res.status in NO_ANSWER:
+            assert len(res.pairs) == 0, f"{res.status} with {len(res.pairs)} pairs"
+    if hasattr(res, "blocks"):
+        check_blocks(res)
+    if hasattr(res, "time"):
+        check_seconds(res.time, "time")
+    if hasattr(res, "stage_times"):
+        assert isinstance(res.stage_times, dict) and res.stage_times
+        for stage, seconds in res.stage_times.items():
+            assert isinstance(stage, str)
+            check_seconds(seconds, f"stage_times[{stage!r}]")
+    for count in ("nit", "nodes"):
+        if hasattr(res, count):
+            value = getattr(res, count)
+            assert isinstance(value, int) and not isinstance(value, bool) and value >= 0, count
+    if hasattr(res, "objective") and res.status not in NO_ANSWER:
+        assert isinstance(res.objective, float) and math.isfinite(res.objective), res.objective
+    if hasattr(res, "x") and isinstance(res.x, np.ndarray):
+        assert res.x.dtype == np.float64 and set(np.unique(res.x).tolist()) <= {0.0, 1.0}
+
+    retired = RETIRED - ({"cost"} if key == KEEPS_COST else set())
+    assert not field_names(cls) & retired, sorted(field_names(cls) & retired)
+    if key == KEEPS_COST:
+        assert res.cost == res.objective
+
+    text = repr(res)
+    assert "\n" not in text and len(text) <= 400, text
+    assert "array(" not in text and "[[" not in text, text
+
+
+# The pipelines' results against planted answers (the pipelines' own cases, in the other
+# modules of contract_cases/, check their contract).
 
 
 def images():
@@ -108,183 +253,45 @@ def run_select_matches():
     return gm.images.two_view.select_matches([0.9, 0.85, 0.3, 0.95], support)
 
 
-def run_trinocular_pipeline():
-    cams, pts = views()
-    return gm.images.three_view.match_trinocular(cameras=cams, points=pts)
-
-
 def run_baseline_matches():
     from globalmatch.baselines.correlation import greedy_matching
 
     return greedy_matching([0.9, 0.85, 0.3, 0.95], [0, 0, 1, 1], [0, 1, 0, 1])
 
 
-# name -> (run, kind, oracle): kind says which timing field the result carries.
-SQUARE = np.array([[0.0, 0.0], [4.0, 1.0], [1.0, 5.0], [6.0, 6.0], [2.0, 9.0]])
-
-SOLVERS = {
-    "solve_assignment": (lambda: gm.solve_assignment(COST), "time", lambda r: r.cost == BEST),
-    "solve_assignment/support": (
-        lambda: gm.solve_assignment(COST, support=gm.Support.full(COST.shape)),
-        "time",
-        lambda r: r.cost == BEST,
-    ),
-    "solve_assignment/sparse": (
-        lambda: gm.solve_assignment(sparse.csr_array(COST)),
-        "time",
-        lambda r: r.cost == BEST,
-    ),
-    "solve_assignment_batch": (
-        lambda: gm.solve_assignment_batch(COST[None])[0],
-        "time",
-        lambda r: r.cost == BEST,
-    ),
-    "k_best_assignments": (
-        lambda: gm.k_best_assignments(COST, 2),
-        "time",
-        lambda r: r.costs[0] == BEST,
-    ),
-    "solve_quadratic/bnb": (
-        lambda: gm.solve_quadratic(qap(), structured=False),
-        "time",
-        lambda r: r.objective == -40.0 and r.solved_by == "bnb",
-    ),
-    "solve_quadratic/qap": (
-        lambda: gm.solve_quadratic(qap()),
-        "time",
-        lambda r: r.objective == -40.0 and r.lower_bound == -40.0 and r.solved_by == "qap",
-    ),
-    "solve_quadratic/ranking": (
-        lambda: gm.solve_quadratic(qap(), method="ranking"),
-        "time",
-        lambda r: r.objective == -40.0 and r.solved_by == "ranking",
-    ),
-    "solve_quadratic/frank_wolfe": (
-        lambda: gm.solve_quadratic(qap(), method="frank_wolfe"),
-        "time",
-        lambda r: r.objective >= -40.0 and r.solved_by == "frank_wolfe",
-    ),
-    "solve_quadratic/chained": (
-        lambda: gm.solve_quadratic(chain().to_quadratic()),
-        "time",
-        lambda r: r.objective == -5.0 and r.solved_by == "trinocular" and r.method == "bnb",
-    ),
-    "match_graphs": (
-        lambda: gm.match_graphs(SQUARE, SQUARE[::-1] + 3.0),
-        "time",
-        lambda r: r.status == "optimal" and r.pairs.tolist() == [[i, 4 - i] for i in range(5)],
-    ),
-    "solve_graph_matching": (
-        lambda: gm.solve_graph_matching(
-            gm.GraphMatchingProblem(
-                gm.Support((2, 2), [0, 0, 1, 1], [0, 1, 0, 1]), [1.0, 0, -1, 2], [0], [3], [-10.0]
-            )
-        ),
-        "time",
-        lambda r: r.objective == -7.0 and r.pairs.tolist() == [[0, 0], [1, 1]],
-    ),
-    "minimize_c2": (
-        lambda: gm.minimize_c2(c2_problem()[0], [c2_problem()[1]], hessian_bound=0.0),
-        "time",
-        lambda r: r.pairs[0].tolist() == [[0, 1], [1, 2], [2, 0]],
-    ),
-    "solve_trinocular": (
-        lambda: gm.solve_trinocular(chain()),
-        "time",
-        lambda r: r.objective == -5.0,
-    ),
-    "select_matches": (run_select_matches, "time", lambda r: r.pairs.tolist() == [[0, 0], [1, 1]]),
+PLANTED = {
+    # the right image is the left one shifted by 5 columns
     "match_images": (
         run_match_images,
-        "stage_times",
-        lambda r: bool(np.all(r.matches[:, 0] - r.matches[:, 2] == 5)),
+        lambda r: (
+            bool(np.all(r.pairs[:, 0] >= 0))
+            and bool(np.all(r.matches[:, 0] - r.matches[:, 2] == 5))
+        ),
     ),
-    "match_sequence": (
-        run_match_sequence,
-        "stage_times",
-        lambda r: int(r.tracks.is_complete.sum()) > 20,
-    ),
+    # three crops of one scene, 3 columns apart: most points are tracked through all frames
+    "match_sequence": (run_match_sequence, lambda r: int(r.tracks.is_complete.sum()) > 20),
+    # the best disjoint pairs of the 2 x 2 scores: the two diagonal ones (0.9 + 0.95)
+    "select_matches": (run_select_matches, lambda r: r.pairs.tolist() == [[0, 0], [1, 1]]),
+    "greedy_matching": (run_baseline_matches, lambda r: r.pairs.tolist() == [[0, 0], [1, 1]]),
+    # the same 30 points seen by three cameras: every triplet is one point
     "match_trinocular": (
-        run_trinocular_pipeline,
-        "time",
+        lambda: gm.images.three_view.match_trinocular(cameras=views()[0], points=views()[1]),
         lambda r: bool(np.all(r.triplets[:, 0] == r.triplets[:, 2])),
     ),
+    # a rotated and shifted copy: point i matches point i
     "register_affine2d": (
         lambda: gm.registration.register_affine2d(*points2d()),
-        "stage_times",
         lambda r: bool(np.array_equal(r.pairs[:, 0], r.pairs[:, 1])),
     ),
+    # a translated copy: the translation is found
     "register_rigid3d": (
         lambda: gm.registration.register_rigid3d(*points3d(), n_trials=1, rng=0),
-        "stage_times",
         lambda r: bool(np.allclose(r.transform[:3, 3], [1.0, 2.0, 3.0], atol=1e-6)),
-    ),
-    "baselines.greedy_matching": (
-        run_baseline_matches,
-        None,
-        lambda r: r.pairs.tolist() == [[0, 0], [1, 1]],
     ),
 }
 
 
-def check_pairs(pairs, row_ind, col_ind) -> None:
-    assert isinstance(pairs, np.ndarray) and pairs.dtype == np.int64
-    assert pairs.ndim == 2 and pairs.shape[1] == 2
-    for ind, column in ((row_ind, 0), (col_ind, 1)):
-        assert isinstance(ind, np.ndarray) and ind.dtype == np.int64
-        np.testing.assert_array_equal(ind, pairs[:, column])
-
-
-@pytest.mark.parametrize("name", sorted(SOLVERS))
-def test_result_contract(name):
-    run, kind, oracle = SOLVERS[name]
-    res = run()
-    if isinstance(res.pairs, tuple):  # one matching per block
-        assert len(res.pairs) == len(res.row_ind) == len(res.col_ind) >= 1
-        for p, r, c in zip(res.pairs, res.row_ind, res.col_ind):
-            check_pairs(p, r, c)
-    else:
-        check_pairs(res.pairs, res.row_ind, res.col_ind)
-    if name.startswith("register_"):
-        assert res.status in ("converged", "iteration_limit", "ambiguous")
-        assert res.success == (res.status == "converged")
-    else:
-        assert res.status in STATUSES
-        assert res.success == (res.status == "optimal")
-    if kind == "time":
-        assert isinstance(res.time, float) and res.time >= 0
-    elif kind == "stage_times":
-        assert res.stage_times and all(
-            isinstance(v, float) and v >= 0 for v in res.stage_times.values()
-        )
-    if "x" in {f.name for f in dataclasses.fields(res)}:  # (TrinocularResult.x: deprecated)
-        assert res.x.dtype == np.float64 and set(np.unique(res.x).tolist()) <= {0.0, 1.0}
-    assert oracle(res)
-
-
-def test_brute_force_oracle_of_the_contract_instance():
-    assert brute_force_best(COST) == BEST
-
-
-def test_every_public_solver_is_covered():
-    """Every public function of the top-level package that returns a result is listed."""
-    solvers = {
-        name
-        for name in gm.__all__
-        if isinstance(getattr(gm, name), types.FunctionType)
-        and name not in ("concavify", "shape_context")  # no result: a transform, descriptors
-    }
-    covered = {name.split("/")[0] for name in SOLVERS}
-    assert solvers <= covered, solvers - covered
-
-
-def test_status_words():
-    assert STATUSES == (
-        "optimal",
-        "time_limit",
-        "node_limit",
-        "iteration_limit",
-        "interrupted",
-        "heuristic",
-        "ambiguous",
-    )
+@pytest.mark.parametrize("name", sorted(PLANTED))
+def test_pipeline_results_against_planted_answers(name):
+    run, planted = PLANTED[name]
+    assert planted(run())
