@@ -73,10 +73,9 @@ def test_old_attribute_names_are_gone():
     gone = [
         (t, ("x", "y", "iterations", "seconds")),
         (kb, ("costs", "seconds")),
-        (q, ("success_", "seconds", "iterations")),
+        (q, ("costs", "seconds", "iterations")),
         (a, ("seconds", "iterations")),
         (mv, ("pairs",)),
-        (gm.Support((1, 1), [0], [0]), ("__iter__",)),
     ]
     for obj, names in gone:
         for name in names:
@@ -84,8 +83,6 @@ def test_old_attribute_names_are_gone():
                 getattr(obj, name)
     with pytest.raises(TypeError, match="not callable"):
         kb.pairs(0)  # a (k, 2) array, never a method
-    with pytest.raises(TypeError):
-        _, _ = gm.Support((1, 1), [0], [0])  # a support is not a (rows, cols) tuple
 
 
 def test_no_deprecation_layer_in_the_package():

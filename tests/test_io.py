@@ -310,7 +310,7 @@ def test_write_bad_input(tmp_path, kwargs, exc, pattern):
     assert not (tmp_path / "out.ply").exists()  # nothing written on bad input
 
 
-# text point lists (issue 5)
+# text point lists
 
 
 def test_points_round_trip_and_formats(tmp_path, rng):

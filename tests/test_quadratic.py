@@ -263,6 +263,10 @@ def test_minimize_c2_errors():
         gm.minimize_c2(lambda q: (0.0, np.zeros(3)), [blk], hessian_bound=1.0)
     with pytest.raises(ValueError, match="`fun` must return a finite value"):
         gm.minimize_c2(lambda q: (np.nan, q), [blk], hessian_bound=1.0)
+    with pytest.raises(ValueError, match="`lower_bound` must be finite, got nan"):
+        gm.minimize_c2(lambda q: (0.0, q), [blk], hessian_bound=1.0, lower_bound=np.nan)
+    with pytest.raises(TypeError, match="`lower_bound` must be a real number, got str"):
+        gm.minimize_c2(lambda q: (0.0, q), [blk], hessian_bound=1.0, lower_bound="0")
 
     def boom(q):
         raise ZeroDivisionError("inside fun")

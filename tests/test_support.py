@@ -756,7 +756,7 @@ def test_support_mask_round_trip(rng):
 def test_support_does_not_unpack():
     s = Support((2, 2), [0, 1], [1, 0])
     with pytest.raises(TypeError):
-        rows, cols = s  # type: ignore[misc]
+        _rows, _cols = s  # type: ignore[misc]
     assert s.rows.tolist() == [0, 1] and s.cols.tolist() == [1, 0]
 
 

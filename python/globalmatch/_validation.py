@@ -285,8 +285,19 @@ __all__ += [
     "as_rng",
     "as_track_matrix",
     "check_choice",
+    "check_finite_float",
     "check_positive_float",
 ]
+
+
+def check_finite_float(value: object, name: str) -> float:
+    """Return ``value`` as a finite float (bools and non-numbers refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise TypeError(f"`{name}` must be a real number, got {_type_name(value)}")
+    out = float(value)  # type: ignore[arg-type]
+    if not np.isfinite(out):
+        raise ValueError(f"`{name}` must be finite, got {out!r}")
+    return out
 
 
 def check_positive_float(value: object, name: str) -> float:
@@ -627,7 +638,7 @@ def check_count(value: object, name: str, *, minimum: int = 1) -> int:
     return check_int(value, name, minimum)
 
 
-# quadratic problems (issue 4)
+# quadratic problems
 
 
 def check_optional_limit(value: object, name: str) -> float | None:

@@ -2,8 +2,8 @@ r"""Drop-in replacements for ``scipy.optimize.linear_sum_assignment`` and ``lap.
 
 Change one import line and keep the rest of the code::
 
-    from globalmatch.compat import linear_sum_assignment   # was: from scipy.optimize import ...
-    from globalmatch.compat import lapjv, lapmod           # was: from lap import lapjv, lapmod
+    from globalmatch.compat import linear_sum_assignment   # for: from scipy.optimize import ...
+    from globalmatch.compat import lapjv, lapmod           # for: from lap import lapjv, lapmod
 
 Each function takes the peer's arguments, returns the peer's values (same shapes, dtypes and
 ``-1`` conventions) and raises the peer's exceptions with the peer's messages; the peers' own

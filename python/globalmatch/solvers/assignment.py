@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -484,9 +484,9 @@ def solve_assignment(
     dense = _v.as_dense_cost(cost, "cost")
     if isinstance(support, Support):
         as_support(support, dense.shape, "support")
-        values = dense[support.rows, support.cols]
-        on_support = SparseCost(support.shape, support.rows, support.cols, values)
-        return _solve_sparse(on_support, k, constraint, maximize, curve, warm_start)
+        # A Support's indices are valid int64 by construction: only the values are taken.
+        triplets = (support.rows, support.cols, dense[support.rows, support.cols])
+        return _solve_on(support.shape, "coo", triplets, k, constraint, maximize, curve, warm_start)
     mask = None if support is None else _v.as_support_mask(support, dense.shape, "support")
     shape = (int(dense.shape[0]), int(dense.shape[1]))
     _v.check_rows_fit(constraint, shape)
@@ -536,22 +536,41 @@ def _solve_sparse(
     constraint: _v.Constraint,
     maximize: bool,
     curve: bool,
-    warm_start: AssignmentResult | None = None,
+    warm_start: AssignmentResult | None,
 ) -> AssignmentResult:
-    """SparseCost -> solve_coo; canonical CSR -> solve_csr; any other scipy.sparse -> COO."""
-    csr = None
-    if isinstance(cost, SparseCost):
-        shape, rows, cols, values = cost.shape, cost.rows, cost.cols, cost.values
-    else:
-        shape = _sparse_shape(cost)
-        csr = _canonical_csr(cost)
-        if csr is None:
-            shape, rows, cols, values = _v.scipy_sparse_arrays(cost, "cost")
-        else:
-            indptr, cols, values = csr
+    """SparseCost -> COO triplets; canonical CSR -> CSR arrays; any other scipy.sparse -> COO."""
+    if isinstance(cost, SparseCost):  # validated at construction
+        triplets = (cost.rows, cost.cols, cost.values)
+        return _solve_on(cost.shape, "coo", triplets, k, constraint, maximize, curve, warm_start)
+    shape = _sparse_shape(cost)
+    csr = _canonical_csr(cost)
+    if csr is None:
+        shape, rows, cols, values = _v.scipy_sparse_arrays(cost, "cost")
+        triplets = (rows, cols, values)
+        return _solve_on(shape, "coo", triplets, k, constraint, maximize, curve, warm_start)
+    return _solve_on(shape, "csr", csr, k, constraint, maximize, curve, warm_start)
+
+
+Triplets = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]
+
+
+def _solve_on(
+    shape: tuple[int, int],
+    form: Literal["coo", "csr"],
+    arrays: Triplets,
+    k: object,
+    constraint: _v.Constraint,
+    maximize: bool,
+    curve: bool,
+    warm_start: AssignmentResult | None,
+) -> AssignmentResult:
+    """Solve on typed arrays, converted once by the caller: ``(rows, cols, values)`` for
+    ``form="coo"``, ``(indptr, indices, values)`` for ``"csr"``; ``k`` and ``warm_start`` are
+    checked here against ``shape``."""
     _v.check_rows_fit(constraint, shape)
     k_checked = _v.check_k(k, constraint, shape)
     warm = _warm_duals(warm_start, shape, constraint, maximize)
+    values = arrays[2]
     if 0 in shape:
         if values.shape[0]:
             raise ValueError(
@@ -559,7 +578,6 @@ def _solve_sparse(
                 f"got {values.shape[0]}"
             )
         return _empty_result(shape, constraint, maximize, curve)
-
     options: dict[str, Any] = {
         "mode": constraint,
         "k": k_checked,
@@ -568,10 +586,8 @@ def _solve_sparse(
         "warm": warm,
     }
     tic = time.perf_counter()
-    if csr is None:
-        out = _core.solve_coo(shape[0], shape[1], rows, cols, values, **options)
-    else:
-        out = _core.solve_csr(shape[0], shape[1], indptr, cols, values, **options)
+    solve = _core.solve_coo if form == "coo" else _core.solve_csr
+    out = solve(shape[0], shape[1], *arrays, **options)
     return _result(out, constraint, maximize, time.perf_counter() - tic)
 
 

@@ -99,7 +99,7 @@ def minimize_c2(
     n_starts = _v.check_positive_int(n_starts, "n_starts")
     max_iter = _v.check_positive_int(max_iter, "max_iter")
     time_limit = _v.check_optional_limit(time_limit, "time_limit")
-    lb = None if lower_bound is None else float(lower_bound)
+    lb = None if lower_bound is None else _v.check_finite_float(lower_bound, "lower_bound")
     seed = int(_v.as_rng(rng).integers(0, 2**63 - 1))
     import scipy.sparse as sp
 

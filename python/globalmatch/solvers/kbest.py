@@ -72,33 +72,38 @@ class KBestResult(Matching, Succeeds):
         )
 
 
-def _as_coo(cost: Any, support: Any) -> SparseCost:
-    if isinstance(support, Support) and not (
-        isinstance(cost, SparseCost) or _v.is_scipy_sparse(cost)
-    ):
-        dense = _v.as_dense_cost(cost, "cost")
-        as_support(support, dense.shape, "support")
-        values = dense[support.rows, support.cols]
-        return SparseCost(support.shape, support.rows, support.cols, values)
-    if isinstance(cost, SparseCost):
-        if support is not None:
-            raise TypeError("`support` is only accepted with a dense `cost`, got a SparseCost")
-        return cost
-    if _v.is_scipy_sparse(cost):
+def _as_coo(
+    cost: Any, support: Any
+) -> tuple[tuple[int, int], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """``shape, rows, cols, values`` of any accepted input, each array converted once."""
+    if isinstance(cost, SparseCost) or _v.is_scipy_sparse(cost):
         if support is not None:
             raise TypeError(
                 "`support` is only accepted with a dense `cost`; a sparse `cost` carries its "
-                "own support (its stored entries)"
+                f"own support (its stored entries), got a {type(cost).__name__} `cost`"
             )
-        return SparseCost.from_scipy(cost)
-    return SparseCost.from_dense(cost, support)
+        if isinstance(cost, SparseCost):  # validated at construction
+            return cost.shape, cost.rows, cost.cols, cost.values
+        return _v.scipy_sparse_arrays(cost, "cost")
+    dense = _v.as_dense_cost(cost, "cost")
+    shape = (int(dense.shape[0]), int(dense.shape[1]))
+    if isinstance(support, Support):
+        as_support(support, shape, "support")
+        return shape, support.rows, support.cols, dense[support.rows, support.cols]
+    if support is None:
+        rows = np.repeat(np.arange(shape[0], dtype=np.int64), shape[1])
+        cols = np.tile(np.arange(shape[1], dtype=np.int64), shape[0])
+        return shape, rows, cols, dense.ravel()
+    mask = _v.as_support_mask(support, shape, "support")
+    r, c = np.nonzero(mask)
+    return shape, r.astype(np.int64), c.astype(np.int64), dense[mask]
 
 
 def k_best_assignments(
     cost: ArrayLike | SparseCost | Any,
     n_solutions: int,
     *,
-    support: ArrayLike | None = None,
+    support: Support | ArrayLike | None = None,
     k: int | None = None,
     constraint: _v.Constraint = "k",
     maximize: bool = False,
@@ -118,8 +123,9 @@ def k_best_assignments(
         densified; a dense array with ``support`` keeps only the supported entries).
     n_solutions : int
         How many matchings to return (``>= 1``); fewer when fewer exist.
-    support : array_like of bool, shape (n_rows, n_cols), optional
-        Only with a dense ``cost``: True where a pair is allowed.
+    support : Support, or array_like of bool of shape (n_rows, n_cols), optional
+        Only with a dense ``cost``: the pairs allowed (a :class:`~globalmatch.Support`, or
+        True where a pair is allowed).
     k : int, optional
         Only with ``constraint="k"``: the number of pairs. Default: the largest number of
         disjoint pairs the support admits.
@@ -178,16 +184,16 @@ def k_best_assignments(
     n = _v.check_int(n_solutions, "n_solutions", minimum=1)
     constraint = _v.check_constraint(constraint)
     maximize = _v.check_bool(maximize, "maximize")
-    sc = _as_coo(cost, support)
-    _v.check_rows_fit(constraint, sc.shape)
-    k_checked = _v.check_k(k, constraint, sc.shape)
+    shape, rows, cols, values = _as_coo(cost, support)
+    _v.check_rows_fit(constraint, shape)
+    k_checked = _v.check_k(k, constraint, shape)
     tic = time.perf_counter()
     out = _core.k_best_coo(
-        sc.shape[0],
-        sc.shape[1],
-        np.ascontiguousarray(sc.rows),
-        np.ascontiguousarray(sc.cols),
-        np.ascontiguousarray(sc.values),
+        shape[0],
+        shape[1],
+        np.ascontiguousarray(rows),
+        np.ascontiguousarray(cols),
+        np.ascontiguousarray(values),
         n,
         mode=constraint,
         k=k_checked,

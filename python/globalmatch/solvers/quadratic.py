@@ -28,7 +28,7 @@ from globalmatch.solvers.outcome import (
     pairs_array,
 )
 from globalmatch.solvers.quadratic_problem import QuadraticProblem
-from globalmatch.solvers.trinocular import TrinocularResult, as_trinocular, solve_trinocular
+from globalmatch.solvers.trinocular import TrinocularResult, _solve_checked, as_trinocular
 
 __all__ = ["QuadraticResult", "solve_quadratic"]
 
@@ -296,7 +296,7 @@ def solve_quadratic(
             return _result(problem, out, method, solved_by="qap")
         chained = as_trinocular(problem)
         if chained is not None:
-            res = solve_trinocular(
+            res = _solve_checked(
                 chained, time_limit=time_limit, node_limit=node_limit, tol=options["tol"]
             )
             return _from_trinocular(problem, res)

@@ -412,9 +412,19 @@ def solve_trinocular(
     """
     if not isinstance(problem, TrinocularProblem):
         raise TypeError(f"`problem` must be a TrinocularProblem, got {type(problem).__name__}")
-    time_limit = _v.check_optional_limit(time_limit, "time_limit")
-    node_limit = _v.check_optional_count(node_limit, "node_limit")
-    tol = _v.check_positive_float(tol, "tol")
+    return _solve_checked(
+        problem,
+        time_limit=_v.check_optional_limit(time_limit, "time_limit"),
+        node_limit=_v.check_optional_count(node_limit, "node_limit"),
+        tol=_v.check_positive_float(tol, "tol"),
+    )
+
+
+def _solve_checked(
+    problem: TrinocularProblem, *, time_limit: float | None, node_limit: int | None, tol: float
+) -> TrinocularResult:
+    """:func:`solve_trinocular` on options already checked (by it, or by
+    :func:`~globalmatch.solve_quadratic` for a chained problem)."""
     (r12, c12), (r23, c23) = problem.pairs12, problem.pairs23
     e, f = problem.triplets
     out = _core.solve_trinocular(
