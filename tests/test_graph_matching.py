@@ -61,9 +61,9 @@ def test_bound_and_optimum_against_brute_force(seed: int) -> None:
     assert res3.objective == pytest.approx(opt) and res3.status == "optimal"
     # without branching the bound is still a bound, and the status says it is not closed
     res2 = gm.solve_graph_matching(problem, branch=False, root_iterations=2, tol=1e-9)
-    assert res2.lower_bound <= opt + 1e-7
-    if res2.status == "optimal":
-        assert res2.objective == pytest.approx(opt)
+    assert res2.lower_bound <= opt + 1e-7 <= res2.objective + 2e-7
+    closed = res2.objective - res2.lower_bound <= 1e-9 * max(1.0, abs(res2.objective))
+    assert res2.status == ("optimal" if closed else "iteration_limit")
 
 
 def test_k_pairs_against_brute_force() -> None:
@@ -213,11 +213,11 @@ def test_real_hotel_with_outliers() -> None:
     lo, hi = p1.min(0), p1.max(0)
     q1 = np.vstack([p1, rng.uniform(lo, hi, (15, 2))])
     q2 = np.vstack([p2, rng.uniform(p2.min(0), p2.max(0), (15, 2))])
-    res = gm.match_graphs(q1, q2, time_limit=2.0)
+    res = gm.match_graphs(q1, q2, time_limit=None)  # proven at the root: no clock involved
     got = dict(zip(res.row_ind.tolist(), res.col_ind.tolist()))
     acc = np.mean([got.get(i, -1) == i for i in range(30)])
     assert acc >= 0.8
-    assert res.lower_bound <= res.objective
+    assert res.status == "optimal" and res.lower_bound <= res.objective
     assert res.problem.value(res.pairs) == pytest.approx(res.objective)
 
 

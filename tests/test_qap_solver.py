@@ -47,10 +47,9 @@ def test_tiny_qaps_against_brute_force(case):
         <= best + 1e-9 * max(1, abs(best))
         <= cut.objective + 2e-9 * max(1, abs(best))
     )
-    if cut.status == "optimal":
-        assert cut.objective == pytest.approx(best, abs=1e-9 * max(1, abs(best)))
-    else:
-        assert cut.status == "node_limit" and cut.gap > 0
+    # One node proves it exactly when the unlimited search needs no more than one.
+    assert cut.status == ("optimal" if res.nodes <= 1 else "node_limit")
+    assert (cut.gap == 0) == (cut.status == "optimal")
 
 
 @pytest.mark.parametrize("zero", ["both", "A", "B"])
@@ -98,7 +97,7 @@ def test_qaplib_small_instances_reach_the_published_optimum(name, data_dir):
     inst = io_qaplib.read_instance(
         root / "qapdata" / f"{name}.dat", root / "qapsoln" / f"{name}.sln"
     )
-    res = gm.solve_quadratic(inst.problem(), time_limit=60)
+    res = gm.solve_quadratic(inst.problem())
     assert res.solved_by == "qap" and res.status == "optimal"
     assert res.objective == inst.optimum == res.lower_bound
     assert res.root_bound <= inst.optimum

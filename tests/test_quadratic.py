@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -86,9 +87,9 @@ def test_methods_against_enumeration(rng, n_blocks, coupled):
             assert p.value(res.x) == pytest.approx(res.objective, abs=1e-9)
             assert np.array_equal(p.indicator(res.blocks), res.x)
             assert res.root_bound <= best + 1e-9
-        assert fw.status in ("optimal", "heuristic")
-        if fw.status == "optimal":
-            assert fw.objective == pytest.approx(best, abs=1e-9)
+        # Frank-Wolfe is proven optimal exactly when its root bound meets its objective.
+        closed = fw.objective - fw.lower_bound <= 1e-9 * max(1.0, abs(fw.objective))
+        assert fw.status == ("optimal" if closed else "heuristic")
 
 
 def test_each_block_keeps_its_family(rng):
@@ -227,12 +228,17 @@ def test_minimize_c2_on_a_quadratic_matches_enumeration(rng):
             return float(x @ q @ x + c @ x), 2 * q @ x + c
 
         bound = 2 * max(0.0, float(np.linalg.eigvalsh(q).max()))
-        res = gm.minimize_c2(fun, p.blocks, hessian_bound=bound, n_starts=30, rng=rng)
+        seed = int(rng.integers(1 << 31))
+        run = functools.partial(gm.minimize_c2, fun, p.blocks, hessian_bound=bound, n_starts=30)
+        res = run(rng=seed)
         assert res.objective >= best - 1e-9
         assert p.value(res.x) == pytest.approx(res.objective, abs=1e-9)
         assert res.status == "heuristic" and res.lower_bound == -np.inf
-        proven = gm.minimize_c2(fun, p.blocks, hessian_bound=bound, n_starts=30, lower_bound=best)
-        assert proven.status == ("optimal" if proven.objective <= best + 1e-9 else "heuristic")
+        # The same search with a bound it meets is proven; with one below the optimum, not.
+        met = run(rng=seed, lower_bound=res.objective)
+        assert met.status == "optimal" and met.objective == res.objective
+        below = run(rng=seed, lower_bound=best - 1.0)
+        assert below.status == "heuristic" and below.lower_bound == best - 1.0
 
 
 def test_minimize_c2_non_quadratic(rng):

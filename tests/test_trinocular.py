@@ -171,10 +171,9 @@ def test_solve_quadratic_recognises_the_chained_structure(rng):
     q2 = gm.QuadraticProblem(q.blocks, q.Q + sp.diags(d), c=q.c)
     res2 = gm.solve_quadratic(q2)
     assert "trinocular" in res2.message
-    generic = gm.solve_quadratic(q2, structured=False, time_limit=30)
-    assert res2.objective <= generic.objective + 1e-9
-    if generic.status == "optimal":
-        assert res2.objective == pytest.approx(generic.objective, abs=1e-6)
+    generic = gm.solve_quadratic(q2, structured=False)  # the general search, to the end
+    assert generic.status == "optimal" and generic.solved_by == "bnb"
+    assert res2.objective == pytest.approx(generic.objective, abs=1e-6)
 
 
 def test_other_structures_are_not_taken_for_chains(rng):
