@@ -150,7 +150,9 @@ def solve_quadratic(
     time_limit : float, optional
         Seconds. Reaching it is an outcome (``status="time_limit"``), not an error.
     node_limit : int, optional
-        Largest number of nodes bounded (``"bnb"``) or vertices ranked (``"ranking"``).
+        Largest number of branch-and-bound nodes bounded (``"bnb"``, counted in ``nodes``)
+        or of vertices ranked (``"ranking"``, counted in ``nit``); reaching it is an outcome
+        (``status="node_limit"``).
     rng : None, int, or numpy.random.Generator
         Seeds the random starts (None: seed 0, so results are reproducible).
     n_starts : int, default 8
