@@ -92,7 +92,7 @@ def test_no_deprecation_layer_in_the_package():
         f"{path.relative_to(root)}:{n}"
         for path in sorted(root.rglob("*.py"))
         for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
-        if "deprecat" in line.lower()
+        if "deprecat" in line.lower() or "renamed(" in line
     ]
     assert not hits, hits
 
