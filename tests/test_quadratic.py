@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -84,18 +85,19 @@ def test_methods_against_enumeration(rng, n_blocks, coupled):
         for res in (bnb, rank, fw):
             assert res.lower_bound <= best + 1e-9 <= res.objective + 2e-9
             assert p.value(res.x) == pytest.approx(res.objective, abs=1e-9)
-            assert np.array_equal(p.indicator(res.pairs), res.x)
+            assert np.array_equal(p.indicator(res.blocks), res.x)
             assert res.root_bound <= best + 1e-9
-        assert fw.status in ("optimal", "heuristic")
-        if fw.status == "optimal":
-            assert fw.objective == pytest.approx(best, abs=1e-9)
+        # Frank-Wolfe is proven optimal exactly when its root bound meets its objective.
+        closed = fw.objective - fw.lower_bound <= 1e-9 * max(1.0, abs(fw.objective))
+        assert fw.status == ("optimal" if closed else "heuristic")
 
 
 def test_each_block_keeps_its_family(rng):
     for _ in range(10):
         p = random_problem(rng, 3)
         res = gm.solve_quadratic(p)
-        for blk, pairs in zip(p.blocks, res.pairs):
+        assert len(res.blocks) == len(p.blocks)
+        for blk, pairs in zip(p.blocks, res.blocks):
             assert len(set(pairs[:, 0])) == len(pairs) == len(set(pairs[:, 1]))
             if blk.constraint == "rows":
                 assert len(pairs) == blk.shape[0]
@@ -166,7 +168,8 @@ def test_limits_are_reached_and_reported(options, status):
     p = hard_qap()  # the general branch-and-bound (the dense QAP solver has its own test)
     kw = {"reformulate": False, "structured": False}
     exact = gm.solve_quadratic(p, method=options.get("method", "bnb"), **kw)
-    assert exact.status == "optimal" and exact.nodes > 2  # the limits below cut it short
+    searched = exact.nit if options.get("method") == "ranking" else exact.nodes
+    assert exact.status == "optimal" and searched > 2  # the limits below cut it short
     limited = gm.solve_quadratic(p, n_starts=1, **kw, **options)
     assert limited.status == status and not limited.success and limited.gap > 0
     assert limited.lower_bound <= exact.objective + 1e-9 <= limited.objective + 2e-9
@@ -195,17 +198,22 @@ def test_ctrl_c_interrupts_with_the_incumbent():
     import signal
     import threading
 
+    # A random dense QAP of 30 facilities: no machine proves it optimal (the tree has 30!
+    # leaves and Gilmore-Lawler bounds leave a wide gap), so the interrupt always comes first.
     rng = np.random.default_rng(7)
-    a = rng.integers(0, 10, size=(16, 16)).astype(float)
-    b = rng.integers(0, 10, size=(16, 16)).astype(float)
-    p = gm.QuadraticProblem.from_qap(a + a.T, b + b.T)  # far too hard to finish in 60 s
+    a = rng.integers(0, 10, size=(30, 30)).astype(float)
+    b = rng.integers(0, 10, size=(30, 30)).astype(float)
+    p = gm.QuadraticProblem.from_qap(a + a.T, b + b.T)
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:
-        res = gm.solve_quadratic(p, time_limit=60)
+        res = gm.solve_quadratic(p)
     finally:
         timer.cancel()
     assert res.status == "interrupted" and not res.success
+    perm = res.pairs[:, 1]
+    assert sorted(perm.tolist()) == list(range(30))  # the incumbent: a full permutation
+    assert res.objective == pytest.approx(float(np.sum((a + a.T) * (b + b.T)[np.ix_(perm, perm)])))
     assert res.lower_bound <= res.objective and res.time < 30
 
 
@@ -220,12 +228,17 @@ def test_minimize_c2_on_a_quadratic_matches_enumeration(rng):
             return float(x @ q @ x + c @ x), 2 * q @ x + c
 
         bound = 2 * max(0.0, float(np.linalg.eigvalsh(q).max()))
-        res = gm.minimize_c2(fun, p.blocks, hessian_bound=bound, n_starts=30, rng=rng)
+        seed = int(rng.integers(1 << 31))
+        run = functools.partial(gm.minimize_c2, fun, p.blocks, hessian_bound=bound, n_starts=30)
+        res = run(rng=seed)
         assert res.objective >= best - 1e-9
         assert p.value(res.x) == pytest.approx(res.objective, abs=1e-9)
         assert res.status == "heuristic" and res.lower_bound == -np.inf
-        proven = gm.minimize_c2(fun, p.blocks, hessian_bound=bound, n_starts=30, lower_bound=best)
-        assert proven.status == ("optimal" if proven.objective <= best + 1e-9 else "heuristic")
+        # The same search with a bound it meets is proven; with one below the optimum, not.
+        met = run(rng=seed, lower_bound=res.objective)
+        assert met.status == "optimal" and met.objective == res.objective
+        below = run(rng=seed, lower_bound=best - 1.0)
+        assert below.status == "heuristic" and below.lower_bound == best - 1.0
 
 
 def test_minimize_c2_non_quadratic(rng):
@@ -243,7 +256,7 @@ def test_minimize_c2_non_quadratic(rng):
         for perm in itertools.permutations(range(4))
     ]
     assert res.objective >= min(values) - 1e-12
-    assert len(res.pairs[0]) == 4
+    assert res.pairs.shape == (4, 2) and res.blocks[0].shape == (4, 2)
 
 
 def test_minimize_c2_errors():
@@ -256,6 +269,10 @@ def test_minimize_c2_errors():
         gm.minimize_c2(lambda q: (0.0, np.zeros(3)), [blk], hessian_bound=1.0)
     with pytest.raises(ValueError, match="`fun` must return a finite value"):
         gm.minimize_c2(lambda q: (np.nan, q), [blk], hessian_bound=1.0)
+    with pytest.raises(ValueError, match="`lower_bound` must be finite, got nan"):
+        gm.minimize_c2(lambda q: (0.0, q), [blk], hessian_bound=1.0, lower_bound=np.nan)
+    with pytest.raises(TypeError, match="`lower_bound` must be a real number, got str"):
+        gm.minimize_c2(lambda q: (0.0, q), [blk], hessian_bound=1.0, lower_bound="0")
 
     def boom(q):
         raise ZeroDivisionError("inside fun")

@@ -164,17 +164,16 @@ def test_solve_quadratic_recognises_the_chained_structure(rng):
     ref = gm.solve_trinocular(p)
     assert res.objective == pytest.approx(ref.objective, abs=1e-9)
     assert res.objective == pytest.approx(q.value(res.x), abs=1e-9)
-    assert np.array_equal(res.pairs[0], ref.pairs12) and np.array_equal(res.pairs[1], ref.pairs23)
+    assert np.array_equal(res.blocks[0], ref.pairs12) and np.array_equal(res.blocks[1], ref.pairs23)
     # Diagonal entries of Q join the linear costs (q_v^2 = q_v at a vertex).
 
     d = rng.uniform(-1, 1, q.n_vars)
     q2 = gm.QuadraticProblem(q.blocks, q.Q + sp.diags(d), c=q.c)
     res2 = gm.solve_quadratic(q2)
     assert "trinocular" in res2.message
-    generic = gm.solve_quadratic(q2, structured=False, time_limit=30)
-    assert res2.objective <= generic.objective + 1e-9
-    if generic.status == "optimal":
-        assert res2.objective == pytest.approx(generic.objective, abs=1e-6)
+    generic = gm.solve_quadratic(q2, structured=False)  # the general search, to the end
+    assert generic.status == "optimal" and generic.solved_by == "bnb"
+    assert res2.objective == pytest.approx(generic.objective, abs=1e-6)
 
 
 def test_other_structures_are_not_taken_for_chains(rng):
