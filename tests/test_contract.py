@@ -36,7 +36,9 @@ from globalmatch.solvers.outcome import STATUSES, SUCCESS_STATUSES, Status, Succ
 CASES_DIR = Path(__file__).parent / "contract_cases"
 #: Statuses whose result holds no answer (an empty matching).
 NO_ANSWER = frozenset({"too_few_matches", "no_consensus", "degenerate", "not_run"})
-RETIRED = frozenset({"cost", "costs", "scores", "seconds", "iterations"})
+#: Names of the total that the contract calls ``objective`` (``scores``, where a result has it,
+#: is the per-pair array whose total is ``objective``), and of ``time`` and ``nit``.
+RETIRED = frozenset({"cost", "costs", "seconds", "iterations"})
 #: scipy's word, kept beside ``objective`` (the same value).
 KEEPS_COST = "globalmatch.solvers.assignment.AssignmentResult"
 
