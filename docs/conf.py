@@ -13,6 +13,7 @@ The API reference is written at build time from every public module's ``__all__`
 from __future__ import annotations
 
 import sys
+from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 from pathlib import Path
 
@@ -22,7 +23,12 @@ sys.path.insert(0, str(HERE / "_ext"))
 project = "globalmatch"
 author = "globalmatch developers"
 copyright = "globalmatch developers"
-release = _version("globalmatch")  # the installed package: the version in Cargo.toml
+try:
+    release = _version("globalmatch")  # the installed package: the version in Cargo.toml
+except PackageNotFoundError:  # a source tree on PYTHONPATH, not installed
+    import globalmatch
+
+    release = globalmatch.__version__
 version = release  # the inventory records it; tests/test_docs_inventory.py compares it
 
 extensions = [
@@ -34,6 +40,9 @@ extensions = [
     "myst_parser",
     "gm_api",
 ]
+# The benchmark pages, written from the benchmark scripts' JSON results (docs/_ext/gm_bench.py).
+if (HERE / "_ext" / "gm_bench.py").is_file():
+    extensions.append("gm_bench")
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 exclude_patterns = ["_build", "**/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip"]

@@ -34,7 +34,7 @@ rows, cols = np.asarray(cost.rows), np.asarray(cost.cols)
 reduced = np.asarray(cost.values) - (u[rows] + v[cols] + lam)
 print(f"least reduced cost on the support: {reduced.min():.3g}")
 print(f"duals <= 0: {(u <= 1e-12).all() and (v <= 1e-12).all()}")
-print(f"duality gap: {res.dual_objective - res.cost:.3g}")
+print(f"duality gap: {res.dual_objective - res.objective:.3g}")
 
 # %%
 # The curve

@@ -30,7 +30,7 @@ D1, D2 = cdist(points1, points1), cdist(points2, points2)
 problem = gm.QuadraticProblem.from_qap(-D1, D2)
 res = gm.solve_quadratic(problem, time_limit=20)
 print(res)
-ours = res.col_ind[0]
+ours = res.blocks[0][:, 1]  # the partner of each point of set 1 (one block)
 print(f"status {res.status}, objective {res.objective:.1f}, lower bound {res.lower_bound:.1f}")
 print(f"correct matches: {(ours == truth).sum()} of {n}")
 

@@ -25,24 +25,26 @@ cost = cdist(points1, points2)
 ranked = gm.k_best_assignments(cost, 12)
 print(ranked)
 for t in range(4):
-    print(f"#{t + 1}: cost {ranked.costs[t]:.3f}, columns {ranked.col_ind[t].tolist()}")
+    print(
+        f"#{t + 1}: cost {ranked.objectives[t]:.3f}, columns {ranked.solutions[t][:, 1].tolist()}"
+    )
 
 # %%
 # Brute force over every permutation gives the same twelve costs.
 
 every = np.sort([cost[np.arange(7), list(p)].sum() for p in permutations(range(7))])
-print("same as brute force:", np.allclose(every[:12], ranked.costs))
+print("same as brute force:", np.allclose(every[:12], ranked.objectives))
 
 # %%
 # Costs of the ranked matchings, and which pairs each one uses.
 
 fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.8))
-left.plot(np.arange(1, 13), ranked.costs, "o-")
+left.plot(np.arange(1, 13), ranked.objectives, "o-")
 left.set_xlabel("rank")
 left.set_ylabel("total cost")
 used = np.zeros((12, 7), dtype=int)
 for t in range(12):
-    used[t] = ranked.col_ind[t]
+    used[t] = ranked.solutions[t][:, 1]
 right.imshow(used, cmap="tab10", aspect="auto")
 right.set_xlabel("point of set 1")
 right.set_ylabel("rank")

@@ -12,14 +12,15 @@ to the same number of matches.
 """
 
 import numpy as np
+from skimage import color, data
 
 from globalmatch.baselines.correlation import best_per_row
-from globalmatch.demo import load_motorcycle
 from globalmatch.evaluation import label_stereo_matches, summarize
 from globalmatch.images.two_view import match_images
 from globalmatch.plotting import plot_curve, plot_matches
 
-left, right, disparity = load_motorcycle()
+left_rgb, right_rgb, disparity = data.stereo_motorcycle()  # disparity: inf where unknown
+left, right = color.rgb2gray(left_rgb), color.rgb2gray(right_rgb)
 res = match_images(
     left, right, rectified=True, band=1, min_disparity=0, max_disparity=64, n_points=1000
 )
