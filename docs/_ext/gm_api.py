@@ -31,6 +31,7 @@ from sphinx.domains.python import ObjectEntry
 from sphinx.errors import PycodeError
 from sphinx.pycode import ModuleAnalyzer
 from sphinx.util import logging
+from sphinx.util.nodes import make_refnode
 
 logger = logging.getLogger(__name__)
 
@@ -135,6 +136,27 @@ def attr_docs(modname: str) -> dict[str, list[str]]:
     return {name: lines for (scope, name), lines in found.items() if not scope}
 
 
+# A cross-reference role whose target is a bare name (no dots), e.g. :func:`match_images`.
+_BARE_ROLE = re.compile(r":(py:)?(\w+):`~?([A-Za-z_]\w*)`")
+
+
+def _qualified(text: str, modname: str) -> str:
+    """``text`` with bare role targets qualified by ``modname``, where the sentence came from.
+
+    A summary is shown on another module's page, where a bare name would not resolve; a name
+    that ``modname`` does not have becomes a literal.
+    """
+    module = importlib.import_module(modname)
+
+    def qualify(m: re.Match[str]) -> str:
+        role, target = m.group(2), m.group(3)
+        if hasattr(module, target):
+            return f":py:{role}:`~{modname}.{target}`"
+        return f"``{target}``"
+
+    return _BARE_ROLE.sub(qualify, text)
+
+
 def summary(n: Name) -> str:
     """The first sentence of a name's documentation."""
     if n.kind == "data":
@@ -146,7 +168,8 @@ def summary(n: Name) -> str:
     if not first:
         return ""
     first = _SENTENCE_END.split(first, maxsplit=1)[0].rstrip(".")
-    return first + "."
+    source = n.obj.__name__ if n.kind == "module" else n.home
+    return _qualified(first, source) + "."
 
 
 def _examples(n: Name) -> list[str]:
@@ -252,7 +275,33 @@ def add_aliases(app: Sphinx, env: Any) -> None:
                 )
 
 
+def resolve_bare_name(app: Sphinx, env: Any, node: Any, contnode: Any) -> Any:
+    """Resolve a reference to a bare name (no dots) that Python's lookup missed.
+
+    A docstring inherited from a mixin, or read on another module's page, names a public
+    object without its module (``:data:`SUCCESS_STATUSES```); it resolves when exactly one
+    documented object of the package has that name. A dotted target that does not exist stays
+    an error.
+    """
+    if node.get("refdomain") != "py":
+        return None
+    target = str(node.get("reftarget", "")).lstrip("~")
+    if not target or "." in target:
+        return None
+    domain = env.get_domain("py")
+    found = {
+        (entry.docname, entry.node_id): name
+        for name, entry in domain.objects.items()
+        if name.startswith(PACKAGE + ".") and name.rsplit(".", 1)[-1] == target
+    }
+    if len(found) != 1:
+        return None
+    (docname, node_id), name = next(iter(found.items()))
+    return make_refnode(app.builder, node["refdoc"], docname, node_id, contnode, name)
+
+
 def setup(app: Sphinx) -> dict[str, Any]:
     app.connect("builder-inited", generate)
     app.connect("env-check-consistency", add_aliases)
+    app.connect("missing-reference", resolve_bare_name)
     return {"version": "1", "parallel_read_safe": False, "parallel_write_safe": True}
