@@ -13,15 +13,15 @@ distributed, pycolmap, scikit-learn); Dask runs on one machine by default (a
 ``LocalCluster``), or on any cluster given as ``client=`` or ``scheduler=``.
 """
 
-from globalmatch.collection._database import read_matches_file
-from globalmatch.collection._pairs import bag_of_words, retrieval_pairs, select_pairs
-from globalmatch.collection._reconstruct import (
+from globalmatch.collection.database import read_matches_file
+from globalmatch.collection.pairs import bag_of_words, retrieval_pairs, select_pairs
+from globalmatch.collection.reconstruction import (
     Reconstruction,
     mapper_options,
     plot_reconstruction,
     reconstruct,
 )
-from globalmatch.collection._run import (
+from globalmatch.collection.run import (
     CollectionSummary,
     PairFailure,
     match_collection,

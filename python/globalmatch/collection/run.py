@@ -15,9 +15,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
-from globalmatch.collection._database import ColmapWriter, write_matches_file
-from globalmatch.collection._features import extract_features, load_features, match_chunk
-from globalmatch.collection._pairs import parse_pairs, select_pairs
+from globalmatch.collection.database import ColmapWriter, write_matches_file
+from globalmatch.collection.features import extract_features, load_features, match_chunk
+from globalmatch.collection.pairs import parse_pairs, select_pairs
 
 __all__ = ["CollectionSummary", "PairFailure", "match_collection", "open_client"]
 

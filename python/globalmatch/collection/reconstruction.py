@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from globalmatch.collection._database import import_pycolmap
+from globalmatch.collection.database import import_pycolmap
 
 __all__ = ["Reconstruction", "plot_reconstruction", "reconstruct"]
 
