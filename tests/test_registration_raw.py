@@ -22,7 +22,7 @@ from globalmatch.registration import (
     rotation_angle,
     voxel_downsample,
 )
-from globalmatch.registration._geometry import dense_points
+from globalmatch.registration.geometry import dense_points
 from globalmatch.registration.rigid3d import ROTATION_SIGNS, SIGNS_3D
 
 

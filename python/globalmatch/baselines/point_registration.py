@@ -19,12 +19,13 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from globalmatch import _validation as _v
-from globalmatch.registration._geometry import fit_affine, fit_rigid
+from globalmatch.registration.geometry import fit_affine, fit_rigid
 from globalmatch.registration.result import (
     RegistrationResult,
     apply_transform,
     correspondence_metrics,
 )
+from globalmatch.solvers.outcome import Status
 
 __all__ = ["icp", "scott_longuet_higgins", "shapiro_brady"]
 
@@ -48,13 +49,15 @@ def _spacing(points: NDArray[np.float64]) -> float:
     return s if s > 0 else 1.0
 
 
-def _result(src, dst, transform, pairs, threshold, status, message, t0, method, extra=None):
+def _check_threshold(threshold: object) -> float | None:
+    return None if threshold is None else _v.check_positive(threshold, "inlier_threshold")
+
+
+def _result(src, dst, transform, pairs, threshold, status, message, t0, method, nit=0):
     if threshold is None:
         threshold = 3.0 * _spacing(dst)
-    threshold = _v.check_positive(threshold, "inlier_threshold")
     inliers, rmse = correspondence_metrics(src, dst, transform, pairs, threshold)
-    timings = dict(extra or {})
-    timings["total"] = time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
     return RegistrationResult(
         transform=transform,
         correspondences=pairs,
@@ -62,9 +65,10 @@ def _result(src, dst, transform, pairs, threshold, status, message, t0, method, 
         rmse=rmse,
         inlier_threshold=threshold,
         status=status,
-        success=status == "converged",
         message=message,
-        stage_times=timings,
+        time=seconds,
+        stage_times={"total": seconds},
+        nit=nit,
         n_lps=0,
         method=method,
     )
@@ -122,6 +126,7 @@ def icp(
     dst = _v.as_point_set(target, "target")
     _v.check_same_dim(src, dst, "source", "target")
     model = _check_model(model)
+    inlier_threshold = _check_threshold(inlier_threshold)
     d = src.shape[1]
     if init is None:
         transform = np.eye(d + 1)
@@ -140,7 +145,7 @@ def icp(
     tree = cKDTree(dst)
     floor = 1e-12 * float(np.ptp(dst, axis=0).max() or 1.0)  # an exact fit has mean ~ 0
     prev = np.inf
-    status = "iteration_limit"
+    status: Status = "iteration_limit"
     pairs = np.zeros((0, 2), dtype=np.int64)
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 - reported below
@@ -153,7 +158,7 @@ def icp(
             keep &= dist <= dk.mean() + outlier_std * dk.std()
         idx = np.flatnonzero(keep)
         if len(idx) < d + 1:
-            status = "too_few_pairs"
+            status = "too_few_matches"
             break
         pairs = np.column_stack([idx, j[idx]]).astype(np.int64)
         try:
@@ -169,13 +174,14 @@ def icp(
     return _result(
         src, dst, transform, pairs, inlier_threshold, status,
         f"{status} after {it} iterations ({model} ICP), {len(pairs)} pairs", t0, f"icp-{model}",
+        nit=it,
     )  # fmt: skip
 
 
-def _pairs_fit(model: Model, src, dst, pairs) -> tuple[NDArray[np.float64], str]:
+def _pairs_fit(model: Model, src, dst, pairs) -> tuple[NDArray[np.float64], Status]:
     d = src.shape[1]
     if len(pairs) < d + 1:
-        return np.eye(d + 1), "too_few_pairs"
+        return np.eye(d + 1), "too_few_matches"
     try:
         return _fit(model, src[pairs[:, 0]], dst[pairs[:, 1]]), "converged"
     except ValueError:
@@ -222,6 +228,7 @@ def scott_longuet_higgins(
     dst = _v.as_point_set(target, "target")
     _v.check_same_dim(src, dst, "source", "target")
     model = _check_model(model)
+    inlier_threshold = _check_threshold(inlier_threshold)
     if sigma is None:
         sigma = float(np.sqrt(np.mean(np.sum((dst - dst.mean(0)) ** 2, 1)))) / 4 or 1.0
     sigma = _v.check_positive(sigma, "sigma")
@@ -272,6 +279,7 @@ def shapiro_brady(
     dst = _v.as_point_set(target, "target")
     _v.check_same_dim(src, dst, "source", "target")
     model = _check_model(model)
+    inlier_threshold = _check_threshold(inlier_threshold)
 
     def rms(p):
         return float(np.sqrt(np.mean(np.sum((p - p.mean(0)) ** 2, 1)))) or 1.0

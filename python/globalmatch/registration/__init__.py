@@ -14,7 +14,8 @@
   :func:`as_cloud` (arrays, files, Open3D clouds), :func:`import_open3d`.
 """
 
-from globalmatch.registration._geometry import (
+from globalmatch.registration.affine2d import register_affine2d
+from globalmatch.registration.geometry import (
     auto_voxel_size,
     fit_affine,
     fit_rigid,
@@ -22,8 +23,7 @@ from globalmatch.registration._geometry import (
     rotation_angle,
     voxel_downsample,
 )
-from globalmatch.registration._open3d import import_open3d
-from globalmatch.registration.affine2d import register_affine2d
+from globalmatch.registration.open3d_interop import import_open3d
 from globalmatch.registration.result import (
     Confidence,
     RegistrationResult,

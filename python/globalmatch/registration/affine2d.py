@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
-from globalmatch.registration._geometry import fit_affine
+from globalmatch.registration.geometry import fit_affine
 from globalmatch.registration.result import (
     RegistrationResult,
     apply_transform,
@@ -233,8 +233,10 @@ def register_affine2d(
     n_centres = _v.check_count(n_centres, "n_centres")
     n_reject = _v.check_count(n_reject, "n_reject", minimum=0)
     n_threads = _v.check_n_threads(n_threads)
+    if inlier_threshold is not None:
+        inlier_threshold = _v.check_positive(inlier_threshold, "inlier_threshold")
     yc = y - y.mean(axis=0)  # a row-constant shift of the costs: same solutions
-    timings: dict[str, float] = {}
+    stage_times: dict[str, float] = {}
 
     t1 = time.perf_counter()
     costs = np.einsum("ia,sab,jb->sij", u, _directions(n_angles), yc)
@@ -243,10 +245,12 @@ def register_affine2d(
     scores = [_projection_objective(u, yc, r.col_ind) for r in sols]
     best = int(np.argmax(scores))  # ties: the first sign combination
     cols, score = sols[best].col_ind, scores[best]
-    timings["sign_lps"] = time.perf_counter() - t1
+    stage_times["sign_lps"] = time.perf_counter() - t1
 
     t1 = time.perf_counter()
+    nit = 0
     for _ in range(n_refine):
+        nit += 1
         m = u.T @ yc[cols]
         res = solve_assignment_batch(
             (u @ m @ yc.T)[None], constraint="rows", maximize=True, n_threads=n_threads
@@ -256,19 +260,20 @@ def register_affine2d(
         if np.array_equal(res.col_ind, cols) or new_score <= score:
             break
         cols, score = res.col_ind, new_score
-    timings["refine"] = time.perf_counter() - t1
+    stage_times["refine"] = time.perf_counter() - t1
 
     if pose_search:
         t1 = time.perf_counter()
         cols, n = _pose_search(x, y, cols, n_centres, n_threads)
         n_lps += n
-        timings["pose_search"] = time.perf_counter() - t1
+        stage_times["pose_search"] = time.perf_counter() - t1
 
     rows = np.arange(p1, dtype=np.int64)
     transform = fit_affine(x, y[cols], "model")
     if k is not None and k < p1:
         t1 = time.perf_counter()
         for _ in range(n_reject):
+            nit += 1
             moved = apply_transform(transform, x)
             d2 = np.sum((moved[:, None, :] - y[None, :, :]) ** 2, axis=2)
             res = solve_assignment_batch(d2[None], k=k, n_threads=n_threads)[0]
@@ -277,7 +282,7 @@ def register_affine2d(
                 break
             rows, cols = res.row_ind, res.col_ind
             transform = fit_affine(x[rows], y[cols], "model")
-        timings["reject"] = time.perf_counter() - t1
+        stage_times["reject"] = time.perf_counter() - t1
 
     pairs = np.column_stack([rows, cols]).astype(np.int64)
     if inlier_threshold is None:
@@ -285,9 +290,8 @@ def register_affine2d(
 
         spacing = float(np.median(cKDTree(y).query(y, k=2)[0][:, 1])) if p2 > 1 else 1.0
         inlier_threshold = 3.0 * spacing if spacing > 0 else 1.0
-    inlier_threshold = _v.check_positive(inlier_threshold, "inlier_threshold")
     inliers, rmse = correspondence_metrics(x, y, transform, pairs, inlier_threshold)
-    timings["total"] = time.perf_counter() - t0
+    stage_times["total"] = time.perf_counter() - t0
     return RegistrationResult(
         transform=transform,
         correspondences=pairs,
@@ -295,12 +299,13 @@ def register_affine2d(
         rmse=rmse,
         inlier_threshold=inlier_threshold,
         status="converged",
-        success=True,
         message=(
             f"converged: {n_lps} LPs, direction {best} of {16 + 2 * n_angles}, J = {score:.6g}, "
             f"{len(pairs)} pairs"
         ),
-        stage_times=timings,
+        time=stage_times["total"],
+        stage_times=stage_times,
+        nit=nit,
         n_lps=n_lps,
         method="globalmatch-affine2d",
     )

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from globalmatch._deprecation import renamed
+from globalmatch.solvers.outcome import Status, Succeeds
 
 __all__ = ["Confidence", "RegistrationResult", "apply_transform", "correspondence_metrics"]
 
@@ -100,7 +100,7 @@ class Confidence:
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class RegistrationResult:
+class RegistrationResult(Succeeds):
     """A transform from ``source`` to ``target`` with the correspondences it rests on.
 
     Attributes
@@ -119,19 +119,24 @@ class RegistrationResult:
         Root mean square residual over the inlier pairs (NaN without inliers).
     inlier_threshold : float
         The distance used for ``inliers`` and ``rmse``.
-    status : str
-        ``"converged"``; ``"iteration_limit"`` when the refinement ran out of iterations;
-        ``"ambiguous"`` (3D) when another pose, more than a few degrees away, fits about as
-        well (see :class:`Confidence`); the baselines also say ``"too_few_pairs"`` or
-        ``"degenerate"``.
+    status : Status
+        ``"converged"``: the refinement met its tolerance; ``"iteration_limit"``: it ran out
+        of iterations first; ``"ambiguous"`` (3D): another pose, more than a few degrees
+        away, fits about as well (see :class:`Confidence`); the baselines also say
+        ``"too_few_matches"`` (fewer pairs than a fit needs) or ``"degenerate"`` (the pairs
+        fix no transform).
     success : bool
-        True when ``status == "converged"`` (registration converges rather than proves
-        optimality, so this is its ``success``).
+        ``status == "converged"`` (a property: registration converges rather than proves
+        optimality, so this is its success).
     message : str
         One line describing the outcome.
+    time : float
+        Wall-clock seconds of the whole call.
     stage_times : dict of str to float
-        Wall-clock seconds of the stages (``"total"`` always present; ``timings``, the old
-        name, is deprecated).
+        Wall-clock seconds of the stages (``"total"`` is ``time``).
+    nit : int
+        Iterations of the refinement (ICP steps, or LP / fit alternations of the 2D method;
+        0 for the direct baselines).
     n_lps : int
         Number of linear assignment problems solved.
     method : str
@@ -154,17 +159,16 @@ class RegistrationResult:
     inliers: NDArray[np.bool_]
     rmse: float
     inlier_threshold: float
-    status: str
-    success: bool
+    status: Status
     message: str
+    time: float
     stage_times: dict[str, float]
+    nit: int
     n_lps: int
     method: str
     voxel_size: float | None = None
     confidence: Confidence | None = None
     n_source: int | None = None
-
-    timings = renamed("RegistrationResult", "timings", "stage_times")
 
     @property
     def pairs(self) -> NDArray[np.int64]:
@@ -186,7 +190,7 @@ class RegistrationResult:
             f"RegistrationResult(method={self.method!r}, d={self.transform.shape[0] - 1}, "
             f"correspondences={len(self.correspondences)}, inliers={int(self.inliers.sum())}, "
             f"rmse={self.rmse:.4g}, status={self.status!r}, "
-            f"time={self.stage_times.get('total', float('nan')):.3g}s)"
+            f"time={self.time:.3g}s)"
         )
 
     @property

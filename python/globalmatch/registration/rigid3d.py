@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 from globalmatch import _validation as _v
 from globalmatch._stages import StageTimer
 from globalmatch.errors import InfeasibleError
-from globalmatch.registration._geometry import (
+from globalmatch.registration.geometry import (
     LazyNormals,
     auto_voxel_size,
     dense_points,
@@ -31,6 +31,7 @@ from globalmatch.registration.result import (
     correspondence_metrics,
 )
 from globalmatch.solvers.batch import solve_assignment_batch
+from globalmatch.solvers.outcome import Status
 
 __all__ = [
     "ROTATION_SIGNS",
@@ -441,35 +442,16 @@ def register_rigid3d(
     timer = StageTimer()
     src = as_cloud(source, "source")
     dst = as_cloud(target, "target")
-    if isinstance(voxel_size, str):
-        if voxel_size != "auto":
-            raise ValueError(
-                f"`voxel_size` must be 'auto', None or a number > 0, got {voxel_size!r}"
-            )
-    elif voxel_size is not None:
-        voxel_size = _v.check_positive(voxel_size, "voxel_size")
-    n_working = _v.check_count(n_working, "n_working", minimum=10)
-    min_density = _v.check_positive(min_density, "min_density", allow_zero=True)
-    n_points = _v.check_count(n_points, "n_points", minimum=3)
-    n_target = _v.check_count(n_target, "n_target", minimum=3)
-    k_fraction = _v.check_fraction(k_fraction, "k_fraction")
-    support_fraction = _v.check_fraction(support_fraction, "support_fraction")
-    if max_disparity is not None:
-        max_disparity = _v.check_positive(max_disparity, "max_disparity")
-    sign_set = _v.check_choice(signs, "signs", ("all", "rotations"))
-    n_trials = _v.check_count(n_trials, "n_trials", minimum=0)
-    early_stop = _v.check_bool(early_stop, "early_stop")
-    agree_angle = _v.check_positive(agree_angle, "agree_angle")
-    distinct_angle = _v.check_positive(distinct_angle, "distinct_angle")
-    min_margin = _v.check_positive(min_margin, "min_margin", allow_zero=True)
-    n_refine = _v.check_count(n_refine, "n_refine", minimum=0)
-    refine = _v.check_bool(refine, "refine")
-    trim = _v.check_fraction(trim, "trim")
-    n_neighbors = _v.check_count(n_neighbors, "n_neighbors", minimum=3)
-    max_iter = _v.check_count(max_iter, "max_iter", minimum=1)
-    tol = _v.check_positive(tol, "tol")
-    n_refine_points = _v.check_count(n_refine_points, "n_refine_points", minimum=6)
-    n_threads = _v.check_n_threads(n_threads)
+    opts = _rigid_options(
+        voxel_size=voxel_size, n_working=n_working, min_density=min_density,
+        n_points=n_points, n_target=n_target, k_fraction=k_fraction,
+        support_fraction=support_fraction, max_disparity=max_disparity, signs=signs,
+        n_trials=n_trials, early_stop=early_stop, agree_angle=agree_angle,
+        distinct_angle=distinct_angle, min_margin=min_margin, vote_distance=vote_distance,
+        n_refine=n_refine, refine=refine, trim=trim, n_neighbors=n_neighbors,
+        max_iter=max_iter, tol=tol, n_refine_points=n_refine_points,
+        inlier_threshold=inlier_threshold, n_threads=n_threads,
+    )  # fmt: skip
     if callback is not None and not callable(callback):
         raise TypeError(f"`callback` must be callable or None, got {type(callback).__name__}")
     gen = _v.as_rng(rng)
@@ -477,144 +459,351 @@ def register_rigid3d(
     notes = _scale_note(src, dst)
     timer.lap("read")
 
-    # 0. working resolution
+    work = _working_set(src, dst, opts, planar, gen, notes)  # 0. working resolution
+    timer.lap("working")
+    voting = _vote(work, opts, gen, callback)  # 1. voting with early stopping
+    timer.lap("voting")
+    if not voting.agreed:  # 2. the final problem, when no two trials agreed
+        _final_problem(work, voting, opts, gen)
+        timer.lap("final")
+    if callback is not None:
+        callback(opts.n_trials + 1, opts.n_trials + 1)
+    choice = _choose(work, voting, opts)
+    refined = _refine_full(work, choice.chosen.transform, opts, gen, dst)  # 3. refinement
+    timer.lap("refine")
+    return _rigid_result(src, work, voting, choice, refined, opts, notes, timer, t0)
+
+
+@dataclasses.dataclass(frozen=True)
+class _RigidOptions:
+    """The options of :func:`register_rigid3d`, checked once."""
+
+    voxel_size: float | str | None
+    n_working: int
+    min_density: float
+    n_points: int
+    n_target: int
+    k_fraction: float
+    support_fraction: float
+    max_disparity: float | None
+    signs: NDArray[np.float64]
+    n_trials: int
+    early_stop: bool
+    agree_angle: float
+    distinct_angle: float
+    min_margin: float
+    vote_distance: float | None
+    n_refine: int
+    refine: bool
+    trim: float
+    n_neighbors: int
+    max_iter: int
+    tol: float
+    n_refine_points: int
+    inlier_threshold: float | None
+    n_threads: int | None
+
+
+def _rigid_options(
+    *,
+    voxel_size: object,
+    n_working: object,
+    min_density: object,
+    n_points: object,
+    n_target: object,
+    k_fraction: object,
+    support_fraction: object,
+    max_disparity: object,
+    signs: object,
+    n_trials: object,
+    early_stop: object,
+    agree_angle: object,
+    distinct_angle: object,
+    min_margin: object,
+    vote_distance: object,
+    n_refine: object,
+    refine: object,
+    trim: object,
+    n_neighbors: object,
+    max_iter: object,
+    tol: object,
+    n_refine_points: object,
+    inlier_threshold: object,
+    n_threads: object,
+) -> _RigidOptions:
+    """The options checked (errors name the argument), as typed values."""
+    voxel: float | str | None
+    if isinstance(voxel_size, str):
+        if voxel_size != "auto":
+            raise ValueError(
+                f"`voxel_size` must be 'auto', None or a number > 0, got {voxel_size!r}"
+            )
+        voxel = voxel_size
+    else:
+        voxel = None if voxel_size is None else _v.check_positive(voxel_size, "voxel_size")
+    sign_set = _v.check_choice(signs, "signs", ("all", "rotations"))
+
+    def optional_positive(value: object, name: str) -> float | None:
+        return None if value is None else _v.check_positive(value, name)
+
+    return _RigidOptions(
+        voxel_size=voxel,
+        n_working=_v.check_count(n_working, "n_working", minimum=10),
+        min_density=_v.check_positive(min_density, "min_density", allow_zero=True),
+        n_points=_v.check_count(n_points, "n_points", minimum=3),
+        n_target=_v.check_count(n_target, "n_target", minimum=3),
+        k_fraction=_v.check_fraction(k_fraction, "k_fraction"),
+        support_fraction=_v.check_fraction(support_fraction, "support_fraction"),
+        max_disparity=optional_positive(max_disparity, "max_disparity"),
+        signs=SIGNS_3D if sign_set == "all" else SIGNS_3D[ROTATION_SIGNS],
+        n_trials=_v.check_count(n_trials, "n_trials", minimum=0),
+        early_stop=_v.check_bool(early_stop, "early_stop"),
+        agree_angle=_v.check_positive(agree_angle, "agree_angle"),
+        distinct_angle=_v.check_positive(distinct_angle, "distinct_angle"),
+        min_margin=_v.check_positive(min_margin, "min_margin", allow_zero=True),
+        vote_distance=optional_positive(vote_distance, "vote_distance"),
+        n_refine=_v.check_count(n_refine, "n_refine", minimum=0),
+        refine=_v.check_bool(refine, "refine"),
+        trim=_v.check_fraction(trim, "trim"),
+        n_neighbors=_v.check_count(n_neighbors, "n_neighbors", minimum=3),
+        max_iter=_v.check_count(max_iter, "max_iter", minimum=1),
+        tol=_v.check_positive(tol, "tol"),
+        n_refine_points=_v.check_count(n_refine_points, "n_refine_points", minimum=6),
+        inlier_threshold=optional_positive(inlier_threshold, "inlier_threshold"),
+        n_threads=_v.check_n_threads(n_threads),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class _Working:
+    """Stage 0: the working clouds, their spacing and normals, the full-resolution clouds
+    less the scattered points, and the sampled problem and scorer built on them."""
+
+    src: NDArray[np.float64]
+    dst: NDArray[np.float64]
+    voxel_size: float | None
+    src_f: NDArray[np.float64]
+    dst_f: NDArray[np.float64]
+    tree: cKDTree
+    spacing: float
+    normals: LazyNormals | None
+    p1: int
+    p2: int
+    problem: _SampledProblem
+    scorer: _Scorer
+
+
+def _working_set(
+    src: NDArray[np.float64],
+    dst: NDArray[np.float64],
+    opts: _RigidOptions,
+    planar: bool,
+    gen: np.random.Generator,
+    notes: list[str],
+) -> _Working:
     src_w, dst_w, used_voxel, src_f, dst_f = _working_clouds(
-        src, dst, voxel_size, n_working, min_density, notes
+        src, dst, opts.voxel_size, opts.n_working, opts.min_density, notes
     )
     tree_w = cKDTree(dst_w)
     spacing_w = _spacing(dst_w, tree_w, gen)
     if spacing_w == 0:
         raise ValueError("`target` is degenerate: its points coincide")
-    normals_w = None if planar else LazyNormals(dst_w, tree_w, n_neighbors)
-    p1, p2 = min(n_points, len(src_w)), min(n_target, len(dst_w))
-    k = min(max(3, int(np.ceil(k_fraction * p1))), p1, p2)
-    if p1 < n_points or p2 < n_target:
+    normals_w = None if planar else LazyNormals(dst_w, tree_w, opts.n_neighbors)
+    p1, p2 = min(opts.n_points, len(src_w)), min(opts.n_target, len(dst_w))
+    k = min(max(3, int(np.ceil(opts.k_fraction * p1))), p1, p2)
+    if p1 < opts.n_points or p2 < opts.n_target:
         notes.append(f"problems of {p1} x {p2} points (the clouds have no more)")
     problem = _SampledProblem(
-        src_w,
-        dst_w,
-        k,
-        spacing_w,
-        max_disparity,
-        support_fraction,
-        SIGNS_3D if sign_set == "all" else SIGNS_3D[ROTATION_SIGNS],
-        n_refine,
-        n_threads,
-        distinct_angle,
-    )
-    scorer = _Scorer(src_w, dst_w, tree_w, normals_w, spacing_w, trim, distinct_angle)
-    scale_w = scorer.scale
-    timer.lap("working")
+        src_w, dst_w, k, spacing_w, opts.max_disparity, opts.support_fraction, opts.signs,
+        opts.n_refine, opts.n_threads, opts.distinct_angle,
+    )  # fmt: skip
+    scorer = _Scorer(src_w, dst_w, tree_w, normals_w, spacing_w, opts.trim, opts.distinct_angle)
+    return _Working(
+        src_w, dst_w, used_voxel, src_f, dst_f, tree_w, spacing_w, normals_w, p1, p2, problem,
+        scorer,
+    )  # fmt: skip
 
-    # 1. voting with early stopping
-    total = n_trials + 1
-    votes = np.zeros(len(src_w), dtype=np.int64)
-    poses: list[_Pose] = []
-    trial_best: list[_Pose] = []
-    agreed = False
-    for trial in range(n_trials):
-        ix = np.sort(gen.choice(len(src_w), p1, replace=False))
-        jy = np.sort(gen.choice(len(dst_w), p2, replace=False))
-        cands = problem(ix, jy)
 
-        def confirms(pose: _Pose) -> bool:
-            return early_stop and any(
-                _agree(pose, b, agree_angle, spacing_w, src_w) for b in trial_best
-            )
+@dataclasses.dataclass
+class _Voting:
+    """Stages 1-2: the votes per working source point, every refined pose, each trial's
+    best pose, and whether two trials agreed (early stop)."""
 
-        new = scorer.refine(cands, trial, confirms)
-        poses.extend(new)
+    votes: NDArray[np.int64]
+    poses: list[_Pose]
+    trial_best: list[_Pose]
+    agreed: bool = False
+
+
+def _vote(
+    work: _Working,
+    opts: _RigidOptions,
+    gen: np.random.Generator,
+    callback: Callable[[int, int], None] | None,
+) -> _Voting:
+    voting = _Voting(np.zeros(len(work.src), dtype=np.int64), [], [])
+
+    def agrees(pose: _Pose) -> bool:
+        return any(
+            _agree(pose, b, opts.agree_angle, work.spacing, work.src) for b in voting.trial_best
+        )
+
+    def confirms(pose: _Pose) -> bool:
+        return opts.early_stop and agrees(pose)
+
+    for trial in range(opts.n_trials):
+        ix = np.sort(gen.choice(len(work.src), work.p1, replace=False))
+        jy = np.sort(gen.choice(len(work.dst), work.p2, replace=False))
+        cands = work.problem(ix, jy)
+        new = work.scorer.refine(cands, trial, confirms)
+        voting.poses.extend(new)
         best = max(new, key=lambda p: p.score)
-        _add_votes(votes, src_w, dst_w, jy, cands[0], vote_distance)
+        _add_votes(voting.votes, work.src, work.dst, jy, cands[0], opts.vote_distance)
         if callback is not None:
-            callback(trial + 1, total)
-        if early_stop and any(_agree(best, b, agree_angle, spacing_w, src_w) for b in trial_best):
-            trial_best.append(best)
-            agreed = True
+            callback(trial + 1, opts.n_trials + 1)
+        voting.agreed = opts.early_stop and agrees(best)
+        voting.trial_best.append(best)
+        if voting.agreed:
             break
-        trial_best.append(best)
-    timer.lap("voting")
+    return voting
 
-    # 2. the final problem on the most-voted points, when the trials did not agree
-    if not agreed:
-        ix = np.sort(np.argsort(-votes, kind="stable")[:p1])
-        jy = np.sort(gen.choice(len(dst_w), p2, replace=False))
-        poses.extend(scorer.refine(problem(ix, jy), n_trials))
-        timer.lap("final")
-    if callback is not None:
-        callback(total, total)
-    chosen = max(poses, key=lambda p: p.score)  # first of the best on ties
+
+def _final_problem(
+    work: _Working, voting: _Voting, opts: _RigidOptions, gen: np.random.Generator
+) -> None:
+    """The problem of the ``p1`` most-voted source points against a fresh target draw; its
+    refined poses join the others."""
+    ix = np.sort(np.argsort(-voting.votes, kind="stable")[: work.p1])
+    jy = np.sort(gen.choice(len(work.dst), work.p2, replace=False))
+    voting.poses.extend(work.scorer.refine(work.problem(ix, jy), opts.n_trials))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Choice:
+    """The pose of highest score, the best pose more than ``distinct_angle`` from it, the
+    margin between them, and the trials that found the chosen pose."""
+
+    chosen: _Pose
+    runner_up: float
+    runner_up_angle: float
+    margin: float
+    agreeing: int
+
+
+def _choose(work: _Working, voting: _Voting, opts: _RigidOptions) -> _Choice:
+    chosen = max(voting.poses, key=lambda p: p.score)  # first of the best on ties
     runner, runner_angle = 0.0, float("nan")
-    for p in poses:
+    for p in voting.poses:
         ang = rotation_angle(p.transform[:3, :3].T @ chosen.transform[:3, :3])
-        if ang > distinct_angle and p.score > runner:
+        if ang > opts.distinct_angle and p.score > runner:
             runner, runner_angle = p.score, ang
     margin = 1.0 - runner / chosen.score if chosen.score > 0 else 0.0
     agreeing = sum(
-        _agree(chosen, b, agree_angle, spacing_w, src_w) or b is chosen for b in trial_best
+        _agree(chosen, b, opts.agree_angle, work.spacing, work.src) or b is chosen
+        for b in voting.trial_best
     )
+    return _Choice(chosen, runner, runner_angle, margin, int(agreeing))
 
-    # 3. refinement at full resolution
-    transform, nit, converged = chosen.transform, 0, True
+
+@dataclasses.dataclass(frozen=True)
+class _Refined:
+    """Stage 3: the final pose, its ICP iterations and whether the last ICP converged; the
+    full-resolution target's KD-tree and spacing."""
+
+    transform: NDArray[np.float64]
+    nit: int
+    converged: bool
+    tree: cKDTree
+    spacing: float
+    dst: NDArray[np.float64]
+
+
+def _refine_full(
+    work: _Working,
+    transform: NDArray[np.float64],
+    opts: _RigidOptions,
+    gen: np.random.Generator,
+    dst: NDArray[np.float64],
+) -> _Refined:
     tree = cKDTree(dst)
     spacing = _spacing(dst, tree, gen)
-    if refine:
-        # On the full-resolution clouds less the scattered points that the density filter
-        # dropped (the same clouds for a clean scan).
-        tree_f = tree if dst_f is dst else cKDTree(dst_f)
-        sub = src_f
-        if len(src_f) > n_refine_points:
-            sub = src_f[np.sort(gen.choice(len(src_f), n_refine_points, replace=False))]
-        normals = None if planar else _NormalsFrom(dst_f, tree_w, normals_w)
-        # Trimmed first (robust from the working pose), then every pair within 3 times the
-        # trim quantile of the distances (unbiased under noise).
-        transform, _, nit, _ = trimmed_icp(
-            sub, dst_f, tree_f, transform, normals=normals, trim=trim, max_iter=10,
-            tol=tol * spacing / scale_w, scale=scale_w,
-        )  # fmt: skip
-        transform, _, nit2, converged = trimmed_icp(
-            sub, dst_f, tree_f, transform, normals=normals, trim=trim, max_iter=max_iter,
-            tol=tol * spacing / scale_w, scale=scale_w, spread=3.0,
-        )  # fmt: skip
-        nit += nit2
-    timer.lap("refine")
-    if inlier_threshold is None:
-        inlier_threshold = 3.0 * spacing if spacing > 0 else 3.0 * spacing_w
-    inlier_threshold = _v.check_positive(inlier_threshold, "inlier_threshold")
-    dist, j = tree.query(apply_transform(transform, src), distance_upper_bound=inlier_threshold)
+    if not opts.refine:
+        return _Refined(transform, 0, True, tree, spacing, dst)
+    # On the full-resolution clouds less the scattered points that the density filter
+    # dropped (the same clouds for a clean scan).
+    tree_f = tree if work.dst_f is dst else cKDTree(work.dst_f)
+    sub = work.src_f
+    if len(sub) > opts.n_refine_points:
+        sub = sub[np.sort(gen.choice(len(sub), opts.n_refine_points, replace=False))]
+    normals = None if work.normals is None else _NormalsFrom(work.dst_f, work.tree, work.normals)
+    scale, tol = work.scorer.scale, opts.tol * spacing / work.scorer.scale
+    # Trimmed first (robust from the working pose), then every pair within 3 times the
+    # trim quantile of the distances (unbiased under noise).
+    transform, _, nit, _ = trimmed_icp(
+        sub, work.dst_f, tree_f, transform, normals=normals, trim=opts.trim, max_iter=10,
+        tol=tol, scale=scale,
+    )  # fmt: skip
+    transform, _, nit2, converged = trimmed_icp(
+        sub, work.dst_f, tree_f, transform, normals=normals, trim=opts.trim,
+        max_iter=opts.max_iter, tol=tol, scale=scale, spread=3.0,
+    )  # fmt: skip
+    return _Refined(transform, nit + nit2, converged, tree, spacing, dst)
+
+
+def _rigid_result(
+    src: NDArray[np.float64],
+    work: _Working,
+    voting: _Voting,
+    choice: _Choice,
+    refined: _Refined,
+    opts: _RigidOptions,
+    notes: list[str],
+    timer: StageTimer,
+    t0: float,
+) -> RegistrationResult:
+    """The correspondences of the final pose at full resolution, the confidence, the status
+    and the message."""
+    threshold = opts.inlier_threshold
+    if threshold is None:
+        threshold = 3.0 * (refined.spacing if refined.spacing > 0 else work.spacing)
+    transform, dst = refined.transform, refined.dst
+    dist, j = refined.tree.query(apply_transform(transform, src), distance_upper_bound=threshold)
     near = np.flatnonzero(np.isfinite(dist))
     pairs = np.column_stack([near, j[near]]).astype(np.int64)
-    inliers, rmse = correspondence_metrics(src, dst, transform, pairs, inlier_threshold)
+    inliers, rmse = correspondence_metrics(src, dst, transform, pairs, threshold)
+    chosen, margin = choice.chosen, choice.margin
     confidence = Confidence(
         lp_optimum=chosen.lp_optimum,
         score=chosen.score,
-        runner_up=runner,
-        runner_up_angle=runner_angle,
+        runner_up=choice.runner_up,
+        runner_up_angle=choice.runner_up_angle,
         margin=margin,
         inlier_fraction=len(near) / len(src),
-        n_poses=len(poses),
-        n_trials=len(trial_best),
-        agreeing_trials=int(agreeing),
-        score_distance=scorer.distance,
+        n_poses=len(voting.poses),
+        n_trials=len(voting.trial_best),
+        agreeing_trials=choice.agreeing,
+        score_distance=work.scorer.distance,
     )
-    if margin < min_margin:
+    status: Status
+    if margin < opts.min_margin:
         status = "ambiguous"
         if chosen.score == 0:
             notes.append("no pose puts any working source point on the target")
         else:
             notes.append(
-                f"a pose {runner_angle:.0f} deg away fits {runner:.0%} of the points against "
-                f"{chosen.score:.0%}"
+                f"a pose {choice.runner_up_angle:.0f} deg away fits {choice.runner_up:.0%} "
+                f"of the points against {chosen.score:.0%}"
             )
     else:
-        status = "converged" if converged else "iteration_limit"
+        status = "converged" if refined.converged else "iteration_limit"
     stage_times = timer.times
     stage_times["total"] = time.perf_counter() - t0
-    stop = "early stop" if agreed else "no early stop"
+    stop = "early stop" if voting.agreed else "no early stop"
+    n_lps = work.problem.n_lps
     message = (
-        f"{status}: {problem.n_lps} LPs ({len(trial_best)} voting trials, {stop}), margin "
+        f"{status}: {n_lps} LPs ({len(voting.trial_best)} voting trials, {stop}), margin "
         f"{margin:.2f}, {len(near) / len(src):.0%} of the source within "
-        f"{inlier_threshold:.3g}, {nit} refinement iterations"
+        f"{threshold:.3g}, {refined.nit} refinement iterations"
     )
     if notes:
         message += "; " + "; ".join(notes)
@@ -623,14 +812,15 @@ def register_rigid3d(
         correspondences=pairs,
         inliers=inliers,
         rmse=rmse,
-        inlier_threshold=inlier_threshold,
+        inlier_threshold=threshold,
         status=status,
-        success=status == "converged",
         message=message,
+        time=stage_times["total"],
         stage_times=stage_times,
-        n_lps=problem.n_lps,
+        nit=refined.nit,
+        n_lps=n_lps,
         method="globalmatch-rigid3d",
-        voxel_size=used_voxel,
+        voxel_size=work.voxel_size,
         confidence=confidence,
         n_source=len(src),
     )
