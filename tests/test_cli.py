@@ -287,3 +287,38 @@ def test_python_dash_m_bad_file(tmp_path):
     )
     assert_one_line_error(proc.returncode, proc.stderr)
     assert proc.stdout == ""
+
+
+@pytest.mark.parametrize("maximize", [False, True])
+def test_solve_without_out_prints_the_status_the_objective_and_the_pairs(
+    dense_problem, capsys, maximize
+):
+    path, cost = dense_problem
+    code, out, err = run(["solve", path] + (["--maximize"] if maximize else []), capsys)
+    assert code == 0, err
+    head, header, *body = out.strip().splitlines()
+    bf = brute_force(from_dense(cost), maximize=maximize)
+    assert head.startswith("optimal: 5 pairs, ")
+    assert float(head.split(" cost ")[1].split()[0]) == pytest.approx(bf.best[5], rel=1e-9)
+    assert header == "row,col,cost"
+    rows = np.array([[int(x) for x in line.split(",")[:2]] for line in body])
+    values = np.array([float(line.split(",")[2]) for line in body])
+    np.testing.assert_array_equal(values, cost[rows[:, 0], rows[:, 1]])
+    assert values.sum() == pytest.approx(bf.best[5], rel=1e-12)
+    assert len(set(rows[:, 0])) == len(set(rows[:, 1])) == 5
+
+
+def test_solve_json_without_out_holds_the_pairs(coo_problem, capsys):
+    path, inst = coo_problem
+    code, out, err = run(["solve", path, "--constraint", "free", "--json"], capsys)
+    assert code == 0, err
+    summary = json.loads(out)  # one object, nothing else on stdout
+    bf = brute_force(inst)
+    best = float(np.nanmin(bf.best))  # free: the best over every k
+    pairs = np.array(summary["pairs"], dtype=np.int64).reshape(-1, 2)
+    assert summary["status"] == "optimal" and summary["success"] is True
+    assert summary["objective"] == pytest.approx(best, rel=1e-12, abs=1e-12)
+    values = inst.values[inst.lookup(pairs[:, 0], pairs[:, 1])]
+    np.testing.assert_array_equal(summary["pair_costs"], values)
+    assert values.sum() == pytest.approx(best, rel=1e-12, abs=1e-12)
+    assert "out" not in summary

@@ -146,3 +146,49 @@ def test_register_errors_are_one_line(tmp_path, capsys):
         assert code == 2, argv
         lines = err.strip().splitlines()
         assert len(lines) == 1 and message in lines[0], err
+
+
+def _planted(tmp_path, rng):
+    src = rng.normal(size=(150, 3)) * [3, 2, 1]
+    t = np.eye(4)
+    t[:3, :3] = Rotation.from_euler("xyz", [100, -30, 160], degrees=True).as_matrix()
+    t[:3, 3] = [1, 2, 3]
+    write_ply(tmp_path / "s.ply", src)
+    write_ply(tmp_path / "t.ply", apply_transform(t, src))
+    return t
+
+
+def test_register_without_out_prints_the_transform(tmp_path, rng, capsys):
+    t = _planted(tmp_path, rng)
+    code, out, err = run(["register", tmp_path / "s.ply", tmp_path / "t.ply"], capsys)
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0] == "transform (4 x 4, source to target):"
+    printed = np.array([[float(v) for v in line.split()] for line in lines[1:5]])
+    np.testing.assert_allclose(printed, t, atol=1e-6)
+    assert lines[5].startswith("converged: ")
+    assert not list(tmp_path.glob("*.txt"))  # nothing written
+
+
+def test_register_json_without_out_is_one_object(tmp_path, rng, capsys):
+    t = _planted(tmp_path, rng)
+    code, out, err = run(["register", tmp_path / "s.ply", tmp_path / "t.ply", "--json"], capsys)
+    assert code == 0, err
+    info = json.loads(out)
+    np.testing.assert_allclose(info["transform"], t, atol=1e-6)
+    assert info["status"] == "converged" and info["success"] is True
+    assert "out" not in info and info["nit"] >= 1
+
+
+def test_register2d_without_out_prints_the_transform(tmp_path, rng, capsys):
+    model = rng.uniform(0, 10, (15, 2))
+    a = np.array([[0.9, -0.4], [0.5, 1.1]])
+    write_points(tmp_path / "m.txt", model)
+    write_points(tmp_path / "t.txt", model @ a.T + [3, -2])
+    code, out, err = run(["register2d", tmp_path / "m.txt", tmp_path / "t.txt"], capsys)
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0] == "transform (3 x 3, source to target):"
+    printed = np.array([[float(v) for v in line.split()] for line in lines[1:4]])
+    np.testing.assert_allclose(printed[:2, :2], a, atol=1e-9)
+    np.testing.assert_allclose(printed[:2, 2], [3, -2], atol=1e-9)

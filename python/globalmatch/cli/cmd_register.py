@@ -1,23 +1,25 @@
 """The ``globalmatch register`` and ``globalmatch register2d`` subcommands (file I/O only).
 
 ``globalmatch register``
-    ``globalmatch register source.ply target.ply --out transform.txt [--aligned out.ply]
+    ``globalmatch register source.ply target.ply [--out transform.txt] [--aligned out.ply]
     [--plot before_after.png] [--voxel auto|none|SIZE] [--seed 0] [--trials 10] [--json]``
 
     3D rigid registration from any initial pose
     (:func:`globalmatch.registration.register_rigid3d`) of raw scans as they are: the working
     resolution is picked from the clouds (``--voxel auto``, the default). Reads PLY (ASCII or
-    binary) or text point lists (``.txt``, ``.xyz``, ``.csv``); writes the 4 x 4
-    source-to-target transform as text, optionally the aligned source cloud and a
-    before/after picture. Prints the status (``converged`` / ``ambiguous`` /
-    ``iteration_limit``) and the confidence; exit code 0 in every case.
+    binary) or text point lists (``.txt``, ``.xyz``, ``.csv``). Prints the 4 x 4
+    source-to-target transform, the status (``converged`` / ``ambiguous`` /
+    ``iteration_limit``) and the confidence (one JSON object with ``--json``); writes the
+    transform as text to ``--out``, the aligned source cloud to ``--aligned`` and a
+    before/after picture to ``--plot`` when asked. Exit code 0 in every case.
 
 ``globalmatch register2d``
-    ``globalmatch register2d model.txt target.txt --out transform.txt [--k K] [--aligned out.txt]
-    [--plot before_after.png] [--json]``
+    ``globalmatch register2d model.txt target.txt [--out transform.txt] [--k K]
+    [--aligned out.txt] [--plot before_after.png] [--json]``
 
     2D affine registration of a model to a target with clutter
-    (:func:`globalmatch.registration.register_affine2d`); writes the 3 x 3 transform.
+    (:func:`globalmatch.registration.register_affine2d`); prints the 3 x 3 transform (or
+    writes it to ``--out``) and the summary.
 
 Handlers return an exit code and raise ValueError / TypeError / OSError for bad input; the
 main command line turns those into one error line and exit code 2.
@@ -42,12 +44,14 @@ def add_parser(commands: Any) -> None:
         help="3D rigid registration of two point clouds from any initial pose",
         description=(
             "Register source to target (PLY or text point lists) without an initial guess: "
-            "512 sign-combination LPs per problem, voting, trimmed point-to-plane ICP."
+            "sign-combination LPs per problem, voting, trimmed point-to-plane ICP."
         ),
     )
     reg.add_argument("source", help="the moving cloud (.ply, or a text point list)")
     reg.add_argument("target", help="the fixed cloud (.ply, or a text point list)")
-    reg.add_argument("--out", required=True, help="where to write the 4 x 4 transform (text)")
+    reg.add_argument(
+        "--out", help="write the 4 x 4 transform to this text file (default: print it)"
+    )
     reg.add_argument("--aligned", help="write the transformed source cloud here (.ply or text)")
     reg.add_argument("--plot", metavar="PNG", help="save a before/after picture (matplotlib)")
     reg.add_argument(
@@ -57,7 +61,7 @@ def add_parser(commands: Any) -> None:
     )  # fmt: skip
     reg.add_argument("--seed", type=int, default=0, help="seed of the random draws (default 0)")
     reg.add_argument("--trials", type=int, default=10, help="voting trials (default 10)")
-    reg.add_argument("--json", action="store_true", help="print a JSON summary")
+    reg.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     reg.set_defaults(func=_cmd_register)
 
     r2 = commands.add_parser(
@@ -67,11 +71,11 @@ def add_parser(commands: Any) -> None:
     )
     r2.add_argument("model", help="model points, a text list of x y")
     r2.add_argument("target", help="target points, a text list of x y")
-    r2.add_argument("--out", required=True, help="where to write the 3 x 3 transform (text)")
+    r2.add_argument("--out", help="write the 3 x 3 transform to this text file (default: print it)")
     r2.add_argument("--k", type=int, default=None, help="keep exactly k pairs (model outliers)")
     r2.add_argument("--aligned", help="write the transformed model points here")
     r2.add_argument("--plot", metavar="PNG", help="save a before/after picture (matplotlib)")
-    r2.add_argument("--json", action="store_true", help="print a JSON summary")
+    r2.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     r2.set_defaults(func=_cmd_register2d)
 
 
@@ -111,19 +115,37 @@ def _write(path: str, points: np.ndarray) -> None:
 
 
 def _summary(res: Any, args: argparse.Namespace, extra: dict[str, Any]) -> None:
+    """The transform and the summary on stdout (one JSON object with ``--json``); the
+    transform is written to ``--out`` when given."""
+    if args.out:
+        np.savetxt(args.out, res.transform, fmt="%.17g")
     info = {
         "transform": res.transform.tolist(), "correspondences": len(res.correspondences),
         "inliers": res.n_inliers, "rmse": res.rmse, "status": res.status,
-        "time_s": res.stage_times["total"], "n_lps": res.n_lps, **extra,
+        "success": res.success, "time": res.time, "nit": res.nit, "n_lps": res.n_lps,
+        **extra,
     }  # fmt: skip
+    if args.out:
+        info["out"] = args.out
     if args.json:
         print(json.dumps(info))
-    else:
-        print(
-            f"{res.status}: {res.n_inliers} inlier pairs of {len(res.correspondences)}, "
-            f"rmse {res.rmse:.4g}, {res.n_lps} LPs, {res.stage_times['total']:.2f} s; "
-            f"wrote {args.out}"
-        )
+        return
+    if not args.out:
+        d = res.transform.shape[0] - 1
+        print(f"transform ({d + 1} x {d + 1}, source to target):")
+        print(_matrix_text(res.transform))
+    print(
+        f"{res.status}: {res.n_inliers} inlier pairs of {len(res.correspondences)}, "
+        f"rmse {res.rmse:.4g}, {res.n_lps} LPs, {res.time:.2f} s"
+        + (f"; wrote {args.out}" if args.out else "")
+    )
+
+
+def _matrix_text(m: np.ndarray) -> str:
+    """The rows of ``m``, one per line, in the shortest form that reads back exactly."""
+    cells = [[repr(float(v)) for v in row] for row in m]
+    width = max(len(c) for row in cells for c in row)
+    return "\n".join("  " + " ".join(c.rjust(width) for c in row) for row in cells)
 
 
 def _plot(path: str, source: np.ndarray, target: np.ndarray, moved: np.ndarray) -> None:
@@ -172,7 +194,6 @@ def _cmd_register(args: argparse.Namespace) -> int:
     finally:
         for bar in bars:
             bar.close()
-    np.savetxt(args.out, res.transform, fmt="%.17g")
     moved = apply_transform(res.transform, src)
     if args.aligned:
         _write(args.aligned, moved)
@@ -204,7 +225,6 @@ def _cmd_register2d(args: argparse.Namespace) -> int:
 
     model, target = _read(args.model, 2), _read(args.target, 2)
     res = register_affine2d(model, target, k=args.k)
-    np.savetxt(args.out, res.transform, fmt="%.17g")
     moved = apply_transform(res.transform, model)
     if args.aligned:
         _write(args.aligned, moved)

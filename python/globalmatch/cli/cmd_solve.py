@@ -44,9 +44,15 @@ def add_parser(commands: Any) -> None:
     )
     solve.add_argument("--maximize", action="store_true", help="maximise the total instead")
     solve.add_argument(
-        "--out", required=True, metavar="CSV", help="where to write the pairs (row,col,cost)"
+        "--out",
+        metavar="CSV",
+        help="write the pairs (row,col,cost) to this file (default: print them to stdout)",
     )
-    solve.add_argument("--json", action="store_true", help="print a JSON summary to stdout")
+    solve.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (with the pairs, unless --out is given) to stdout",
+    )
     solve.set_defaults(func=_cmd_solve)
 
 
@@ -101,13 +107,15 @@ def _pair_costs(cost: NDArray[Any] | SparseCost, result: AssignmentResult) -> ND
     return by_row[result.row_ind]
 
 
-def _write_csv(path: str, result: AssignmentResult, pair_costs: NDArray[np.float64]) -> None:
+def _csv_lines(result: AssignmentResult, pair_costs: NDArray[np.float64]) -> list[str]:
+    """The header ``row,col,cost`` and one line per matched pair."""
+    rows = zip(result.row_ind.tolist(), result.col_ind.tolist(), pair_costs.tolist())
+    return ["row,col,cost", *(f"{row},{col},{value!r}" for row, col, value in rows)]
+
+
+def _write_csv(path: str, lines: list[str]) -> None:
     with open(path, "w", encoding="utf-8", newline="\n") as out:
-        out.write("row,col,cost\n")
-        for row, col, value in zip(
-            result.row_ind.tolist(), result.col_ind.tolist(), pair_costs.tolist()
-        ):
-            out.write(f"{row},{col},{value!r}\n")
+        out.write("".join(line + "\n" for line in lines))
 
 
 def _cmd_solve(args: argparse.Namespace) -> int:
@@ -117,11 +125,15 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         cost, support=support, k=args.k, constraint=args.constraint, maximize=args.maximize
     )
     elapsed = time.perf_counter() - start
-    _write_csv(args.out, result, _pair_costs(cost, result))
+    pair_costs = _pair_costs(cost, result)
+    lines = _csv_lines(result, pair_costs)
+    if args.out:
+        _write_csv(args.out, lines)
     shape = [int(result.row_dual.shape[0]), int(result.col_dual.shape[0])]
     if args.json:
-        summary = {
+        summary: dict[str, Any] = {
             "k": result.k,
+            "objective": result.cost,
             "cost": result.cost,
             "status": result.status,
             "success": result.success,
@@ -132,15 +144,22 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             "shape": shape,
             "constraint": result.constraint,
             "maximize": result.maximize,
-            "out": args.out,
         }
+        if args.out:
+            summary["out"] = args.out
+        else:
+            summary["pairs"] = result.pairs.tolist()
+            summary["pair_costs"] = pair_costs.tolist()
         print(json.dumps(summary))
-    else:
-        goal = "maximum" if result.maximize else "minimum"
-        print(
-            f"{result.status}: {result.k} pairs, {goal} cost {result.cost:.10g} "
-            f"(constraint {result.constraint!r}, {shape[0]} x {shape[1]}, "
-            f"{result.nit} searches, {elapsed * 1e3:.3g} ms)"
-        )
+        return 0
+    goal = "maximum" if result.maximize else "minimum"
+    print(
+        f"{result.status}: {result.k} pairs, {goal} cost {result.cost:.10g} "
+        f"(constraint {result.constraint!r}, {shape[0]} x {shape[1]}, "
+        f"{result.nit} searches, {elapsed * 1e3:.3g} ms)"
+    )
+    if args.out:
         print(f"wrote {args.out}")
+    else:
+        print("\n".join(lines))
     return 0
