@@ -101,14 +101,19 @@ def _dask_cli() -> str:
 
 
 class Cluster:
-    """A scheduler and workers, each its own ``dask`` process, started by the test."""
+    """A scheduler and workers, each its own ``dask`` process, started by the test
+    (``options``: more command line options of both, e.g. TLS certificates)."""
 
-    def __init__(self, tmp: Path, n_workers: int) -> None:
+    def __init__(
+        self, tmp: Path, n_workers: int, options: tuple[str, ...] = (), security=None
+    ) -> None:
         self.file = str(tmp / "scheduler.json")
+        self.options = options
         self.procs: list[subprocess.Popen] = []
         self.scheduler = self._start(
-            "scheduler", "--scheduler-file", self.file, "--port", "0", "--no-dashboard"
-        )
+            "scheduler", "--scheduler-file", self.file, "--port", "0", "--no-dashboard",
+            *options,
+        )  # fmt: skip
         deadline = time.monotonic() + 30
         while not os.path.isfile(self.file):
             if time.monotonic() > deadline or self.scheduler.poll() is not None:
@@ -117,7 +122,7 @@ class Cluster:
         self.workers = [self.add_worker() for _ in range(n_workers)]
         from distributed import Client
 
-        self.client = Client(scheduler_file=self.file, timeout="30s")
+        self.client = Client(scheduler_file=self.file, timeout="30s", security=security)
         self.client.wait_for_workers(n_workers, timeout=60)
 
     def _start(self, *args: str) -> subprocess.Popen:
@@ -136,7 +141,7 @@ class Cluster:
         # No nanny: the process killed below is the worker itself, not restarted.
         return self._start(
             "worker", "--scheduler-file", self.file, "--nworkers", "1", "--nthreads", "1",
-            "--no-nanny", "--no-dashboard",
+            "--no-nanny", "--no-dashboard", *self.options,
         )  # fmt: skip
 
     def close(self) -> None:
@@ -228,6 +233,7 @@ def test_database_holds_what_a_direct_call_per_pair_gives(local_run):
 
     images, _, summary, content = local_run
     assert summary.n_done == 24 and summary.n_failed == 0 and summary.n_already == 0
+    assert summary.status == "completed" and summary.success
     assert len(content["pairs"]) == 24
     grays = [cv2.imread(p, cv2.IMREAD_GRAYSCALE) for p in images]
     feats = [_opencv_features(g, "sift", N_POINTS) for g in grays]
@@ -318,8 +324,10 @@ def test_interrupted_run_resumes_without_matching_a_finished_pair_again(
             raise KeyboardInterrupt
 
     options = dict(pairs=PAIRS, client=cluster.client, n_points=N_POINTS, chunk_size=2)
-    with pytest.raises(KeyboardInterrupt):
-        match_collection(images, database=db, callback=stop_after_six, **options)
+    # Ctrl-C is an outcome: the summary says so, with what was written.
+    stopped = match_collection(images, database=db, callback=stop_after_six, **options)
+    assert stopped.status == "interrupted" and not stopped.success
+    assert stopped.n_done == 6 and not stopped.tracks_checked
     kept = _db_content(db)["pairs"]
     # Whole chunks are written: the interrupt came after the 6th pair of 3 chunks.
     assert len(kept) == 6
@@ -329,6 +337,7 @@ def test_interrupted_run_resumes_without_matching_a_finished_pair_again(
     )
     assert summary.n_already == len(kept)
     assert summary.n_done == 24 - len(kept) == len(second)
+    assert summary.status == "completed" and summary.success
     names = [os.path.basename(p) for p in images]
     assert not {(names[i], names[j]) for i, j in second} & kept.keys()
     content = _db_content(db)["pairs"]
@@ -405,6 +414,7 @@ def test_corrupt_image_is_skipped_and_a_blank_one_kept_with_zero_matches(
     assert len(summary.skipped) == 5 and all(4 in f.pair for f in summary.skipped)
     assert summary.n_done == 10 and summary.n_skipped == 5
     assert summary.few_features == (5,)
+    assert summary.status == "not_run" and not summary.success  # the next run retries
     assert "broken.png" in summary.report()
     content = _db_content(db)
     assert len(content["pairs"]) == 10
@@ -471,6 +481,24 @@ def test_unknown_matcher_option_is_a_type_error(extra, tmp_path):
 
     with pytest.raises(TypeError, match="unknown matcher options \\['ratios'\\]"):
         match_collection([], database=str(tmp_path / "x.db"), ratios=0.5)
+
+
+@pytest.mark.parametrize(
+    ("options", "error", "message"),
+    [
+        ({"security": "cert.pem"}, TypeError, "`security` must be a distributed.Security"),
+        ({"dashboard": 8787}, TypeError, "`dashboard` must be an address"),
+        ({"scheduler": 8786}, TypeError, "`scheduler` must be an address"),
+        ({"client": object(), "scheduler": "tcp://127.0.0.1:1"}, ValueError, "not both"),
+        ({"callback": 3}, TypeError, "`callback` must be callable"),
+    ],
+)
+def test_bad_cluster_options_name_the_argument(extra, tmp_path, options, error, message):
+    from globalmatch.collection import match_collection
+
+    with pytest.raises(error, match=message):
+        match_collection([], database=str(tmp_path / "x.db"), **options)
+    assert not (tmp_path / "x.db").exists()  # refused before any work
 
 
 def test_exif_focal_length_becomes_a_camera_prior(extra, tmp_path):
@@ -566,11 +594,13 @@ def test_failed_pairs_are_reported_not_written_and_retried(local_run, cluster, t
     options = dict(pairs="sequential:1", client=cluster.client, n_points=N_POINTS)
     bad = match_collection(images, database=db, ratio=-1.0, **options)
     assert bad.n_failed == 3 and bad.n_done == 0
+    assert bad.status == "not_run" and not bad.success
     assert all("`ratio`" in f.reason for f in bad.failed)
     assert "failed: pair (0, 1)" in bad.report()
     assert _db_content(db)["pairs"] == {}
     good = match_collection(images, database=db, **options)
     assert good.n_done == 3 and good.n_already == 0 and good.n_failed == 0
+    assert good.status == "completed"
 
 
 def test_retrieval_pairs_in_a_run(local_run, cluster, tmp_path):
@@ -611,3 +641,144 @@ def test_track_check_core_errors_name_the_argument():
         _core.conflict_free_tracks(u32(0, 1), u32(0, 0), u32(1, 1), u32(1, 1))
     keep = _core.conflict_free_tracks(u32(0, 0, 1, 1), u32(0, 1, 0), u32(2, 3, 3), u32(0, 1, 2))
     np.testing.assert_array_equal(keep, [True, True, False])
+
+
+# ---------------------------------------------------------------- what listens, and TLS
+
+
+def _listening() -> set[tuple[int, str, int]]:
+    """``(pid, address, port)`` of every listening socket of this process and its children."""
+    import psutil
+
+    me = psutil.Process()
+    out = set()
+    for proc in [me, *me.children(recursive=True)]:
+        try:
+            conns = proc.net_connections(kind="inet")
+        except psutil.NoSuchProcess:  # a worker that just ended
+            continue
+        out.update(
+            (proc.pid, c.laddr.ip, c.laddr.port) for c in conns if c.status == psutil.CONN_LISTEN
+        )
+    return out
+
+
+def test_the_local_cluster_listens_on_loopback_only(local_run, tmp_path):
+    """While a run on the default local cluster writes its pairs, every socket that this
+    process and its worker processes listen on is bound to 127.0.0.1 (the scheduler, its
+    HTTP server, the nanny, the worker)."""
+    pytest.importorskip("psutil")
+    from globalmatch.collection import match_collection
+
+    images = local_run[0][:3]
+    before = _listening()
+    seen: list[set[tuple[int, str, int]]] = []
+    summary = match_collection(
+        images, database=str(tmp_path / "lo.db"), pairs="sequential:1", n_workers=1,
+        n_points=N_POINTS, chunk_size=1, callback=lambda p, r: seen.append(_listening()),
+    )  # fmt: skip
+    assert summary.status == "completed" and len(seen) == 2
+    during = seen[0] - before
+    # The scheduler, its HTTP server and the nanny here; the worker and its HTTP server in
+    # the worker process.
+    assert len({pid for pid, _, _ in during}) == 2 and len(during) >= 4
+    assert {ip for _, ip, _ in during} == {"127.0.0.1"}
+
+
+def _self_signed(tmp: Path) -> tuple[str, str]:
+    """A self-signed certificate for 127.0.0.1 (also its own CA) and its key, PEM files."""
+    import datetime
+    import ipaddress
+
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    key = ec.generate_private_key(ec.SECP256R1())
+    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "globalmatch test")])
+    now = datetime.datetime.now(datetime.timezone.utc)
+    cert = (
+        x509.CertificateBuilder()
+        .subject_name(name)
+        .issuer_name(name)
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(now - datetime.timedelta(minutes=5))
+        .not_valid_after(now + datetime.timedelta(days=1))
+        .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
+        .add_extension(
+            x509.SubjectAlternativeName(
+                [x509.IPAddress(ipaddress.ip_address("127.0.0.1")), x509.DNSName("localhost")]
+            ),
+            critical=False,
+        )
+        .sign(key, hashes.SHA256())
+    )
+    cert_file, key_file = tmp / "cert.pem", tmp / "key.pem"
+    cert_file.write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+    key_file.write_bytes(
+        key.private_bytes(
+            serialization.Encoding.PEM,
+            serialization.PrivateFormat.PKCS8,
+            serialization.NoEncryption(),
+        )
+    )
+    return str(cert_file), str(key_file)
+
+
+@pytest.fixture(scope="module")
+def tls_cluster(extra, tmp_path_factory):
+    """A scheduler and a worker that speak TLS only (``tls://127.0.0.1``), certificates
+    made here."""
+    pytest.importorskip("cryptography")
+    from distributed import Security
+
+    tmp = tmp_path_factory.mktemp("tls")
+    cert, key = _self_signed(tmp)
+    options = ("--tls-ca-file", cert, "--tls-cert", cert, "--tls-key", key)
+    security = Security(
+        tls_ca_file=cert, tls_client_cert=cert, tls_client_key=key, require_encryption=True
+    )
+    c = Cluster(tmp, 1, (*options, "--protocol", "tls", "--host", "127.0.0.1"), security)
+    c.cert, c.key, c.security = cert, key, security
+    yield c
+    c.close()
+
+
+def test_a_tls_scheduler_with_its_certificates_gives_the_same_database(
+    local_run, tls_cluster, tmp_path, capsys
+):
+    import json
+
+    from globalmatch.cli import main
+    from globalmatch.collection import match_collection
+
+    images, _, _, ref = local_run
+    with open(tls_cluster.file) as fh:
+        assert json.load(fh)["address"].startswith("tls://127.0.0.1:")
+    options = dict(pairs="sequential:1", n_points=N_POINTS, scheduler=tls_cluster.file)
+    # Without the certificates: refused, naming the argument.
+    with pytest.raises(ValueError, match=r"`scheduler` tls://127\.0\.0\.1:.*`security`"):
+        match_collection(images[:3], database=str(tmp_path / "no.db"), **options)
+    db = str(tmp_path / "tls.db")
+    summary = match_collection(images[:3], database=db, security=tls_cluster.security, **options)
+    assert summary.status == "completed" and summary.n_done == 2
+    content = _db_content(db)["pairs"]
+    names = [os.path.basename(p) for p in images[:3]]
+    assert content.keys() == {(names[0], names[1]), (names[1], names[2])}
+    for key, (m, _, _) in content.items():
+        np.testing.assert_array_equal(m, ref["pairs"][key][0])
+    # The command line: --tls-ca-file, --tls-cert, --tls-key.
+    args = [
+        "match-collection", *images[:3], "--database", str(tmp_path / "cli.db"), "--pairs",
+        "sequential:1", "--features", str(N_POINTS), "--scheduler", tls_cluster.file,
+        "--no-progress",
+    ]  # fmt: skip
+    assert main(args) == 2
+    assert "speaks TLS" in capsys.readouterr().err
+    tls = ["--tls-ca-file", tls_cluster.cert, "--tls-cert", tls_cluster.cert]
+    assert main([*args, *tls, "--tls-key", tls_cluster.key]) == 0
+    assert "completed: 3 images, 2 pairs: 2 matched" in capsys.readouterr().out
+    assert main([*args, "--tls-key", tls_cluster.key]) == 2
+    assert "TLS needs --tls-ca-file" in capsys.readouterr().err

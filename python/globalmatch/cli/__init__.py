@@ -2,11 +2,16 @@
 
 Subcommands:
 
-``globalmatch solve problem.npz [--k N] [--constraint k|rows|free] [--maximize] --out matches.csv [--json]``
+``globalmatch solve problem.npz [--k N] [--constraint k|rows|free] [--maximize] [--out matches.csv] [--json]``
     Solve a linear assignment problem stored in an ``.npz`` archive holding either a dense
     ``cost`` (and optionally a boolean ``support`` of the same shape), or a sparse cost as
-    ``shape`` (2 ints), ``rows``, ``cols`` and ``values``. Writes the matched pairs to a CSV file
-    with header ``row,col,cost`` and prints a summary (JSON with ``--json``).
+    ``shape`` (2 ints), ``rows``, ``cols`` and ``values``. Prints the status, the objective
+    and the matched pairs as ``row,col,cost`` lines (one JSON object with ``--json``);
+    ``--out`` writes the pairs to a CSV file instead.
+
+``globalmatch register source.ply target.ply [--out transform.txt] [--json]`` (and ``register2d``)
+    Rigid 3D (affine 2D) registration from any initial pose; prints the transform and the
+    status (see ``globalmatch.cli.cmd_register``).
 
 ``globalmatch match left.png right.png [--fundamental F.txt | --rectified] [--band PX] [--max-disparity D] [--k N|auto|knee|max] [--out matches.csv] [--plot matches.png]``
     Globally optimal correlation matches between two images (:func:`globalmatch.images.two_view.match_images`).
@@ -21,10 +26,12 @@ Subcommands:
     Calibrated trinocular matching, solved to proven optimality
     (:func:`globalmatch.images.three_view.match_trinocular`; see ``globalmatch.cli.cmd_trinocular``).
 
-``globalmatch match-collection IMAGES... --database out.db [--pairs sequential:10|exhaustive|retrieval:K] [--scheduler ADDR] [--workers N] [--reconstruct DIR]``
+``globalmatch match-collection IMAGES... --database out.db [--pairs sequential:10|exhaustive|retrieval:K] [--scheduler ADDR [--tls-ca-file PEM --tls-cert PEM --tls-key PEM]] [--workers N] [--reconstruct DIR]``
     The chosen pairs of an image collection matched on Dask into a COLMAP database,
     resumable, optionally reconstructed (:func:`globalmatch.collection.match_collection`;
-    needs the ``distributed`` extra).
+    needs the ``distributed`` extra). The local cluster listens on 127.0.0.1 only; a shared
+    cluster may speak TLS (``tls://`` addresses, certificates given by the ``--tls-*``
+    options).
 
 ``globalmatch demo [--plot PATH] [--features N]``
     Match features between the two views of scikit-image's Motorcycle stereo pair (needs the

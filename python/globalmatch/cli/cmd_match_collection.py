@@ -35,7 +35,24 @@ def add_parser(commands: Any) -> None:
         help="sequential:W (each image with its next W; default sequential:10), exhaustive, "
         "or retrieval:K (the K most similar images by a bag of visual words)",
     )
-    p.add_argument("--scheduler", metavar="ADDR", help="a Dask scheduler address or scheduler file")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        help="a Dask scheduler address (tcp://host:8786, tls://host:8786) or scheduler file",
+    )
+    p.add_argument(
+        "--tls-ca-file", metavar="PEM", help="TLS: the CA certificate of the cluster (--scheduler)"
+    )
+    p.add_argument("--tls-cert", metavar="PEM", help="TLS: this client's certificate")
+    p.add_argument(
+        "--tls-key", metavar="PEM", help="TLS: this client's private key (if not in --tls-cert)"
+    )
+    p.add_argument(
+        "--dashboard",
+        metavar="ADDR",
+        help="serve the local cluster's dashboard at ADDR, e.g. 127.0.0.1:8787 (needs bokeh; "
+        "default: none)",
+    )
     p.add_argument(
         "--workers", type=positive_int, metavar="N", help="local worker processes (one per core)"
     )
@@ -74,6 +91,7 @@ def _cmd_match_collection(args: argparse.Namespace) -> int:
     for t, path in enumerate(args.images):
         if not os.path.exists(path):
             raise ValueError(f"images[{t}]: no such file: {path}")
+    security = _security(args)
     written = [0]
 
     def count(pair: tuple[int, int], record: dict[str, Any]) -> None:
@@ -96,16 +114,15 @@ def _cmd_match_collection(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             consistent_tracks=not args.no_track_check,
             callback=count,
+            security=security,
+            dashboard=args.dashboard,
         )
     except ImportError as exc:
         raise UsageError(str(exc)) from None
-    except KeyboardInterrupt:
-        print(
-            f"interrupted: {written[0]} pairs written to {args.database} by this run; run the "
-            "same command again to match the rest",
-            file=sys.stderr,
-        )
-        return 130
+    except KeyboardInterrupt:  # outside the run (the cluster's start or close)
+        return _interrupted(written[0], args.database)
+    if summary.status == "interrupted":
+        return _interrupted(summary.n_done, args.database)
     print(summary.report())
     if args.matches_file:
         print(f"matches: {args.matches_file}")
@@ -114,3 +131,34 @@ def _cmd_match_collection(args: argparse.Namespace) -> int:
         print(rec.report())
         print(f"picture: {rec.picture}")
     return 0
+
+
+def _interrupted(n_written: int, database: str) -> int:
+    print(
+        f"interrupted: {n_written} pairs written to {database} by this run; run the same "
+        "command again to match the rest",
+        file=sys.stderr,
+    )
+    return 130
+
+
+def _security(args: argparse.Namespace) -> Any:
+    """A ``distributed.Security`` from the --tls-* options (None without them)."""
+    files = {"--tls-ca-file": args.tls_ca_file, "--tls-cert": args.tls_cert,
+             "--tls-key": args.tls_key}  # fmt: skip
+    if not any(files.values()):
+        return None
+    for option in ("--tls-ca-file", "--tls-cert"):
+        if not files[option]:
+            raise UsageError(f"TLS needs {option} (with --tls-ca-file, --tls-cert, --tls-key)")
+    for option, path in files.items():
+        if path and not os.path.isfile(path):
+            raise ValueError(f"{option}: no such file: {path}")
+    from distributed import Security
+
+    return Security(
+        tls_ca_file=args.tls_ca_file,
+        tls_client_cert=args.tls_cert,
+        tls_client_key=args.tls_key,
+        require_encryption=True,
+    )
