@@ -623,7 +623,7 @@ def test_retrieval_pairs_in_a_run(local_run, cluster, tmp_path):
         for p in images
     ]
     expected = select_pairs(6, "retrieval:2", descriptors=descs)
-    np.testing.assert_array_equal(summary.pairs, expected)
+    np.testing.assert_array_equal(summary.image_pairs, expected)
     assert 6 <= len(expected) <= 12
     assert summary.n_done == len(expected) and summary.n_failed == 0
     assert len(_db_content(db)["pairs"]) == len(expected)

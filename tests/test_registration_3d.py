@@ -149,3 +149,50 @@ def test_errors(kwargs, exc, match):
     args = {"source": rng.normal(size=(10, 3)), "target": rng.normal(size=(10, 3)), **kwargs}
     with pytest.raises(exc, match=match):
         register_rigid3d(args.pop("source"), args.pop("target"), **args)
+
+
+# --------------------------------------------------------------------------------------------
+# the result's names
+
+
+def test_the_result_has_time_and_nit_and_no_old_names(rng):
+    x = rng.normal(size=(120, 3)) * [3, 2, 1]
+    res = register_rigid3d(x, apply_transform(_pose(rng), x), rng=0)
+    assert res.time == res.stage_times["total"] > 0
+    assert isinstance(res.nit, int) and res.nit >= 1
+    assert res.success is True  # a property of the status
+    with pytest.raises(AttributeError):
+        res.timings  # noqa: B018
+    with pytest.raises(TypeError):
+        type(res)(**{**{f: getattr(res, f) for f in res.__dataclass_fields__}, "success": True})
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "globalmatch.registration._geometry",
+        "globalmatch.registration._open3d",
+        "globalmatch.collection._run",
+        "globalmatch.collection._database",
+    ],
+)
+def test_the_underscore_modules_are_gone(module):
+    import importlib
+
+    with pytest.raises(ImportError):
+        importlib.import_module(module)
+
+
+def test_the_public_modules_hold_the_package_names():
+    import globalmatch.collection as collection
+    import globalmatch.registration as registration
+    from globalmatch.collection import database, features, pairs, reconstruction, run
+    from globalmatch.registration import geometry, open3d_interop
+
+    assert registration.fit_rigid is geometry.fit_rigid
+    assert registration.import_open3d is open3d_interop.import_open3d
+    assert collection.match_collection is run.match_collection
+    assert collection.read_matches_file is database.read_matches_file
+    assert collection.select_pairs is pairs.select_pairs
+    assert collection.reconstruct is reconstruction.reconstruct
+    assert features.extract_features.__module__ == "globalmatch.collection.features"

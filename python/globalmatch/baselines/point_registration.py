@@ -56,6 +56,8 @@ def _check_threshold(threshold: object) -> float | None:
 def _result(src, dst, transform, pairs, threshold, status, message, t0, method, nit=0):
     if threshold is None:
         threshold = 3.0 * _spacing(dst)
+    if status in ("too_few_matches", "degenerate"):  # no answer: no correspondences
+        pairs = np.empty((0, 2), dtype=np.int64)
     inliers, rmse = correspondence_metrics(src, dst, transform, pairs, threshold)
     seconds = time.perf_counter() - t0
     return RegistrationResult(

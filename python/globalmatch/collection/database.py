@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ColmapWriter", "import_pycolmap", "read_matches_file"]
+__all__ = ["ColmapWriter", "import_pycolmap", "read_matches_file", "write_matches_file"]
 
 
 def import_pycolmap() -> Any:
@@ -44,6 +44,7 @@ class ColmapWriter:
         self._cameras: dict[tuple[int, int, float | None], int] = {}
 
     def close(self) -> None:
+        """Close the database."""
         self.db.close()
 
     def _camera(self, width: int, height: int, focal: float | None) -> int:
@@ -137,7 +138,7 @@ class ColmapWriter:
         image holds a wrong match (to the wrong one of two similar points along the epipolar
         line, which no two-view test rejects). The links are taken from the most similar
         descriptors to the least (ties: pair order, then match order) and a link is dropped
-        when its two tracks share an image (:func:`globalmatch._core.conflict_free_tracks`).
+        when its two tracks share an image (``globalmatch._core.conflict_free_tracks``).
         Consistent tracks keep every link, so a second pass drops nothing. The pairs whose
         links change get their two-view geometry rewritten, in one transaction. Descriptors
         are compared by Euclidean distance (SIFT) or Hamming distance (ORB), read a few

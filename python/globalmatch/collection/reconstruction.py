@@ -11,7 +11,7 @@ import numpy as np
 
 from globalmatch.collection.database import import_pycolmap
 
-__all__ = ["Reconstruction", "plot_reconstruction", "reconstruct"]
+__all__ = ["Reconstruction", "mapper_options", "plot_reconstruction", "reconstruct"]
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,7 @@ def reconstruct(
     Parameters
     ----------
     database : path
-        A database written by :func:`match_collection` (or COLMAP).
+        A database written by :func:`~globalmatch.collection.match_collection` (or COLMAP).
     image_path : path
         The folder the image names are relative to (colours are read from the images).
     output : path

@@ -68,9 +68,9 @@ class CollectionSummary(Succeeds):
     image_ids : tuple of int or None
         Their COLMAP image ids (None: the image could not be read, or the run was
         interrupted before it was written).
-    pairs : (P, 2) int64
-        Every selected pair (image indices); empty when the run was interrupted before the
-        pairs were selected.
+    image_pairs : (P, 2) int64
+        Every selected pair of images (image indices); empty when the run was interrupted
+        before the pairs were selected.
     n_done : int
         Pairs matched and written by this run.
     n_skipped : int
@@ -115,7 +115,7 @@ class CollectionSummary(Succeeds):
     message: str
     names: tuple[str, ...]
     image_ids: tuple[int | None, ...]
-    pairs: NDArray[np.int64]
+    image_pairs: NDArray[np.int64]
     n_done: int
     n_skipped: int
     n_already: int
@@ -150,7 +150,7 @@ class CollectionSummary(Succeeds):
     def report(self) -> str:
         """The summary in a few lines of text."""
         lines = [
-            f"{self.status}: {len(self.names)} images, {len(self.pairs)} pairs: "
+            f"{self.status}: {len(self.names)} images, {len(self.image_pairs)} pairs: "
             f"{self.n_done} matched, {self.n_skipped} skipped ({self.n_already} already in "
             f"the database), {self.n_failed} failed; {self.n_inliers} inlier matches written"
         ]
@@ -178,7 +178,7 @@ class CollectionSummary(Succeeds):
     def __repr__(self) -> str:
         return (
             f"CollectionSummary(status={self.status!r}, images={len(self.names)}, "
-            f"pairs={len(self.pairs)}, done={self.n_done}, skipped={self.n_skipped}, "
+            f"pairs={len(self.image_pairs)}, done={self.n_done}, skipped={self.n_skipped}, "
             f"failed={self.n_failed})"
         )
 
@@ -294,7 +294,7 @@ def match_collection(
        :func:`globalmatch.images.two_view.match_images`' descriptor path (``n_points`` per
        image), one Dask task per image, cached in ``cache_dir`` under a hash of the image's
        bytes and the options (a second run reads them back).
-    2. **Pairs** (:func:`select_pairs`): ``"sequential:W"``, ``"exhaustive"``,
+    2. **Pairs** (:func:`~globalmatch.collection.select_pairs`): ``"sequential:W"``, ``"exhaustive"``,
        ``"retrieval:K"`` (bag of visual words on the descriptors) or a list of ``(i, j)``.
     3. **Matching**: pairs grouped into tasks of ``chunk_size``; in each, every pair is
        matched by :func:`globalmatch.images.guided.guided_match` (the symmetric ratio
@@ -312,7 +312,7 @@ def match_collection(
        geometries (``F``: ``UNCALIBRATED``, ``H``: ``PLANAR_OR_PANORAMIC``, with the inlier
        matches; no geometry: ``UNDEFINED``, no match) in one transaction as soon as the chunk
        finishes. ``pycolmap.incremental_mapping`` reconstructs from it directly
-       (:func:`reconstruct`).
+       (:func:`~globalmatch.collection.reconstruct`).
     5. **Tracks** (``consistent_tracks``): the inlier matches of all the pairs form tracks;
        a track with two keypoints of one image holds a wrong match that no two-view test
        can see (to the wrong one of two similar points along the epipolar line). Once
@@ -331,7 +331,7 @@ def match_collection(
         The COLMAP database, created if absent. An existing one resumes: its finished pairs
         are not matched again.
     pairs : str or (P, 2) array_like of int, default "sequential:10"
-        The pairs to match (see :func:`select_pairs`).
+        The pairs to match (see :func:`~globalmatch.collection.select_pairs`).
     client : distributed.Client, optional
         A Dask client to run on. Default: ``scheduler`` if given, else a ``LocalCluster``
         of ``n_workers`` single-threaded processes (one per core), closed at the end, that
@@ -353,7 +353,7 @@ def match_collection(
         ``bokeh``). Default: no dashboard pages; the scheduler's HTTP server listens on a
         free port of 127.0.0.1.
     matches_file : path, optional
-        Also write the selected pairs' matches to this npz file (:func:`read_matches_file`).
+        Also write the selected pairs' matches to this npz file (:func:`~globalmatch.collection.read_matches_file`).
     cache_dir : path, optional
         The feature cache (default: ``<database>.features``); the workers must see it.
     send_bytes : bool, default False
@@ -757,7 +757,7 @@ def _summary(job: _Job, state: _State, seconds: float) -> CollectionSummary:
         message=message,
         names=tuple(job.names),
         image_ids=tuple(state.image_ids),
-        pairs=state.selected,
+        image_pairs=state.selected,
         n_done=state.n_done,
         n_skipped=len(state.skipped) + state.n_already,
         n_already=state.n_already,

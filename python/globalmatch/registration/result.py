@@ -124,7 +124,8 @@ class RegistrationResult(Succeeds):
         of iterations first; ``"ambiguous"`` (3D): another pose, more than a few degrees
         away, fits about as well (see :class:`Confidence`); the baselines also say
         ``"too_few_matches"`` (fewer pairs than a fit needs) or ``"degenerate"`` (the pairs
-        fix no transform).
+        fix no transform): no answer, so ``correspondences`` is empty and ``transform`` is
+        the last one fitted (or the identity).
     success : bool
         ``status == "converged"`` (a property: registration converges rather than proves
         optimality, so this is its success).
