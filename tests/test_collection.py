@@ -510,7 +510,7 @@ def test_exif_focal_length_becomes_a_camera_prior(extra, tmp_path):
     from PIL import Image
 
     from globalmatch.collection.database import ColmapWriter
-    from globalmatch.collection.features import extract_features, load_features, read_gray
+    from globalmatch.collection.tasks import extract_features, load_features, read_gray
 
     pixels = (np.random.default_rng(0).random((60, 80)) * 255).astype(np.uint8)
     exif = Image.Exif()
@@ -607,7 +607,7 @@ def test_retrieval_pairs_in_a_run(local_run, cluster, tmp_path):
     """``pairs="retrieval:2"`` in a run: the pairs are those of select_pairs on the cached
     descriptors, each matched once."""
     from globalmatch.collection import match_collection
-    from globalmatch.collection.features import _cache_path, load_features
+    from globalmatch.collection.tasks import _cache_path, load_features
 
     images = local_run[0][:6]
     db = str(tmp_path / "retrieval.db")

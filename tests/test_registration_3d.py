@@ -186,7 +186,7 @@ def test_the_underscore_modules_are_gone(module):
 def test_the_public_modules_hold_the_package_names():
     import globalmatch.collection as collection
     import globalmatch.registration as registration
-    from globalmatch.collection import database, features, pairs, reconstruction, run
+    from globalmatch.collection import database, pairs, reconstruction, run, tasks
     from globalmatch.registration import geometry, open3d_interop
 
     assert registration.fit_rigid is geometry.fit_rigid
@@ -195,4 +195,4 @@ def test_the_public_modules_hold_the_package_names():
     assert collection.read_matches_file is database.read_matches_file
     assert collection.select_pairs is pairs.select_pairs
     assert collection.reconstruct is reconstruction.reconstruct
-    assert features.extract_features.__module__ == "globalmatch.collection.features"
+    assert tasks.extract_features.__module__ == "globalmatch.collection.tasks"

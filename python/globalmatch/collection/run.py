@@ -17,8 +17,8 @@ from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
 from globalmatch.collection.database import ColmapWriter, write_matches_file
-from globalmatch.collection.features import extract_features, load_features, match_chunk
 from globalmatch.collection.pairs import parse_pairs, select_pairs
+from globalmatch.collection.tasks import extract_features, load_features, match_chunk
 from globalmatch.solvers.outcome import Status, Succeeds
 
 __all__ = ["CollectionSummary", "PairFailure", "match_collection", "open_client"]
