@@ -196,3 +196,38 @@ def test_the_public_modules_hold_the_package_names():
     assert collection.select_pairs is pairs.select_pairs
     assert collection.reconstruct is reconstruction.reconstruct
     assert tasks.extract_features.__module__ == "globalmatch.collection.tasks"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"x": np.ones((5, 2))}, ValueError, r"`x` must have shape \(N, 3\)"),
+        ({"y": [[0.0, 0.0, np.nan]]}, ValueError, "`y`"),
+        ({"max_disparity": -1.0}, ValueError, "`max_disparity`"),
+        ({"support_fraction": 2.0}, ValueError, "`support_fraction`"),
+    ],
+)
+def test_radial_support_errors_name_the_argument(rng, kwargs, error, message):
+    args = {"x": rng.normal(size=(10, 3)), "y": rng.normal(size=(12, 3)), **kwargs}
+    x, y = args.pop("x"), args.pop("y")
+    with pytest.raises(error, match=message):
+        radial_support(x, y, **args)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"x": np.ones((5, 2))}, ValueError, r"`x` must have shape \(N, 3\)"),
+        ({"n_refine": -1}, ValueError, "`n_refine`"),
+        ({"n_candidates": 0}, ValueError, "`n_candidates`"),
+        ({"signs": "some"}, ValueError, "`signs`"),
+    ],
+)
+def test_solve_rigid_lp_errors_name_the_argument(rng, kwargs, error, message):
+    from globalmatch.registration.rigid3d import solve_rigid_lp
+
+    x = rng.normal(size=(10, 3))
+    args = {"x": x, "y": x + 1.0, **kwargs}
+    rows, cols, _ = radial_support(x, x + 1.0, support_fraction=1.0)
+    with pytest.raises(error, match=message):
+        solve_rigid_lp(args.pop("x"), args.pop("y"), rows, cols, 8, **args)

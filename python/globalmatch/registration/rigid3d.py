@@ -109,7 +109,24 @@ def radial_support(
     Built with sorting and ``searchsorted``: never ``len(x) x len(y)``.
 
     Returns ``rows, cols, delta`` (rows sorted, unique pairs).
+
+    Raises ``TypeError`` / ``ValueError`` for point sets that are not finite ``(N, 3)`` and
+    ``max_disparity`` / ``support_fraction`` out of range, naming the argument.
     """
+    x = _v.as_point_set(x, "x", 3)
+    y = _v.as_point_set(y, "y", 3)
+    if max_disparity is not None:
+        max_disparity = _v.check_positive(max_disparity, "max_disparity")
+    support_fraction = _v.check_fraction(support_fraction, "support_fraction")
+    return _radial_support(x, y, max_disparity, support_fraction)
+
+
+def _radial_support(
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    max_disparity: float | None,
+    support_fraction: float,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], float]:
     rx = np.linalg.norm(x - x.mean(axis=0), axis=1)
     ry = np.linalg.norm(y - y.mean(axis=0), axis=1)
     order = np.argsort(ry, kind="stable")
@@ -263,6 +280,11 @@ def solve_rigid_lp(
 
     Returns ``(transform (4x4), pairs (k, 2), residual (mean squared), n_lps)``.
     """
+    x = _v.as_point_set(x, "x", 3)
+    y = _v.as_point_set(y, "y", 3)
+    n_refine = _v.check_count(n_refine, "n_refine", minimum=0)
+    n_candidates = _v.check_count(n_candidates, "n_candidates")
+    n_threads = _v.check_n_threads(n_threads)
     sign_set = _v.check_choice(signs, "signs", ("all", "rotations"))
     mats = SIGNS_3D if sign_set == "all" else SIGNS_3D[ROTATION_SIGNS]
     cands, n_lps = _rigid_candidates(x, y, rows, cols, k, mats, n_refine, n_candidates, n_threads)
@@ -953,9 +975,7 @@ class _SampledProblem:
         x, y = self.src[ix], self.dst[jy]
         delta = self.max_disparity
         while True:
-            rows, cols, used = radial_support(
-                x, y, max_disparity=delta, support_fraction=self.support_fraction
-            )
+            rows, cols, used = _radial_support(x, y, delta, self.support_fraction)
             try:
                 cands, n = _rigid_candidates(
                     x, y, rows, cols, self.k, self.signs, self.n_refine, 8, self.n_threads,
