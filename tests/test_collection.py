@@ -663,19 +663,30 @@ def _listening() -> set[tuple[int, str, int]]:
     return out
 
 
-def test_the_local_cluster_listens_on_loopback_only(local_run, tmp_path):
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize("dashboard", [False, True])
+def test_the_local_cluster_listens_on_loopback_only(local_run, tmp_path, dashboard):
     """While a run on the default local cluster writes its pairs, every socket that this
     process and its worker processes listen on is bound to 127.0.0.1 (the scheduler, its
-    HTTP server, the nanny, the worker)."""
+    HTTP server, the nanny, the worker); a dashboard asked for is served where asked."""
     pytest.importorskip("psutil")
     from globalmatch.collection import match_collection
 
     images = local_run[0][:3]
+    port = _free_port() if dashboard else None
     before = _listening()
     seen: list[set[tuple[int, str, int]]] = []
     summary = match_collection(
         images, database=str(tmp_path / "lo.db"), pairs="sequential:1", n_workers=1,
         n_points=N_POINTS, chunk_size=1, callback=lambda p, r: seen.append(_listening()),
+        dashboard=f"127.0.0.1:{port}" if dashboard else None,
     )  # fmt: skip
     assert summary.status == "completed" and len(seen) == 2
     during = seen[0] - before
@@ -683,6 +694,8 @@ def test_the_local_cluster_listens_on_loopback_only(local_run, tmp_path):
     # the worker process.
     assert len({pid for pid, _, _ in during}) == 2 and len(during) >= 4
     assert {ip for _, ip, _ in during} == {"127.0.0.1"}
+    if dashboard:
+        assert (os.getpid(), "127.0.0.1", port) in during
 
 
 def _self_signed(tmp: Path) -> tuple[str, str]:
