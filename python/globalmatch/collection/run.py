@@ -704,11 +704,12 @@ def _write_chunk(
         assert a is not None and b is not None
         batch.append((a, b, rec))
     writer.write_chunk(batch)
-    for _, _, rec in batch:
+    for _, _, rec in batch:  # counted before the callbacks: one may raise (Ctrl-C)
         state.n_done += 1
         state.n_matches += len(rec["matches"])
         state.n_inliers += len(rec["inliers"])
-        if job.callback is not None:
+    if job.callback is not None:
+        for _, _, rec in batch:
             job.callback(rec["pair"], rec)
     return len(out["results"])
 
