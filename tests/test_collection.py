@@ -491,6 +491,7 @@ def test_unknown_matcher_option_is_a_type_error(extra, tmp_path):
         ({"scheduler": 8786}, TypeError, "`scheduler` must be an address"),
         ({"client": object(), "scheduler": "tcp://127.0.0.1:1"}, ValueError, "not both"),
         ({"callback": 3}, TypeError, "`callback` must be callable"),
+        ({"dashboard": "127.0.0.1:8787", "scheduler": "x.json"}, ValueError, "serves its own"),
     ],
 )
 def test_bad_cluster_options_name_the_argument(extra, tmp_path, options, error, message):

@@ -514,6 +514,11 @@ def _check_job(
             f"`dashboard` must be an address such as '127.0.0.1:8787' or None, got "
             f"{type(dashboard).__name__}"
         )
+    if dashboard is not None and (client is not None or scheduler is not None):
+        raise ValueError(
+            "`dashboard` is the local cluster's; a cluster given as `client` or `scheduler` "
+            "serves its own"
+        )
     if callback is not None and not callable(callback):
         raise TypeError(f"`callback` must be callable or None, got {type(callback).__name__}")
     if security is not None and not _is_security(security):
