@@ -4,7 +4,7 @@ found another way.
 Registration: planted transforms (the answer is known), and the outcomes without an answer
 from inputs that cannot give one (a symmetric cylinder: any turn about its axis fits; one
 refinement step where the ICP needs several; a distance bound that no pair meets; collinear
-points for an affine fit). Collections: two pictures of scikit-image's camera, one shifted
+points for an affine fit) and the spectral baseline's closed-form answer (heuristic). Collections: two pictures of scikit-image's camera, one shifted
 by a known translation, matched on an in-process Dask cluster; the unhappy outcomes from a
 file that is not an image and from Ctrl-C (a callback that raises KeyboardInterrupt).
 """
@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from globalmatch.baselines.point_registration import icp, scott_longuet_higgins
+from globalmatch.baselines.point_registration import icp, scott_longuet_higgins, shapiro_brady
 from globalmatch.registration import apply_transform, register_affine2d, register_rigid3d
 
 
@@ -123,6 +123,15 @@ def icp_degenerate():
     return res
 
 
+def shapiro_brady_heuristic():
+    x = np.array([[0.0, 0], [4, 0], [0, 3], [5, 6], [9, 1]])
+    c, s = np.cos(2.5), np.sin(2.5)
+    res = shapiro_brady(x, x @ [[c, s], [-s, c]])
+    # The planted correspondence is found, by a rule that proves nothing.
+    assert res.status == "heuristic" and res.pairs[:, 1].tolist() == [0, 1, 2, 3, 4]
+    return res
+
+
 def slh_too_few_matches():
     x = np.array([[0.0, 0.0], [4.0, 0.0]])
     res = scott_longuet_higgins(x, x + 0.1)  # 2 mutual matches; an affine fit needs 3
@@ -212,6 +221,7 @@ CASES: dict[str, list[Callable[[], object]]] = {
         icp_iteration_limit,
         icp_too_few_matches,
         icp_degenerate,
+        shapiro_brady_heuristic,
         slh_too_few_matches,
     ],
     "globalmatch.collection.run.CollectionSummary": [

@@ -3,7 +3,10 @@ Scott & Longuet-Higgins and Shapiro & Brady.
 
 They return the same :class:`~globalmatch.registration.RegistrationResult` as the global
 method. They need a good initial pose (ICP, Scott & Longuet-Higgins) or no affine distortion
-and no clutter (Shapiro & Brady); they make no optimality claim. ICP uses scipy's KD-tree; the
+and no clutter (Shapiro & Brady); they make no optimality claim. ICP's status is
+``"converged"`` or ``"iteration_limit"``; the two spectral methods, a closed-form rule with
+nothing to converge, say ``"heuristic"``; all say ``"too_few_matches"`` or ``"degenerate"``
+when the pairs fix no transform. ICP uses scipy's KD-tree; the
 two spectral methods form the dense ``p1 x p2`` (or ``p x p``) proximity matrices their
 definitions need, so they are for small point sets.
 """
@@ -185,7 +188,7 @@ def _pairs_fit(model: Model, src, dst, pairs) -> tuple[NDArray[np.float64], Stat
     if len(pairs) < d + 1:
         return np.eye(d + 1), "too_few_matches"
     try:
-        return _fit(model, src[pairs[:, 0]], dst[pairs[:, 1]]), "converged"
+        return _fit(model, src[pairs[:, 0]], dst[pairs[:, 1]]), "heuristic"
     except ValueError:
         return np.eye(d + 1), "degenerate"
 

@@ -122,10 +122,11 @@ class RegistrationResult(Succeeds):
     status : Status
         ``"converged"``: the refinement met its tolerance; ``"iteration_limit"``: it ran out
         of iterations first; ``"ambiguous"`` (3D): another pose, more than a few degrees
-        away, fits about as well (see :class:`Confidence`); the baselines also say
-        ``"too_few_matches"`` (fewer pairs than a fit needs) or ``"degenerate"`` (the pairs
-        fix no transform): no answer, so ``correspondences`` is empty and ``transform`` is
-        the last one fitted (or the identity).
+        away, fits about as well (see :class:`Confidence`). The spectral baselines say
+        ``"heuristic"`` (a closed-form rule: nothing converges, nothing is proven); the
+        baselines also say ``"too_few_matches"`` (fewer pairs than a fit needs) or
+        ``"degenerate"`` (the pairs fix no transform): no answer, so ``correspondences`` is
+        empty and ``transform`` is the last one fitted (or the identity).
     success : bool
         ``status == "converged"`` (a property: registration converges rather than proves
         optimality, so this is its success).
