@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["bag_of_words", "parse_pairs", "retrieval_pairs", "select_pairs"]
+__all__ = ["bag_of_words", "parse_pairs", "retrieval_pairs", "select_pairs", "selected_pairs"]
 
 IntArray = NDArray[np.int64]
 
@@ -91,7 +91,17 @@ def select_pairs(
     if isinstance(n_images, bool) or not isinstance(n_images, (int, np.integer)) or n_images < 0:
         raise ValueError(f"`n_images` must be a whole number >= 0, got {n_images!r}")
     n = int(n_images)
-    kind, number, given = parse_pairs(pairs, n)
+    return selected_pairs(n, parse_pairs(pairs, n), descriptors)
+
+
+def selected_pairs(
+    n: int,
+    spec: tuple[str, int | None, IntArray | None],
+    descriptors: Sequence[Any] | None = None,
+) -> IntArray:
+    """The pairs of a specification already parsed by :func:`parse_pairs` (see
+    :func:`select_pairs`)."""
+    kind, number, given = spec
     if kind == "given":
         assert given is not None
         return _canonical(given)

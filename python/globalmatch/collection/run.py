@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
 from globalmatch.collection.database import ColmapWriter, write_matches_file
-from globalmatch.collection.pairs import parse_pairs, select_pairs
+from globalmatch.collection.pairs import parse_pairs, selected_pairs
 from globalmatch.collection.tasks import extract_features, load_features, match_chunk
 from globalmatch.solvers.outcome import Status, Succeeds
 
@@ -449,8 +449,7 @@ class _Job:
     sources: list[Any]  # what the feature tasks read: paths, or (name, bytes)
     names: list[str]
     root: str
-    pairs: Any
-    retrieval: bool
+    pairs: tuple[str, int | None, NDArray[np.int64] | None]  # parsed (parse_pairs)
     database: str
     cache: str
     matches_file: str | None
@@ -467,6 +466,11 @@ class _Job:
     dashboard: str | None
     options: dict[str, Any]
     run: str  # a tag that makes this run's Dask keys unique
+
+    @property
+    def retrieval(self) -> bool:
+        """The pairs come from retrieval (the descriptors are kept for it)."""
+        return self.pairs[0] == "retrieval"
 
 
 def _check_job(
@@ -527,7 +531,7 @@ def _check_job(
         )
     options = {"model": "fundamental", **_matcher_options(matcher_options)}
     sources, names, root = _names(list(images))
-    retrieval = parse_pairs(pairs, len(sources))[0] == "retrieval"
+    spec = parse_pairs(pairs, len(sources))
     db_path = os.fspath(database)
     if send_bytes:
         sources = [s if isinstance(s, tuple) else _read_or_path(s) for s in sources]
@@ -535,8 +539,7 @@ def _check_job(
         sources=sources,
         names=names,
         root=root,
-        pairs=pairs,
-        retrieval=retrieval,
+        pairs=spec,
         database=db_path,
         cache=os.fspath(cache_dir) if cache_dir is not None else db_path + ".features",
         matches_file=os.fspath(matches_file) if matches_file is not None else None,
@@ -626,7 +629,7 @@ def _pairs_to_match(
 ) -> list[tuple[int, int]]:
     """Step 3: the selected pairs, less those finished in the database and those of an
     unreadable image."""
-    state.selected = select_pairs(len(job.names), job.pairs, descriptors=descriptors)
+    state.selected = selected_pairs(len(job.names), job.pairs, descriptors)
     todo = []
     for i, j in state.selected.tolist():
         a, b = state.image_ids[i], state.image_ids[j]
