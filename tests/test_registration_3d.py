@@ -149,3 +149,85 @@ def test_errors(kwargs, exc, match):
     args = {"source": rng.normal(size=(10, 3)), "target": rng.normal(size=(10, 3)), **kwargs}
     with pytest.raises(exc, match=match):
         register_rigid3d(args.pop("source"), args.pop("target"), **args)
+
+
+# --------------------------------------------------------------------------------------------
+# the result's names
+
+
+def test_the_result_has_time_and_nit_and_no_old_names(rng):
+    x = rng.normal(size=(120, 3)) * [3, 2, 1]
+    res = register_rigid3d(x, apply_transform(_pose(rng), x), rng=0)
+    assert res.time == res.stage_times["total"] > 0
+    assert isinstance(res.nit, int) and res.nit >= 1
+    assert res.success is True  # a property of the status
+    with pytest.raises(AttributeError):
+        res.timings  # noqa: B018
+    with pytest.raises(TypeError):
+        type(res)(**{**{f: getattr(res, f) for f in res.__dataclass_fields__}, "success": True})
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "globalmatch.registration._geometry",
+        "globalmatch.registration._open3d",
+        "globalmatch.collection._run",
+        "globalmatch.collection._database",
+    ],
+)
+def test_the_underscore_modules_are_gone(module):
+    import importlib
+
+    with pytest.raises(ImportError):
+        importlib.import_module(module)
+
+
+def test_the_public_modules_hold_the_package_names():
+    import globalmatch.collection as collection
+    import globalmatch.registration as registration
+    from globalmatch.collection import database, pairs, reconstruction, run, tasks
+    from globalmatch.registration import geometry, open3d_interop
+
+    assert registration.fit_rigid is geometry.fit_rigid
+    assert registration.import_open3d is open3d_interop.import_open3d
+    assert collection.match_collection is run.match_collection
+    assert collection.read_matches_file is database.read_matches_file
+    assert collection.select_pairs is pairs.select_pairs
+    assert collection.reconstruct is reconstruction.reconstruct
+    assert tasks.extract_features.__module__ == "globalmatch.collection.tasks"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"x": np.ones((5, 2))}, ValueError, r"`x` must have shape \(N, 3\)"),
+        ({"y": [[0.0, 0.0, np.nan]]}, ValueError, "`y`"),
+        ({"max_disparity": -1.0}, ValueError, "`max_disparity`"),
+        ({"support_fraction": 2.0}, ValueError, "`support_fraction`"),
+    ],
+)
+def test_radial_support_errors_name_the_argument(rng, kwargs, error, message):
+    args = {"x": rng.normal(size=(10, 3)), "y": rng.normal(size=(12, 3)), **kwargs}
+    x, y = args.pop("x"), args.pop("y")
+    with pytest.raises(error, match=message):
+        radial_support(x, y, **args)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"x": np.ones((5, 2))}, ValueError, r"`x` must have shape \(N, 3\)"),
+        ({"n_refine": -1}, ValueError, "`n_refine`"),
+        ({"n_candidates": 0}, ValueError, "`n_candidates`"),
+        ({"signs": "some"}, ValueError, "`signs`"),
+    ],
+)
+def test_solve_rigid_lp_errors_name_the_argument(rng, kwargs, error, message):
+    from globalmatch.registration.rigid3d import solve_rigid_lp
+
+    x = rng.normal(size=(10, 3))
+    args = {"x": x, "y": x + 1.0, **kwargs}
+    rows, cols, _ = radial_support(x, x + 1.0, support_fraction=1.0)
+    with pytest.raises(error, match=message):
+        solve_rigid_lp(args.pop("x"), args.pop("y"), rows, cols, 8, **args)

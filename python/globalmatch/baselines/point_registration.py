@@ -3,7 +3,10 @@ Scott & Longuet-Higgins and Shapiro & Brady.
 
 They return the same :class:`~globalmatch.registration.RegistrationResult` as the global
 method. They need a good initial pose (ICP, Scott & Longuet-Higgins) or no affine distortion
-and no clutter (Shapiro & Brady); they make no optimality claim. ICP uses scipy's KD-tree; the
+and no clutter (Shapiro & Brady); they make no optimality claim. ICP's status is
+``"converged"`` or ``"iteration_limit"``; the two spectral methods, a closed-form rule with
+nothing to converge, say ``"heuristic"``; all say ``"too_few_matches"`` or ``"degenerate"``
+when the pairs fix no transform. ICP uses scipy's KD-tree; the
 two spectral methods form the dense ``p1 x p2`` (or ``p x p``) proximity matrices their
 definitions need, so they are for small point sets.
 """
@@ -19,12 +22,13 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from globalmatch import _validation as _v
-from globalmatch.registration._geometry import fit_affine, fit_rigid
+from globalmatch.registration.geometry import fit_affine, fit_rigid
 from globalmatch.registration.result import (
     RegistrationResult,
     apply_transform,
     correspondence_metrics,
 )
+from globalmatch.solvers.outcome import Status
 
 __all__ = ["icp", "scott_longuet_higgins", "shapiro_brady"]
 
@@ -48,13 +52,17 @@ def _spacing(points: NDArray[np.float64]) -> float:
     return s if s > 0 else 1.0
 
 
-def _result(src, dst, transform, pairs, threshold, status, message, t0, method, extra=None):
+def _check_threshold(threshold: object) -> float | None:
+    return None if threshold is None else _v.check_positive(threshold, "inlier_threshold")
+
+
+def _result(src, dst, transform, pairs, threshold, status, message, t0, method, nit=0):
     if threshold is None:
         threshold = 3.0 * _spacing(dst)
-    threshold = _v.check_positive(threshold, "inlier_threshold")
+    if status in ("too_few_matches", "degenerate"):  # no answer: no correspondences
+        pairs = np.empty((0, 2), dtype=np.int64)
     inliers, rmse = correspondence_metrics(src, dst, transform, pairs, threshold)
-    timings = dict(extra or {})
-    timings["total"] = time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
     return RegistrationResult(
         transform=transform,
         correspondences=pairs,
@@ -62,9 +70,10 @@ def _result(src, dst, transform, pairs, threshold, status, message, t0, method, 
         rmse=rmse,
         inlier_threshold=threshold,
         status=status,
-        success=status == "converged",
         message=message,
-        stage_times=timings,
+        time=seconds,
+        stage_times={"total": seconds},
+        nit=nit,
         n_lps=0,
         method=method,
     )
@@ -122,6 +131,7 @@ def icp(
     dst = _v.as_point_set(target, "target")
     _v.check_same_dim(src, dst, "source", "target")
     model = _check_model(model)
+    inlier_threshold = _check_threshold(inlier_threshold)
     d = src.shape[1]
     if init is None:
         transform = np.eye(d + 1)
@@ -140,7 +150,7 @@ def icp(
     tree = cKDTree(dst)
     floor = 1e-12 * float(np.ptp(dst, axis=0).max() or 1.0)  # an exact fit has mean ~ 0
     prev = np.inf
-    status = "iteration_limit"
+    status: Status = "iteration_limit"
     pairs = np.zeros((0, 2), dtype=np.int64)
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 - reported below
@@ -153,7 +163,7 @@ def icp(
             keep &= dist <= dk.mean() + outlier_std * dk.std()
         idx = np.flatnonzero(keep)
         if len(idx) < d + 1:
-            status = "too_few_pairs"
+            status = "too_few_matches"
             break
         pairs = np.column_stack([idx, j[idx]]).astype(np.int64)
         try:
@@ -169,15 +179,16 @@ def icp(
     return _result(
         src, dst, transform, pairs, inlier_threshold, status,
         f"{status} after {it} iterations ({model} ICP), {len(pairs)} pairs", t0, f"icp-{model}",
+        nit=it,
     )  # fmt: skip
 
 
-def _pairs_fit(model: Model, src, dst, pairs) -> tuple[NDArray[np.float64], str]:
+def _pairs_fit(model: Model, src, dst, pairs) -> tuple[NDArray[np.float64], Status]:
     d = src.shape[1]
     if len(pairs) < d + 1:
-        return np.eye(d + 1), "too_few_pairs"
+        return np.eye(d + 1), "too_few_matches"
     try:
-        return _fit(model, src[pairs[:, 0]], dst[pairs[:, 1]]), "converged"
+        return _fit(model, src[pairs[:, 0]], dst[pairs[:, 1]]), "heuristic"
     except ValueError:
         return np.eye(d + 1), "degenerate"
 
@@ -222,6 +233,7 @@ def scott_longuet_higgins(
     dst = _v.as_point_set(target, "target")
     _v.check_same_dim(src, dst, "source", "target")
     model = _check_model(model)
+    inlier_threshold = _check_threshold(inlier_threshold)
     if sigma is None:
         sigma = float(np.sqrt(np.mean(np.sum((dst - dst.mean(0)) ** 2, 1)))) / 4 or 1.0
     sigma = _v.check_positive(sigma, "sigma")
@@ -272,6 +284,7 @@ def shapiro_brady(
     dst = _v.as_point_set(target, "target")
     _v.check_same_dim(src, dst, "source", "target")
     model = _check_model(model)
+    inlier_threshold = _check_threshold(inlier_threshold)
 
     def rms(p):
         return float(np.sqrt(np.mean(np.sum((p - p.mean(0)) ** 2, 1)))) or 1.0
