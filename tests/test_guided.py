@@ -24,8 +24,8 @@ from globalmatch.evaluation import (  # noqa: E402
     summarize,
 )
 from globalmatch.images.features import to_uint8_gray  # noqa: E402
+from globalmatch.images.geometry import estimate_geometry, log10_nfa  # noqa: E402
 from globalmatch.images.guided import (  # noqa: E402
-    estimate_geometry,
     guided_match,
     keypoint_arrays,
     nearest_descriptors,
@@ -124,7 +124,8 @@ def test_graffiti_beats_opencv_ratio_ransac(data_dir):
     ok = label_homography_matches(res.points1, res.points2, res.row_ind, res.col_ind, h)
     p1, p2, r, c = _opencv_ratio_ransac(g1, g2, 2000, "homography")
     cv_ok = label_homography_matches(p1, p2, r, c, h)
-    assert res.geometry.model == "homography"
+    assert res.geometry.model == "homography" and res.status == "estimated" and res.success
+    assert res.geometry.log10_nfa < -100
     assert ok.sum() >= cv_ok.sum() and ok.mean() >= 0.97
 
 
@@ -139,6 +140,8 @@ def test_guided_match_on_arrays_is_a_frozen_result(motorcycle):
     p2, _, _ = keypoint_arrays(list(k2))
     out = guided_match(p1, p2, d1, d2)
     assert out.pairs.shape == (out.k, 2) and out.k > 100
+    assert out.status == "estimated" and out.success and out.geometry.status == "estimated"
+    assert out.objective == pytest.approx(out.scores.sum())
     assert label_homography_matches(p1, p2, out.row_ind, out.col_ind, h).mean() >= 0.95
     with pytest.raises(AttributeError):
         out.k_extra = 1  # type: ignore[attr-defined]
@@ -150,6 +153,8 @@ def test_given_homography_skips_the_tentative_round(motorcycle):
     g2 = cv2.warpPerspective(g1, h, (g1.shape[1], g1.shape[0]))
     res = match_images(g1, g2, descriptor="orb", n_points=800, homography=h)
     assert res.rounds[0].support.startswith("homography transfer")
+    # the given model starts the rounds; the final one is re-fitted to the guided matches
+    assert res.status == res.geometry.status == "estimated"
     ok = label_homography_matches(res.points1, res.points2, res.row_ind, res.col_ind, h)
     assert res.k >= 100 and ok.mean() >= 0.97
 
@@ -184,9 +189,59 @@ def test_no_overlap_returns_no_match_and_says_so(rng, motorcycle):
     noise = ndimage.gaussian_filter(rng.random((400, 500)), 1.5)
     g2 = ((noise - noise.min()) / np.ptp(noise) * 255).astype(np.uint8)
     res = match_images(g1, g2, descriptor="sift", n_points=1000)
-    assert res.k < 12
+    assert res.k == 0 and res.status == "no_consensus" and not res.success
     assert res.warnings and "overlap" in " ".join(res.warnings)
-    assert res.geometry.status in ("no_consensus", "too_few_matches")
+    assert res.geometry.status == "no_consensus" and res.geometry.log10_nfa >= 0
+
+
+def test_unrelated_pictures_give_no_consensus_not_wrong_matches():
+    """Two different scikit-image pictures: a fundamental matrix fits 14 of 79 tentative
+    matches (ratio 0.9) within 2 px, and 14 of 14 guided ones; chance explains it (NFA far
+    above 1), so no match is returned and the status says so."""
+    a = to_uint8_gray(skimage_data.astronaut())
+    b = to_uint8_gray(skimage_data.camera())
+    for descriptor in ("sift", "orb"):
+        res = match_images(a, b, descriptor=descriptor, n_points=2000)
+        assert res.k == 0 and res.pairs.shape == (0, 2)
+        assert res.status == "no_consensus" and not res.success
+        assert res.geometry.status == "no_consensus" and res.geometry.matrix is None
+        assert res.geometry.log10_nfa > 3
+        assert "overlap" in " ".join(res.warnings)
+        assert res.rounds[0].support.startswith("2 nearest")
+
+
+def _planted_homography(rng, n_in, n_out):
+    h = np.array([[0.9, 0.2, 30.0], [-0.1, 1.1, 10.0], [3e-4, 1e-4, 1.0]])
+    x = rng.uniform(0, 640, (n_in, 2))
+    q = np.column_stack([x, np.ones(n_in)]) @ h.T
+    y = q[:, :2] / q[:, 2:] + rng.normal(0, 0.5, (n_in, 2))
+    pts1 = np.vstack([x, rng.uniform(0, 640, (n_out, 2))])
+    pts2 = np.vstack([y, rng.uniform(0, 480, (n_out, 2))])
+    return h, pts1, pts2, np.column_stack([np.arange(n_in + n_out)] * 2)
+
+
+@pytest.mark.parametrize("model", ["auto", "homography", "fundamental"])
+@pytest.mark.parametrize("n", [12, 50, 500])
+def test_consensus_rejects_random_matches(rng, model, n):
+    x, y = rng.uniform(0, 640, (n, 2)), rng.uniform(0, 480, (n, 2))
+    g = estimate_geometry(x, y, np.column_stack([np.arange(n)] * 2), model=model, min_inliers=0)
+    assert g.status == "no_consensus" and not g.found and not g.success
+    assert g.log10_nfa >= 0 and "may not overlap" in g.message
+
+
+def test_consensus_accepts_a_planted_homography_among_outliers(rng):
+    h, x, y, pairs = _planted_homography(rng, 25, 75)
+    g = estimate_geometry(x, y, pairs, model="homography", min_inliers=0)
+    assert g.status == "estimated" and g.success and g.log10_nfa < -20
+    assert g.inliers[:25].all() and g.inliers[25:].sum() <= 2
+    # The NFA of the true model against an oracle count: 12 true matches among 300 random
+    # ones cannot be chance (the 12th residual is ~1 px, a random match lands within 1 px
+    # of its transfer with probability ~1e-5), 3 cannot (no more than the sample of 4).
+    _, x, y, _ = _planted_homography(np.random.default_rng(1), 12, 300)
+    nfa, k = log10_nfa("homography", h, x, y, 2.0, (640.0, 480.0))
+    assert nfa < -5 and k >= 12
+    _, x, y, _ = _planted_homography(np.random.default_rng(1), 3, 300)
+    assert log10_nfa("homography", h, x, y, 2.0, (640.0, 480.0))[0] >= 0
 
 
 def test_too_few_matches_for_the_geometry_are_reported_not_raised(rng):
@@ -198,10 +253,10 @@ def test_too_few_matches_for_the_geometry_are_reported_not_raised(rng):
     assert g.status == "too_few_matches" and "8" in g.message
     g = estimate_geometry(x, x + 1, pairs[:5], model="homography", min_inliers=12)
     assert g.status == "no_consensus"
-    # collinear points: OpenCV cannot fit, the status says so
+    # collinear points: OpenCV cannot fit a homography, the status says so
     line = np.column_stack([np.arange(10.0), np.zeros(10)])
     g = estimate_geometry(line, line, np.column_stack([np.arange(10)] * 2), min_inliers=4)
-    assert g.status in ("no_consensus", "estimated")
+    assert g.status == "no_consensus" and not g.found and "degenerate" in g.message
 
 
 def test_guided_errors_name_the_argument(rng, motorcycle):

@@ -12,8 +12,9 @@ import pytest
 
 from _oracles import brute_force, close, random_instance
 from globalmatch import InfeasibleError
+from globalmatch.images.selection import choose_k, select_matches
 from globalmatch.images.sequence import match_sequence
-from globalmatch.images.two_view import choose_k, match_images, select_matches
+from globalmatch.images.two_view import match_images
 
 # --------------------------------------------------------------------------------------------
 # select_matches on tiny instances: brute force

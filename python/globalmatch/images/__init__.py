@@ -6,10 +6,15 @@ views. They compose the solvers of :mod:`globalmatch.solvers`.
   box) returning a :class:`globalmatch.Support`.
 - :mod:`globalmatch.images.costs`: patch correlation, squared and descriptor distances on a
   support.
-- :mod:`globalmatch.images.two_view`: :func:`~globalmatch.images.two_view.match_images`, :func:`~globalmatch.images.two_view.select_matches`,
-  :func:`~globalmatch.images.two_view.choose_k`.
+- :mod:`globalmatch.images.two_view`: :func:`~globalmatch.images.two_view.match_images`, the
+  facade over the two pipelines (correlation on a support; guided descriptor matching).
+- :mod:`globalmatch.images.selection`: :func:`~globalmatch.images.selection.select_matches`
+  (the optimal matching over a scored support) and the rules that choose ``k``
+  (:func:`~globalmatch.images.selection.choose_k`).
 - :mod:`globalmatch.images.guided`: descriptor matching without known geometry (kNN support,
-  ratio cost), robust geometry, guided global re-matching.
+  ratio cost), guided global re-matching.
+- :mod:`globalmatch.images.geometry`: robust homography / fundamental matrix and the
+  a-contrario consensus test that rejects what chance explains.
 - :mod:`globalmatch.images.sequence`: :func:`~globalmatch.images.sequence.match_sequence`, tracks and Tomasi-Kanade
   factorization.
 - :mod:`globalmatch.images.three_view`: :func:`~globalmatch.images.three_view.match_trinocular` (calibrated trinocular
@@ -22,7 +27,17 @@ import importlib as _importlib
 from types import ModuleType as _ModuleType
 
 _SUBMODULES = frozenset(
-    {"costs", "features", "guided", "sequence", "support", "three_view", "two_view"}
+    {
+        "costs",
+        "features",
+        "geometry",
+        "guided",
+        "selection",
+        "sequence",
+        "support",
+        "three_view",
+        "two_view",
+    }
 )
 
 __all__ = sorted(_SUBMODULES)

@@ -17,11 +17,15 @@ The default descriptor path of :func:`globalmatch.images.two_view.match_images` 
    conflicts resolved optimally instead of greedily. When these matches give no consensus
    in step 2, the ratio is relaxed to 0.9, then 0.95 (learned descriptors such as ALIKED
    have second-nearest distances close to the nearest under strong viewpoint changes).
-2. **Robust geometry** (:func:`estimate_geometry`): OpenCV's USAC MAGSAC++ fits a homography
-   and a fundamental matrix to the tentative matches; the homography is chosen when, within
-   1.5 times the threshold, it explains at least 0.8 of the fundamental matrix's inliers (a
-   plane, or a camera that only rotates), else the fundamental matrix. ``model=`` forces
-   one.
+2. **Robust geometry** (:func:`globalmatch.images.geometry.estimate_geometry`): OpenCV's
+   USAC MAGSAC++ fits a homography and a fundamental matrix to the tentative matches; the
+   homography is chosen when, within 1.5 times the threshold, it explains at least 0.8 of
+   the fundamental matrix's inliers (a plane, or a camera that only rotates), else the
+   fundamental matrix. ``model=`` forces one. The model must pass the **a-contrario
+   consensus test** (:mod:`globalmatch.images.geometry`): its number of false alarms,
+   :math:`N_s (n - s) \binom{n}{k} \binom{k}{s} \alpha^{k - s}` at its best ``k`` of the
+   ``n`` tentative matches (``s`` = 4 for ``H``, 7 for ``F``; :math:`\alpha` the measured
+   chance that an unrelated match fits as well), must be below 1.
 3. **Guided support**: the pairs within ``radius`` px of the homography transfer
    :math:`\|H x_i - y_j\| \le r`, or within ``band`` px of the epipolar line of :math:`x_i`.
 4. **Guided cost**, on that support only: the descriptor distance (for a homography and
@@ -43,12 +47,13 @@ The default descriptor path of :func:`globalmatch.images.two_view.match_images` 
    the rounds; at most ``max_rounds``). Each round is recorded (:class:`GuidedRound`): support size,
    matches, inliers, seconds.
 
-The result carries the model (:class:`Geometry`: ``"homography"`` or ``"fundamental"``, the
-3 x 3 matrix, the inlier mask over the final matches). When too few tentative matches
-exist for a model (4 for a homography, 8 for a fundamental matrix) or too few inliers
-support it (``min_inliers``), no guided round runs, the matches are left out (no confident
-garbage) and ``Geometry.message`` and the result's ``warnings`` say why (the images may
-not overlap).
+The result carries the model (:class:`~globalmatch.images.geometry.Geometry`:
+``"homography"`` or ``"fundamental"``, the 3 x 3 matrix, the inlier mask over the final
+matches, the NFA of the consensus). When too few tentative matches exist for a model (4 for
+a homography, 8 for a fundamental matrix), when chance explains the best fit (NFA >= 1) or
+too few inliers support it (``min_inliers``), no guided round runs, no match is returned (no
+confident garbage), the status says ``"too_few_matches"`` or ``"no_consensus"``, and
+``Geometry.message`` and the result's ``warnings`` say why (the images may not overlap).
 
 Interop: points may be given as lists of ``cv2.KeyPoint`` (their ``pt``, ``size`` and
 ``angle`` are read) with their descriptors; tensors from kornia or LightGlue are accepted
@@ -58,20 +63,29 @@ after ``.cpu().numpy()`` (``(N, 2)`` keypoints, ``(N, D)`` descriptors).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
-from globalmatch.solvers.outcome import Matching
+from globalmatch.images.geometry import (
+    Geometry,
+    ModelName,
+    epipolar_distance,
+    fit_geometry,
+    inliers_of,
+    transfer,
+)
+from globalmatch.images.geometry import _box as _box
+from globalmatch.images.selection import select_matches
+from globalmatch.solvers.outcome import Matching, Status, Succeeds
+from globalmatch.solvers.support import Support
 
 __all__ = [
-    "Geometry",
     "GuidedMatch",
     "GuidedRound",
-    "estimate_geometry",
     "guided_match",
     "keypoint_arrays",
     "nearest_descriptors",
@@ -81,11 +95,6 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 Model = Literal["auto", "homography", "fundamental"]
 
-# Minimal sample sizes of OpenCV's estimators.
-_MIN_MATCHES = {"homography": 4, "fundamental": 8}
-# The homography is chosen when it explains this share of the fundamental matrix's inliers.
-_PLANE_SHARE = 0.8
-_H_WIDER = 1.5
 # With model="auto", the fundamental matrix wins when its guided round finds this many
 # times the matches of the homography's.
 _F_MORE = 1.1
@@ -99,57 +108,7 @@ _GROWTH = 1.005
 
 
 @dataclass(frozen=True, repr=False)
-class Geometry:
-    """A robust two-view model and the matches that support it.
-
-    Attributes
-    ----------
-    model : {"homography", "fundamental"} or None
-        The model; None when none could be fitted (see ``status``).
-    matrix : (3, 3) float64 or None
-        ``H`` with ``y ~ H x`` (image 1 to image 2), or ``F`` with ``y^T F x = 0``.
-    inliers : (K,) bool
-        Over the matches it was fitted to (the final matches, in a guided result).
-    status : str
-        ``"estimated"`` (MAGSAC on the matches), ``"given"`` (the caller's matrix),
-        ``"too_few_matches"`` (fewer than 4 / 8), ``"no_consensus"`` (fewer than
-        ``min_inliers`` inliers: the images may not overlap) or ``"not_run"``.
-    message : str
-        What happened, in words.
-    n_tentative : int
-        Number of matches it was fitted to.
-    threshold : float
-        Inlier threshold in px (transfer error for ``H``, distance to the epipolar line for
-        ``F``).
-    """
-
-    model: str | None
-    matrix: FloatArray | None
-    inliers: NDArray[np.bool_]
-    status: str
-    message: str
-    n_tentative: int
-    threshold: float
-
-    @property
-    def n_inliers(self) -> int:
-        """Number of inliers."""
-        return int(np.count_nonzero(self.inliers))
-
-    @property
-    def found(self) -> bool:
-        """A model is there (estimated or given)."""
-        return self.matrix is not None
-
-    def __repr__(self) -> str:
-        return (
-            f"Geometry(model={self.model!r}, status={self.status!r}, "
-            f"inliers={self.n_inliers}/{self.n_tentative})"
-        )
-
-
-@dataclass(frozen=True, repr=False)
-class GuidedMatch(Matching):
+class GuidedMatch(Matching, Succeeds):
     """The result of :func:`guided_match`.
 
     Attributes
@@ -157,7 +116,9 @@ class GuidedMatch(Matching):
     row_ind, col_ind : (K,) int64
         The final matches (``pairs`` gives them as ``(K, 2)``).
     scores : (K,) float64
-        Their costs (the guided ratio of the round they come from; smaller is better).
+        Their costs (the guided ratio of the round they come from; smaller is better);
+        ``objective`` is their total, the value the round's solve minimised (less
+        ``guided_ratio`` per match).
     support : Support
         The support of that round; ``support_costs`` its costs, in its order.
     geometry : Geometry
@@ -166,16 +127,26 @@ class GuidedMatch(Matching):
         Every round.
     warnings : tuple of str
         No consensus, too few matches.
+    status : Status
+        The geometry's: ``"estimated"`` (a model passed the consensus test; the matches are
+        the optimal ones on its support), ``"given"`` (the caller's model), or, with no
+        match, ``"no_consensus"``, ``"too_few_matches"`` or ``"not_run"``.
     """
 
     row_ind: IntArray
     col_ind: IntArray
     scores: FloatArray
-    support: Any
+    support: Support
     support_costs: FloatArray
     geometry: Geometry
     rounds: tuple[GuidedRound, ...]
     warnings: tuple[str, ...]
+    status: Status
+
+    @property
+    def objective(self) -> float:
+        """Total cost of the matches (``scores.sum()``)."""
+        return float(np.sum(self.scores))
 
     @property
     def k(self) -> int:
@@ -184,7 +155,7 @@ class GuidedMatch(Matching):
 
     def __repr__(self) -> str:
         return (
-            f"GuidedMatch(k={self.k}, model={self.geometry.model!r}, "
+            f"GuidedMatch(k={self.k}, status={self.status!r}, model={self.geometry.model!r}, "
             f"rounds={len(self.rounds)}, warnings={len(self.warnings)})"
         )
 
@@ -229,13 +200,18 @@ def keypoint_arrays(
     if isinstance(keypoints, (list, tuple)) and keypoints and _is_keypoint(keypoints[0]):
         if not all(_is_keypoint(k) for k in keypoints):
             raise TypeError(f"`{name}` mixes cv2.KeyPoint objects with other values")
-        pts = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
-        sizes = np.array([k.size for k in keypoints], dtype=np.float64)
-        angles = np.array([k.angle for k in keypoints], dtype=np.float64)
-        pts = _v.as_points(pts, name)
-        return pts, sizes, np.where(angles < 0, 0.0, angles)
+        pts, sizes, angles = _keypoint_fields(keypoints)
+        return _v.as_points(pts, name), sizes, angles
     pts = _v.as_points(keypoints, name)
     return pts, np.full(len(pts), 16.0), np.zeros(len(pts))
+
+
+def _keypoint_fields(keypoints: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Points, sizes and angles (OpenCV's -1, no angle, as 0) of ``cv2.KeyPoint`` objects."""
+    pts = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
+    sizes = np.array([k.size for k in keypoints], dtype=np.float64)
+    angles = np.array([k.angle for k in keypoints], dtype=np.float64)
+    return pts, sizes, np.where(angles < 0, 0.0, angles)
 
 
 def _is_keypoint(obj: object) -> bool:
@@ -372,173 +348,6 @@ def _pair_distances(a: NDArray[Any], b: NDArray[Any], rows: IntArray, cols: IntA
     return np.sqrt(np.einsum("ij,ij->i", diff32, diff32)).astype(np.float64)
 
 
-def _transfer(h: FloatArray, pts: FloatArray) -> FloatArray:
-    q = np.column_stack([pts, np.ones(len(pts))]) @ h.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = q[:, :2] / q[:, 2:3]
-    return np.where(np.isfinite(out), out, 1e12)
-
-
-def _epipolar_distance(f: FloatArray, x1: FloatArray, x2: FloatArray) -> FloatArray:
-    """Distance of ``x2`` to the epipolar line ``F x1`` (element-wise pairs)."""
-    lines = np.column_stack([x1, np.ones(len(x1))]) @ f.T
-    num = np.abs(np.sum(lines[:, :2] * x2, axis=1) + lines[:, 2])
-    den = np.hypot(lines[:, 0], lines[:, 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = num / den
-    return np.where(np.isfinite(d), d, np.inf)
-
-
-def _fit(
-    model: str, x1: FloatArray, x2: FloatArray, threshold: float
-) -> tuple[FloatArray | None, NDArray[np.bool_]]:
-    import cv2
-
-    none = np.zeros(len(x1), dtype=bool)
-    if len(x1) < _MIN_MATCHES[model]:
-        return None, none
-    a = np.ascontiguousarray(x1, dtype=np.float64)
-    b = np.ascontiguousarray(x2, dtype=np.float64)
-    try:
-        if model == "homography":
-            m, mask = cv2.findHomography(a, b, cv2.USAC_MAGSAC, threshold)
-        else:
-            m, mask = cv2.findFundamentalMat(a, b, cv2.USAC_MAGSAC, threshold, 0.999)
-    except cv2.error:  # degenerate input (all points on a line, duplicates, ...)
-        return None, none
-    if m is None or mask is None or m.shape != (3, 3) or not np.all(np.isfinite(m)):
-        return None, none
-    return np.asarray(m, dtype=np.float64), mask.ravel().astype(bool)
-
-
-def estimate_geometry(
-    points1,
-    points2,
-    pairs,
-    *,
-    model: Model = "auto",
-    threshold: float = 2.0,
-    min_inliers: int = 12,
-) -> Geometry:
-    r"""A homography or a fundamental matrix from matches, robustly (OpenCV USAC MAGSAC++).
-
-    Parameters
-    ----------
-    points1, points2 : (n1, 2), (n2, 2) array_like
-        Points ``(x, y)``.
-    pairs : (K, 2) array_like of int
-        Matches ``(i, j)``: ``points1[i] <-> points2[j]``.
-    model : {"auto", "homography", "fundamental"}, default "auto"
-        ``"auto"`` fits both and keeps the homography when, at 1.5 ``threshold`` (its
-        transfer error is 2-D, the epipolar distance 1-D), it has at least 0.8 of the
-        fundamental matrix's inliers at ``threshold``.
-    threshold : float, default 2.0
-        Inlier threshold in px.
-    min_inliers : int, default 12
-        Fewer inliers than this is no consensus (status ``"no_consensus"``). A fundamental
-        matrix needs more when chance alone would give that many: ``8 + 2 m + 3 sqrt(m)``
-        with ``m = n * 2 threshold / extent`` the expected number of the ``n`` matches that
-        fall within ``threshold`` of an epipolar line by chance (``extent``: the larger side
-        of the bounding box of ``points2``).
-
-    Returns
-    -------
-    Geometry
-        Never raises on too few or degenerate matches: the status says so.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> rng = np.random.default_rng(0)
-    >>> x = rng.uniform(0, 100, (40, 2))
-    >>> g = estimate_geometry(x, x + [5.0, 2.0], np.column_stack([np.arange(40)] * 2))
-    >>> g.model, g.n_inliers
-    ('homography', 40)
-    >>> estimate_geometry(x, x, [[0, 0], [1, 1]]).status
-    'too_few_matches'
-    """
-    p1 = _v.as_points(points1, "points1")
-    p2 = _v.as_points(points2, "points2")
-    pr = np.asarray(pairs)
-    if pr.size == 0:
-        pr = np.empty((0, 2), dtype=np.int64)
-    if pr.ndim != 2 or pr.shape[1] != 2:
-        raise ValueError(f"`pairs` must have shape (K, 2), got {pr.shape}")
-    pr = _v.as_index_array(pr.ravel(), "pairs").reshape(-1, 2)
-    if pr.size and (pr[:, 0].max() >= len(p1) or pr[:, 1].max() >= len(p2)):
-        raise ValueError("`pairs` index points outside `points1` / `points2`")
-    if model not in ("auto", "homography", "fundamental"):
-        raise ValueError(f"`model` must be 'auto', 'homography' or 'fundamental', got {model!r}")
-    threshold = _v.check_positive_float(threshold, "threshold")
-    min_inliers = _v.check_int(min_inliers, "min_inliers", 0)
-    x1, x2 = p1[pr[:, 0]], p2[pr[:, 1]]
-    n = len(pr)
-    need = 4 if model in ("auto", "homography") else 8
-    if n < need:
-        kind = "homography" if need == 4 else "fundamental matrix"
-        return Geometry(
-            None, None, np.zeros(n, dtype=bool), "too_few_matches",
-            f"{n} tentative matches, fewer than the {need} a {kind} needs",
-            n, threshold,
-        )  # fmt: skip
-    candidates: dict[str, tuple[FloatArray | None, NDArray[np.bool_]]] = {}
-    if model == "homography":
-        candidates["homography"] = _fit("homography", x1, x2, threshold)
-    if model in ("auto", "fundamental"):
-        candidates["fundamental"] = _fit("fundamental", x1, x2, threshold)
-    if model == "auto":
-        # The transfer error of H is 2-D, the epipolar distance of F 1-D: H is judged at a
-        # wider threshold, then its inliers are re-counted at `threshold`.
-        hm, _ = _fit("homography", x1, x2, _H_WIDER * threshold)
-        nh = (
-            0
-            if hm is None
-            else int(_inliers_of("homography", hm, x1, x2, _H_WIDER * threshold).sum())
-        )
-        nf = int(candidates["fundamental"][1].sum())
-        chosen = "homography" if hm is not None and nh >= _PLANE_SHARE * nf else "fundamental"
-        if chosen == "homography":
-            candidates["homography"] = _fit("homography", x1, x2, threshold)
-        if candidates[chosen][0] is None:
-            chosen = "fundamental" if chosen == "homography" else "homography"
-            if chosen not in candidates:
-                candidates[chosen] = _fit(chosen, x1, x2, threshold)
-    else:
-        chosen = model
-    matrix, inliers = candidates[chosen]
-    if matrix is None:
-        return Geometry(
-            None, None, np.zeros(n, dtype=bool), "no_consensus",
-            f"no {chosen} fits the {n} tentative matches (degenerate or too few)",
-            n, threshold,
-        )  # fmt: skip
-    need_inl = min_inliers
-    if chosen == "fundamental":
-        # Any match lies within `threshold` of some epipolar line by chance with probability
-        # about 2 threshold / (extent of image 2): a consensus must beat that clearly.
-        extent = float(np.max(np.ptp(p2, axis=0))) if len(p2) > 1 else 1.0
-        chance = n * min(1.0, 2.0 * threshold / max(extent, 1.0))
-        need_inl = max(min_inliers, int(np.ceil(8 + 2 * chance + 3 * np.sqrt(chance))))
-    if int(inliers.sum()) < need_inl:
-        return Geometry(
-            None, None, inliers, "no_consensus",
-            f"only {int(inliers.sum())} of {n} tentative matches fit a {chosen} "
-            f"(fewer than {need_inl}): the images may not overlap",
-            n, threshold,
-        )  # fmt: skip
-    return Geometry(
-        chosen, matrix, inliers, "estimated",
-        f"{chosen} with {int(inliers.sum())} of {n} matches within {threshold:g} px",
-        n, threshold,
-    )  # fmt: skip
-
-
-def _inliers_of(model: str, matrix: FloatArray, x1: FloatArray, x2: FloatArray, thr: float):
-    if model == "homography":
-        return np.linalg.norm(_transfer(matrix, x1) - x2, axis=1) <= thr
-    return _epipolar_distance(matrix, x1, x2) <= thr
-
-
 @dataclass
 class _Problem:
     """What the guided rounds share (internal)."""
@@ -549,8 +358,10 @@ class _Problem:
     d2: NDArray[Any]
     knn12: tuple[IntArray, FloatArray]
     knn21: tuple[IntArray, FloatArray]
+    knn_support: Support  # the knn nearest both ways
+    knn_costs: FloatArray  # the symmetric ratio on it
+    box2: tuple[float, float]  # width, height of image 2's points (the consensus test)
     rescore: Any = None  # callable(H, rows, cols) -> distances or None
-    timings: dict[str, float] = field(default_factory=dict)
 
 
 def _outside_distance(idx: IntArray, dist: FloatArray, far: NDArray[np.bool_]) -> FloatArray:
@@ -566,10 +377,10 @@ def _guided_support(prob: _Problem, model: str, matrix: FloatArray, radius: floa
 
     p1, p2 = prob.p1, prob.p2
     if model == "homography":
-        q1 = _transfer(matrix, p1)
+        q1 = transfer(matrix, p1)
         s = sp.radius_support(q1, p2, radius)
         hinv = np.asarray(np.linalg.inv(matrix), dtype=np.float64)
-        q2 = _transfer(hinv, p2)
+        q2 = transfer(hinv, p2)
         i12, _ = prob.knn12
         i21, _ = prob.knn21
         far1 = np.linalg.norm(p2[i12] - q1[:, None, :], axis=2) > 2 * radius
@@ -582,11 +393,11 @@ def _guided_support(prob: _Problem, model: str, matrix: FloatArray, radius: floa
         n1, k1 = i12.shape
         n2, k2 = i21.shape
         far1 = (
-            _epipolar_distance(matrix, np.repeat(p1, k1, axis=0), p2[i12.ravel()]).reshape(n1, k1)
+            epipolar_distance(matrix, np.repeat(p1, k1, axis=0), p2[i12.ravel()]).reshape(n1, k1)
             > 2 * band
         )
         far2 = (
-            _epipolar_distance(matrix, p1[i21.ravel()], np.repeat(p2, k2, axis=0)).reshape(n2, k2)
+            epipolar_distance(matrix, p1[i21.ravel()], np.repeat(p2, k2, axis=0)).reshape(n2, k2)
             > 2 * band
         )
         what = f"epipolar band <= {band:g} px"
@@ -609,8 +420,6 @@ def _solve_free(shape, rows, cols, cost, threshold, k, warm):
             warm_start=warm,
         )
     else:
-        from globalmatch.images.two_view import select_matches
-
         sel = select_matches(cost, rows, cols, shape, k=min(k, _max_pairs(shape, rows, cols)),
                              maximize=False, curve=False)  # fmt: skip
         return sel.row_ind, sel.col_ind, sel.assignment, False
@@ -621,6 +430,86 @@ def _max_pairs(shape, rows, cols) -> int:
     from globalmatch import SparseCost, solve_assignment
 
     return int(solve_assignment(SparseCost(shape, rows, cols, np.zeros(rows.size)), k=None).k)
+
+
+@dataclass(frozen=True)
+class _Options:
+    """The checked options of :func:`guided_match` (internal)."""
+
+    model: Model
+    given: tuple[ModelName, FloatArray] | None
+    knn: int
+    ratio: float
+    guided_ratio: float | None
+    radius: float
+    band: float
+    threshold: float
+    min_inliers: int
+    max_rounds: int
+    k: int | None
+
+
+def _check_options(
+    *,
+    model: object,
+    homography: object,
+    fundamental: object,
+    knn: object,
+    ratio: object,
+    guided_ratio: object,
+    radius: object,
+    band: object,
+    threshold: object,
+    min_inliers: object,
+    max_rounds: object,
+    k: object,
+) -> _Options:
+    """Every option of :func:`guided_match` checked once (the messages name the argument)."""
+    if homography is not None and fundamental is not None:
+        raise ValueError("give either `homography` or `fundamental`, not both")
+    given: tuple[ModelName, FloatArray] | None = None
+    if homography is not None:
+        given = ("homography", _v.as_matrix(homography, "homography", (3, 3)))
+        model = "homography"
+    elif fundamental is not None:
+        given = ("fundamental", _v.as_fundamental(fundamental))
+        model = "fundamental"
+    if model not in ("auto", "homography", "fundamental"):
+        raise ValueError(f"`model` must be 'auto', 'homography' or 'fundamental', got {model!r}")
+    return _Options(
+        model=model,  # type: ignore[arg-type]
+        given=given,
+        knn=_v.check_int(knn, "knn", 1),
+        ratio=_v.check_positive_float(ratio, "ratio"),
+        guided_ratio=None
+        if guided_ratio is None
+        else _v.check_positive_float(guided_ratio, "guided_ratio"),
+        radius=_v.check_positive_float(radius, "radius"),
+        band=_v.check_positive_float(band, "band"),
+        threshold=_v.check_positive_float(threshold, "threshold"),
+        min_inliers=_v.check_int(min_inliers, "min_inliers", 0),
+        max_rounds=_v.check_int(max_rounds, "max_rounds", 1),
+        k=None if k is None else _v.check_int(k, "k", 0),
+    )
+
+
+def _check_descriptors(
+    n1: int, n2: int, descriptors1: object, descriptors2: object
+) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Both descriptor matrices, one row per point and of one kind."""
+    d1 = _descriptor_matrix(descriptors1, "descriptors1")
+    d2 = _descriptor_matrix(descriptors2, "descriptors2")
+    if len(d1) != n1 or len(d2) != n2:
+        raise ValueError(
+            f"`descriptors1` / `descriptors2` must have one row per point ({n1} / {n2}), got "
+            f"{len(d1)} / {len(d2)}"
+        )
+    if d1.shape[1] != d2.shape[1] or (d1.dtype == np.uint8) != (d2.dtype == np.uint8):
+        raise ValueError(
+            "`descriptors1` and `descriptors2` must be of one kind (same width, both binary "
+            f"uint8 or both real), got {d1.dtype} x {d1.shape[1]} and {d2.dtype} x {d2.shape[1]}"
+        )
+    return d1, d2
 
 
 def guided_match(
@@ -654,61 +543,78 @@ def guided_match(
     Returns
     -------
     GuidedMatch
+        ``status`` ``"estimated"`` or ``"given"`` with the matches; ``"no_consensus"``,
+        ``"too_few_matches"`` or ``"not_run"`` with none (``warnings`` says why).
     """
-    from globalmatch import Support
-
     p1 = _v.as_points(points1, "points1")
     p2 = _v.as_points(points2, "points2")
-    d1 = _descriptor_matrix(descriptors1, "descriptors1")
-    d2 = _descriptor_matrix(descriptors2, "descriptors2")
-    if len(d1) != len(p1) or len(d2) != len(p2):
-        raise ValueError(
-            f"`descriptors1` / `descriptors2` must have one row per point ({len(p1)} / "
-            f"{len(p2)}), got {len(d1)} / {len(d2)}"
-        )
-    if d1.shape[1] != d2.shape[1] or (d1.dtype == np.uint8) != (d2.dtype == np.uint8):
-        raise ValueError(
-            "`descriptors1` and `descriptors2` must be of one kind (same width, both binary "
-            f"uint8 or both real), got {d1.dtype} x {d1.shape[1]} and {d2.dtype} x {d2.shape[1]}"
-        )
-    knn = _v.check_int(knn, "knn", 1)
-    ratio = _v.check_positive_float(ratio, "ratio")
-    if guided_ratio is not None:
-        guided_ratio = _v.check_positive_float(guided_ratio, "guided_ratio")
-    radius = _v.check_positive_float(radius, "radius")
-    band = _v.check_positive_float(band, "band")
-    max_rounds = _v.check_int(max_rounds, "max_rounds", 1)
-    if homography is not None and fundamental is not None:
-        raise ValueError("give either `homography` or `fundamental`, not both")
-    given: tuple[str, FloatArray] | None = None
-    if homography is not None:
-        given = ("homography", _v.as_matrix(homography, "homography", (3, 3)))
-        model = "homography"
-    elif fundamental is not None:
-        given = ("fundamental", _v.as_fundamental(fundamental))
-        model = "fundamental"
-    if model not in ("auto", "homography", "fundamental"):
-        raise ValueError(f"`model` must be 'auto', 'homography' or 'fundamental', got {model!r}")
-    shape = (len(p1), len(p2))
-    warnings: list[str] = []
-    rounds: list[GuidedRound] = []
-    empty_i = np.empty(0, dtype=np.int64)
-    if shape[0] == 0 or shape[1] == 0:
-        which = "image 1" if shape[0] == 0 else "image 2"
-        geo = Geometry(
-            None, None, np.zeros(0, bool), "not_run", f"no feature in {which}", 0, threshold
-        )
-        empty = Support(shape, rows=empty_i, cols=empty_i)
-        note = f"no feature in {which}: no match"
-        return _out(empty_i, empty_i, np.empty(0), empty, np.empty(0), geo, rounds, [note])
+    d1, d2 = _check_descriptors(len(p1), len(p2), descriptors1, descriptors2)
+    opts = _check_options(
+        model=model, homography=homography, fundamental=fundamental, knn=knn, ratio=ratio,
+        guided_ratio=guided_ratio, radius=radius, band=band, threshold=threshold,
+        min_inliers=min_inliers, max_rounds=max_rounds, k=k,
+    )  # fmt: skip
+    return _guided(p1, p2, d1, d2, opts, rescore)
 
-    n_out = max(knn, 8)
+
+@dataclass
+class _Best:
+    """The best matches so far and the support they were solved on (internal)."""
+
+    rows: IntArray
+    cols: IntArray
+    costs: FloatArray
+    support: Support
+    support_costs: FloatArray
+    inliers: int
+
+
+def _guided(
+    p1: FloatArray,
+    p2: FloatArray,
+    d1: NDArray[Any],
+    d2: NDArray[Any],
+    opts: _Options,
+    rescore: Any,
+) -> GuidedMatch:
+    """:func:`guided_match` on checked values, in named steps."""
+    shape = (len(p1), len(p2))
+    if shape[0] == 0 or shape[1] == 0:
+        return _no_features(shape, opts.threshold)
     tic = time.perf_counter()
+    prob = _problem(p1, p2, d1, d2, opts.knn, rescore)
+    rounds: list[GuidedRound] = []
+    warm = None
+    best: _Best | None = None
+    if opts.given is None:
+        start, best, warm = _tentative(prob, opts, rounds, tic)
+        if not start.found:
+            note = f"no geometric consensus ({start.message}); no match is returned"
+            return _empty(start, prob.knn_support, prob.knn_costs, rounds, [note])
+        cur, reuse = start, None
+        if opts.model == "auto":
+            cur, reuse = _choose_model(prob, opts, start, best, rounds)
+    else:
+        model, matrix = opts.given
+        cur = Geometry(
+            model, matrix, np.zeros(0, bool), "given", f"{model} given", 0, opts.threshold,
+            float("nan"),
+        )  # fmt: skip
+        reuse = None
+    geometry, best = _guided_rounds(prob, opts, cur, best, reuse, warm, rounds)
+    return _final(prob, opts, geometry, cur, best, rounds)
+
+
+def _problem(
+    p1: FloatArray, p2: FloatArray, d1: NDArray[Any], d2: NDArray[Any], knn: int, rescore: Any
+) -> _Problem:
+    """The kNN lists both ways (``max(knn, 8)`` deep, for the wrong-place distances), the
+    tentative support (the ``knn`` nearest both ways) and its symmetric ratio costs."""
+    shape = (len(p1), len(p2))
+    n_out = max(knn, 8)
     metric = "hamming" if d1.dtype == np.uint8 else "euclidean"
     knn12, knn21 = _knn_both_ways(d1, d2, n_out, n_out, metric)
-    prob = _Problem(p1, p2, d1, d2, knn12, knn21, rescore)
-    i12, s12 = prob.knn12
-    i21, s21 = prob.knn21
+    (i12, s12), (i21, s21) = knn12, knn21
     kk1, kk2 = min(knn, i12.shape[1]), min(knn, i21.shape[1])
     rows = np.concatenate([np.repeat(np.arange(shape[0]), kk1), i21[:, :kk2].ravel()])
     cols = np.concatenate([i12[:, :kk1].ravel(), np.repeat(np.arange(shape[1]), kk2)])
@@ -716,80 +622,88 @@ def guided_match(
     support = Support(shape, rows=key // shape[1], cols=key % shape[1])
     second1 = s12[:, 1] if s12.shape[1] > 1 else np.full(shape[0], np.inf)
     second2 = s21[:, 1] if s21.shape[1] > 1 else np.full(shape[1], np.inf)
+    dist = _pair_distances(d1, d2, support.rows, support.cols)
+    costs = _ratio(dist, np.minimum(second1[support.rows], second2[support.cols]))
+    return _Problem(p1, p2, d1, d2, knn12, knn21, support, costs, _box(p2), rescore)
 
-    geometry: Geometry
-    warm = None
-    if given is None:
-        dist = _pair_distances(d1, d2, support.rows, support.cols)
-        cost = _ratio(dist, np.minimum(second1[support.rows], second2[support.cols]))
-        # Learned descriptors (ALIKED, DISK) have second-nearest distances close to the
-        # nearest under a strong viewpoint change: when the ratio leaves too few matches for
-        # a consensus, it is relaxed step by step.
-        for step, t_ratio in enumerate(_relaxed(ratio)):
-            tic_step = time.perf_counter() if step else tic
-            r, c, warm, _ = _solve_free(
-                shape, support.rows, support.cols, cost, t_ratio, None, None
-            )
-            geometry = estimate_geometry(
-                p1, p2, np.column_stack([r, c]), model=model, threshold=threshold,
-                min_inliers=min_inliers,
-            )  # fmt: skip
-            rounds.append(
-                GuidedRound(len(rounds), f"{knn} nearest descriptors both ways, ratio "
-                            f"{t_ratio:g}", support.nnz, len(r), geometry.n_inliers, None,
-                            time.perf_counter() - tic_step)
-            )  # fmt: skip
-            if geometry.found:
-                break
-        if not geometry.found:
-            warnings.append(f"no geometric consensus ({geometry.message}); no match is returned")
-            return _out(empty_i, empty_i, np.empty(0), support, cost, geometry, rounds, warnings)
-        best_rc = (r, c, cost[_positions(support, r, c)])
-        best_inl = geometry.n_inliers
-        best_support, best_cost = support, cost
-    else:
-        geometry = Geometry(
-            given[0], given[1], np.zeros(0, bool), "given", f"{given[0]} given", 0, threshold
-        )
-        best_rc = None
-        best_inl = -1
-        best_support, best_cost = support, np.empty(0)
 
-    cur = geometry
-    reuse = None
-    if given is None and model == "auto":
-        # The tentative matches chose a model; one guided round of the other one decides
-        # (a near-planar scene can fit a homography on its tentative matches and still
-        # have many more matches along its epipolar lines).
-        other: Model = "fundamental" if cur.model == "homography" else "homography"
-        assert best_rc is not None
-        alt = estimate_geometry(
-            p1, p2, np.column_stack([best_rc[0], best_rc[1]]), model=other,
-            threshold=threshold, min_inliers=min_inliers,
+def _tentative(
+    prob: _Problem, opts: _Options, rounds: list[GuidedRound], tic: float
+) -> tuple[Geometry, _Best | None, Any]:
+    """Step 1-2: the optimal ratio-test matching on the kNN support and its geometry, the
+    ratio relaxed step by step while no model passes the consensus test.
+
+    Learned descriptors (ALIKED, DISK) have second-nearest distances close to the nearest
+    under a strong viewpoint change: a strict ratio can leave too few matches for a
+    consensus. Returns the geometry, the matches (None without consensus) and the solve (a
+    warm start for the next one).
+    """
+    support, cost = prob.knn_support, prob.knn_costs
+    shape = support.shape
+    for step, t_ratio in enumerate(_relaxed(opts.ratio)):
+        tic_step = time.perf_counter() if step else tic
+        r, c, warm, _ = _solve_free(shape, support.rows, support.cols, cost, t_ratio, None, None)
+        geometry = fit_geometry(
+            prob.p1[r], prob.p2[c], prob.box2, model=opts.model, threshold=opts.threshold,
+            min_inliers=opts.min_inliers,
         )  # fmt: skip
-        if alt.found:
-            trial = {}
-            for g in (cur, alt):
-                tic = time.perf_counter()
-                # The rule, not a fixed k, so that the counts can differ.
-                trial[g.model] = _guided_round(prob, g, radius, band, guided_ratio, None, None)
-                n_trial = len(trial[g.model][0])
-                rounds.append(
-                    GuidedRound(
-                        len(rounds), f"model trial: {trial[g.model][6]}", trial[g.model][2].nnz,
-                        n_trial, 0, g.model, time.perf_counter() - tic,
-                    )
-                )  # fmt: skip
-            nh = len(trial["homography"][0])
-            nf = len(trial["fundamental"][0])
-            if nf > _F_MORE * nh and cur.model == "homography":
-                cur = alt
-            elif nf <= _F_MORE * nh and cur.model == "fundamental":
-                cur = alt
-            if k is None:
-                reuse = trial[cur.model]
+        rounds.append(
+            GuidedRound(len(rounds), f"{opts.knn} nearest descriptors both ways, ratio "
+                        f"{t_ratio:g}", support.nnz, len(r), geometry.n_inliers, None,
+                        time.perf_counter() - tic_step)
+        )  # fmt: skip
+        if geometry.found:
+            best = _Best(r, c, cost[_positions(support, r, c)], support, cost, geometry.n_inliers)
+            return geometry, best, warm
+    return geometry, None, warm
+
+
+def _choose_model(
+    prob: _Problem, opts: _Options, start: Geometry, best: _Best | None, rounds: list[GuidedRound]
+) -> tuple[Geometry, Any]:
+    """``model="auto"``: one guided round with each model decides (a near-planar scene can
+    fit a homography on its tentative matches and still have many more matches along its
+    epipolar lines). The fundamental matrix wins when it finds ``_F_MORE`` times the matches.
+    Returns the model and its trial round (reused as the first guided round)."""
+    assert best is not None
+    other: ModelName = "fundamental" if start.model == "homography" else "homography"
+    alt = fit_geometry(
+        prob.p1[best.rows], prob.p2[best.cols], prob.box2, model=other,
+        threshold=opts.threshold, min_inliers=opts.min_inliers,
+    )  # fmt: skip
+    if not alt.found:
+        return start, None
+    trial = {}
+    for g in (start, alt):
+        tic = time.perf_counter()
+        # The rule, not a fixed k, so that the counts can differ.
+        out = _guided_round(prob, g, opts.radius, opts.band, opts.guided_ratio, None, None)
+        trial[g.model] = out
+        rounds.append(
+            GuidedRound(len(rounds), f"model trial: {out[6]}", out[2].nnz, len(out[0]), 0,
+                        g.model, time.perf_counter() - tic)
+        )  # fmt: skip
+    nh = len(trial["homography"][0])
+    nf = len(trial["fundamental"][0])
+    f_wins = nf > _F_MORE * nh
+    cur = alt if f_wins == (start.model == "homography") else start
+    return cur, trial[cur.model] if opts.k is None else None
+
+
+def _guided_rounds(
+    prob: _Problem,
+    opts: _Options,
+    cur: Geometry,
+    best: _Best | None,
+    reuse: Any,
+    warm: Any,
+    rounds: list[GuidedRound],
+) -> tuple[Geometry, _Best]:
+    """Steps 3-5: guided support, cost and solve, the geometry re-fitted to the new matches;
+    repeated while the inliers grow. Returns the last geometry and the best matches."""
+    geometry = cur
     best_from_guided = False
-    for it in range(len(rounds), len(rounds) + max_rounds):
+    for it in range(len(rounds), len(rounds) + opts.max_rounds):
         tic = time.perf_counter()
         assert cur.model is not None and cur.matrix is not None
         if reuse is not None:  # the model trial already ran this round
@@ -797,58 +711,100 @@ def guided_match(
             reuse = None
         else:
             r, c, kept, cost, res, used_warm, what = _guided_round(
-                prob, cur, radius, band, guided_ratio, k, warm if k is None else None
-            )
-        if k is None:
+                prob, cur, opts.radius, opts.band, opts.guided_ratio, opts.k,
+                warm if opts.k is None else None,
+            )  # fmt: skip
+        if opts.k is None:
             warm = res
-        refit = estimate_geometry(
-            p1, p2, np.column_stack([r, c]), model=_model(cur.model), threshold=threshold,
-            min_inliers=min_inliers,
+        # The matches lie in the model's own support: chance consistency is not the
+        # question here (the tentative matches settled it), only the fit.
+        refit = fit_geometry(
+            prob.p1[r], prob.p2[c], prob.box2, model=cur.model, threshold=opts.threshold,
+            min_inliers=opts.min_inliers, a_contrario=False,
         )  # fmt: skip
         n_inl = refit.n_inliers if refit.found else 0
         rounds.append(
             GuidedRound(it, what, kept.nnz, len(r), n_inl, cur.model,
                         time.perf_counter() - tic, used_warm)
         )  # fmt: skip
-        if best_from_guided and n_inl <= best_inl:
+        if best_from_guided and best is not None and n_inl <= best.inliers:
             break
-        grew_little = best_from_guided and n_inl <= _GROWTH * best_inl
+        grew_little = best_from_guided and best is not None and n_inl <= _GROWTH * best.inliers
         best_from_guided = True
-        best_inl = n_inl
-        best_rc = (r, c, cost[_positions(kept, r, c)])
-        best_support, best_cost = kept, cost
+        best = _Best(r, c, cost[_positions(kept, r, c)], kept, cost, n_inl)
         geometry = refit if refit.found else cur
         if not refit.found or grew_little:
             break
         cur = refit
-    assert best_rc is not None
-    r, c, sc_ = best_rc
-    x1, x2 = p1[r], p2[c]
-    final_model = geometry.model if geometry.model is not None else cur.model
-    final_matrix = geometry.matrix if geometry.matrix is not None else cur.matrix
-    assert final_model is not None and final_matrix is not None
-    mask = _inliers_of(final_model, final_matrix, x1, x2, threshold)
-    geo = Geometry(
-        final_model, final_matrix, mask,
-        geometry.status if geometry.status != "not_run" else "given",
-        geometry.message, len(r), threshold,
-    )  # fmt: skip
-    if len(r) < min_inliers:
+    assert best is not None
+    return geometry, best
+
+
+def _final(
+    prob: _Problem,
+    opts: _Options,
+    geometry: Geometry,
+    start: Geometry,
+    best: _Best,
+    rounds: list[GuidedRound],
+) -> GuidedMatch:
+    """The best round's matches with the model's inlier mask over them; no match when fewer
+    than ``min_inliers`` remain. The consensus evidence (NFA) is that of the model that
+    started the guided rounds."""
+    model = geometry.model if geometry.model is not None else start.model
+    matrix = geometry.matrix if geometry.matrix is not None else start.matrix
+    assert model is not None and matrix is not None
+    n = len(best.rows)
+    if n < opts.min_inliers:
         geo = Geometry(
             None, None, np.zeros(0, dtype=bool), "no_consensus",
-            f"the guided rounds kept only {len(r)} matches (fewer than "
-            f"min_inliers={min_inliers}): the images may not overlap",
-            len(r), threshold,
+            f"the guided rounds kept only {n} matches (fewer than "
+            f"min_inliers={opts.min_inliers}): the images may not overlap",
+            n, opts.threshold, start.log10_nfa,
         )  # fmt: skip
-        warnings.append(f"no geometric consensus ({geo.message}); no match is returned")
-        return _out(empty_i, empty_i, np.empty(0), best_support, best_cost, geo, rounds, warnings)
-    return _out(r, c, sc_, best_support, best_cost, geo, rounds, warnings)
+        note = f"no geometric consensus ({geo.message}); no match is returned"
+        return _empty(geo, best.support, best.support_costs, rounds, [note])
+    mask = inliers_of(model, matrix, prob.p1[best.rows], prob.p2[best.cols], opts.threshold)
+    status = geometry.status  # "estimated" (re-fitted), or "given" (the caller's model kept)
+    geo = Geometry(
+        model, matrix, mask, status, geometry.message, n, opts.threshold, start.log10_nfa
+    )
+    return GuidedMatch(
+        row_ind=best.rows, col_ind=best.cols, scores=best.costs, support=best.support,
+        support_costs=best.support_costs, geometry=geo, rounds=tuple(rounds), warnings=(),
+        status=status,
+    )  # fmt: skip
+
+
+def _no_features(shape: tuple[int, int], threshold: float) -> GuidedMatch:
+    which = "image 1" if shape[0] == 0 else "image 2"
+    geo = Geometry(
+        None, None, np.zeros(0, bool), "not_run", f"no feature in {which}", 0, threshold,
+        float("nan"),
+    )  # fmt: skip
+    empty_i = np.empty(0, dtype=np.int64)
+    empty = Support(shape, rows=empty_i, cols=empty_i)
+    return _empty(geo, empty, np.empty(0), [], [f"no feature in {which}: no match"])
+
+
+def _empty(
+    geometry: Geometry,
+    support: Support,
+    support_costs: FloatArray,
+    rounds: list[GuidedRound],
+    warnings: list[str],
+) -> GuidedMatch:
+    """No match, with the reason (``geometry.status``) and the support that was searched."""
+    empty_i = np.empty(0, dtype=np.int64)
+    return GuidedMatch(
+        row_ind=empty_i, col_ind=empty_i, scores=np.empty(0), support=support,
+        support_costs=np.asarray(support_costs, dtype=np.float64), geometry=geometry,
+        rounds=tuple(rounds), warnings=tuple(warnings), status=geometry.status,
+    )  # fmt: skip
 
 
 def _guided_round(prob: _Problem, geo: Geometry, radius, band, guided_ratio, k, warm):
     """One guided solve: support from ``geo``, descriptor ratio cost, global solve."""
-    from globalmatch import Support
-
     assert geo.model is not None and geo.matrix is not None
     shape = (len(prob.p1), len(prob.p2))
     s, o1, o2, what = _guided_support(prob, geo.model, geo.matrix, radius, band)
@@ -875,14 +831,6 @@ def _guided_round(prob: _Problem, geo: Geometry, radius, band, guided_ratio, k, 
     kept = Support(shape, rows=sr, cols=sc)
     r, c, res, used_warm = _solve_free(shape, sr, sc, cost, thr, k, warm)
     return r, c, kept, cost, res, used_warm, what
-
-
-def _model(name: str | None) -> Model:
-    if name == "homography":
-        return "homography"
-    if name == "fundamental":
-        return "fundamental"
-    raise ValueError(f"no model {name!r}")
 
 
 def _other_best(group: IntArray, dist: FloatArray, n: int) -> FloatArray:
@@ -925,32 +873,21 @@ def _positions(support: Any, r: IntArray, c: IntArray) -> IntArray:
     return np.searchsorted(key, r * n2 + c)
 
 
-def _out(r, c, scores, support, support_costs, geometry, rounds, warnings) -> GuidedMatch:
-    return GuidedMatch(
-        row_ind=np.asarray(r, dtype=np.int64),
-        col_ind=np.asarray(c, dtype=np.int64),
-        scores=np.asarray(scores, dtype=np.float64),
-        support=support,
-        support_costs=np.asarray(support_costs, dtype=np.float64),
-        geometry=geometry,
-        rounds=tuple(rounds),
-        warnings=tuple(warnings),
-    )
-
-
-def warped_rescorer(image1, image2, sizes1, angles1, points2, descriptors1, kind: str) -> Any:
-    """``rescore(H, rows, cols)`` for :func:`guided_match`: the descriptor of ``points2[j]``
-    recomputed on image 2 warped by ``H^-1`` into image 1's frame, with the size and angle of
-    ``points1[i]``, against ``descriptors1[i]`` (NaN where OpenCV drops the point). Needs
-    OpenCV; ``kind`` is ``"sift"`` or ``"orb"``, the extractor of ``descriptors1``."""
+def _warped_rescorer(
+    g1: NDArray[np.uint8],
+    g2: NDArray[np.uint8],
+    sizes1: FloatArray,
+    angles1: FloatArray,
+    p2: FloatArray,
+    d1: NDArray[Any],
+    kind: str,
+) -> Any:
+    """``rescore(H, rows, cols)`` for :func:`guided_match`: the descriptor of ``p2[j]``
+    recomputed on image 2 (``g2``, uint8 gray) warped by ``H^-1`` into image 1's frame, with
+    the size and angle of point ``i`` of image 1, against ``d1[i]`` (NaN where OpenCV drops
+    the point). ``kind`` is ``"sift"`` or ``"orb"``, the extractor of ``d1``."""
     import cv2
 
-    from globalmatch.images.features import to_uint8_gray
-
-    g1 = to_uint8_gray(image1, "image1")
-    g2 = to_uint8_gray(image2, "image2")
-    p2 = _v.as_points(points2, "points2")
-    d1 = np.asarray(descriptors1)
     extractor = (
         cv2.SIFT_create() if kind == "sift" else cv2.ORB_create()  # type: ignore[attr-defined]
     )
@@ -964,7 +901,7 @@ def warped_rescorer(image1, image2, sizes1, angles1, points2, descriptors1, kind
         except np.linalg.LinAlgError:
             return None
         warped = cv2.warpPerspective(g2, hinv, (g1.shape[1], g1.shape[0]), flags=cv2.INTER_LINEAR)
-        q2 = _transfer(hinv, p2)
+        q2 = transfer(hinv, p2)
         kps = [
             cv2.KeyPoint(
                 float(q2[j, 0]), float(q2[j, 1]), float(sizes1[i]), float(angles1[i]), 0.0, 0, t

@@ -46,7 +46,8 @@ from numpy.typing import ArrayLike, NDArray
 from globalmatch import _validation as _v
 from globalmatch._deprecation import renamed
 from globalmatch._stages import StageTimer
-from globalmatch.images.two_view import KRule, Selection, _features, select_matches
+from globalmatch.images.selection import KRule, Selection, select_matches
+from globalmatch.images.two_view import _features
 from globalmatch.solvers.outcome import BlockMatchings, Status, Succeeds
 
 __all__ = [

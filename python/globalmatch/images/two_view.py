@@ -1,32 +1,25 @@
-r"""Correlation matching of images end to end (Maciel & Costeira 2003, Sec. 4.1).
+r"""Two images matched end to end: :func:`match_images`, a facade over two pipelines.
 
-Features in both images, a sparse support of allowed pairs (an epipolar band, a rectified
-band, a disparity bound), a score on every support pair (patch correlation by default), and
-the **globally optimal** one-to-one matching of the scores over the support, with outliers
-rejected in the same step because a point may stay unmatched:
+- **Correlation on a support** (Maciel & Costeira 2003, Sec. 4.1): features in both images, a
+  sparse support of allowed pairs (an epipolar band, a rectified band, a disparity bound), a
+  score on every support pair (patch correlation by default, or descriptor distances), and
+  the **globally optimal** one-to-one matching of the scores over the support
+  (:mod:`globalmatch.images.selection`), with outliers rejected in the same step because a
+  point may stay unmatched:
 
-.. math::
+  .. math::
 
-    \max_{P} \; \sum_{(i, j) \in P} s_{ij} \quad \text{over partial permutations } P
-    \subseteq S,\ |P| = k .
+      \max_{P} \; \sum_{(i, j) \in P} s_{ij} \quad \text{over partial permutations } P
+      \subseteq S,\ |P| = k .
 
-How many matches (``k``) is the one choice the method leaves to the user; :func:`select_matches`
-offers four rules, all exact:
+- **Guided descriptor matching** (:mod:`globalmatch.images.guided`), when descriptors are
+  matched without a fixed support: tentative global matching, a robust model that must pass
+  an a-contrario consensus test (:mod:`globalmatch.images.geometry`), then guided global
+  re-matching.
 
-- ``k=<int>``: exactly that many pairs (the paper's ``p_t``); InfeasibleError when the support
-  cannot hold them (it says the maximum).
-- ``k="auto"`` (default), the **marginal rule**: keep adding pairs while the best matching with
-  one more pair scores more than ``threshold`` higher. The optimal value ``v(k)`` is concave in
-  ``k`` (its increments do not increase), so the rule stops at the unique ``k*`` with
-  ``v(k*) - v(k* - 1) > threshold >= v(k* + 1) - v(k*)``; it is the free problem on the scores
-  minus ``threshold``, solved in one run. For correlations, ``threshold`` is the smallest
-  correlation a marginal pair must bring.
-- ``k="knee"``: the knee of the full curve ``v(0..k_max)`` (largest distance above the chord,
-  :func:`choose_k`); needs the full curve, i.e. a longer solve.
-- ``k="max"``: as many pairs as the support admits.
-
-Every result carries the optimal value curve ``v(t)`` computed by the same solve, the paper's
-Fig. 13 in one run.
+How many matches (``k``) is the one choice the method leaves to the user: the rules of
+:func:`globalmatch.images.selection.select_matches` (``k=<int>``, ``"auto"``, ``"knee"``,
+``"max"``).
 """
 
 from __future__ import annotations
@@ -38,297 +31,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
-from globalmatch._deprecation import renamed
 from globalmatch._stages import StageTimer
+from globalmatch.images import guided as _guided
+from globalmatch.images.geometry import Geometry
+from globalmatch.images.guided import GuidedRound
+from globalmatch.images.selection import KRule, Selection, select_matches
 from globalmatch.solvers.outcome import Matching, Status, Succeeds
 from globalmatch.solvers.support import Support
 
-__all__ = [
-    "MatchResult",
-    "Selection",
-    "build_support",
-    "choose_k",
-    "match_images",
-    "select_matches",
-]
+__all__ = ["MatchResult", "build_support", "match_images"]
 
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
-KRule = Literal["auto", "knee", "max"]
-
-
-@dataclass(frozen=True, repr=False)
-class Selection(Matching, Succeeds):
-    """The optimal matching over a scored support, and how its size was chosen.
-
-    Attributes
-    ----------
-    row_ind, col_ind : (K,) int64
-        Matched pairs, sorted by row (``pairs`` gives them as ``(K, 2)``; ``rows`` and
-        ``cols``, the old names, are deprecated).
-    scores : (K,) float64
-        Score of each matched pair.
-    k : int
-        Number of matches ``K``.
-    rule : str
-        How ``k`` was chosen: ``"given"``, ``"auto"``, ``"knee"`` or ``"max"``.
-    curve : (T + 1,) float64 or None
-        ``curve[t]`` is the optimal total score with exactly ``t`` pairs, for ``t = 0..T``
-        (``T >= K``; ``T`` is the largest ``k`` the solve reached).
-    status, message : str
-        From the solver (``"optimal"``); ``success`` is ``status == "optimal"``.
-    assignment : AssignmentResult
-        The solver's result, with its LP certificate (``row_dual``, ``col_dual``, ``k_dual``)
-        and its ``time``. With ``k="auto"`` it is the result of the free problem on the
-        shifted scores.
-    """
-
-    row_ind: IntArray
-    col_ind: IntArray
-    scores: FloatArray
-    k: int
-    rule: str
-    curve: FloatArray | None
-    status: Status
-    message: str
-    assignment: Any
-
-    rows = renamed("Selection", "rows", "row_ind")
-    cols = renamed("Selection", "cols", "col_ind")
-
-    @property
-    def time(self) -> float:
-        """Seconds in the solver (its last solve)."""
-        return float(self.assignment.time)
-
-    def __repr__(self) -> str:
-        return f"Selection(k={self.k}, rule={self.rule!r}, status={self.status!r})"
-
-
-def choose_k(
-    curve,
-    *,
-    rule: Literal["threshold", "knee"] = "threshold",
-    threshold: float = 0.0,
-    maximize: bool = True,
-) -> int:
-    r"""Number of matches from an optimal value curve ``curve[t]``, ``t = 0..T``.
-
-    - ``"threshold"``: the number of leading increments ``curve[t] - curve[t - 1]`` greater than
-      ``threshold`` (with ``maximize=False`` the curve is a cost and the increments must be
-      smaller than ``threshold``). On an optimal curve the increments are monotone, so this is
-      where the marginal pair stops paying.
-    - ``"knee"``: on the part of the curve up to its best value, the ``t`` of largest distance
-      above the chord from ``(0, curve[0])`` to ``(t_best, curve[t_best])``, with both axes
-      scaled to ``[0, 1]`` (Kneedle, Satopaa et al. 2011). ``0`` when the curve is a line.
-
-    Examples
-    --------
-    >>> choose_k([0.0, 0.9, 1.7, 2.2, 2.4, 2.5], threshold=0.4)
-    3
-    >>> choose_k([0.0, 1.0, 1.8, 2.1, 2.3, 2.4], rule="knee")
-    2
-    """
-    c = np.asarray(curve, dtype=np.float64)
-    if c.ndim != 1 or c.size == 0:
-        raise ValueError(f"`curve` must be a non-empty 1-D array, got shape {c.shape}")
-    if not np.all(np.isfinite(c)):
-        raise ValueError("`curve` must be finite (no NaN or inf)")
-    maximize = _v.check_bool(maximize, "maximize")
-    if not maximize:
-        c = -c
-    if rule == "threshold":
-        t = float(threshold) if maximize else -float(threshold)
-        gains = np.diff(c)
-        stop = np.flatnonzero(~(gains > t))
-        return int(stop[0]) if stop.size else int(gains.size)
-    if rule == "knee":
-        best = int(np.argmax(c))
-        if best == 0:
-            return 0
-        x = np.arange(best + 1) / best
-        span = c[best] - c[0]
-        if span <= 0:
-            return 0
-        y = (c[: best + 1] - c[0]) / span
-        return int(np.argmax(y - x))
-    raise ValueError(f"`rule` must be 'threshold' or 'knee', got {rule!r}")
-
-
-def _lookup(rows: IntArray, cols: IntArray, n2: int, qi: IntArray, qj: IntArray) -> IntArray:
-    """Positions of the pairs (qi, qj) in the support (rows, cols)."""
-    key = rows * max(n2, 1) + cols
-    order = np.argsort(key, kind="stable")
-    pos = np.searchsorted(key[order], qi * max(n2, 1) + qj)
-    return order[pos]
-
-
-def select_matches(
-    scores,
-    support,
-    cols=None,
-    shape: tuple[int, int] | None = None,
-    *,
-    k: int | KRule = "auto",
-    threshold: float = 0.8,
-    maximize: bool = True,
-    curve: bool = True,
-) -> Selection:
-    """Globally optimal matching over a scored support, with ``k`` chosen by a rule.
-
-    Parameters
-    ----------
-    scores : (m,) array_like of float
-        Score of each support pair (e.g. :func:`globalmatch.images.costs.patch_correlation`),
-        in the order of the support.
-    support : Support, or (m,) array_like of int
-        The support (e.g. from :mod:`globalmatch.images.support`). Or, with ``cols`` and
-        ``shape``, its rows: the support as index arrays (any order, no duplicates).
-    cols : (m,) array_like of int, optional
-        The support's columns, only when ``support`` holds its rows.
-    shape : (int, int), optional
-        ``(n1, n2)``, the number of points in each view, only when ``support`` holds rows.
-    k : int or {"auto", "knee", "max"}, default "auto"
-        Number of matches, or the rule that picks it (module docstring).
-    threshold : float, default 0.8
-        For ``k="auto"``: the smallest score gain a marginal pair must bring when maximising
-        (the largest cost it may add when minimising).
-    maximize : bool, default True
-        Scores are similarities (True) or costs (False).
-    curve : bool, default True
-        Also return the optimal value curve (``Selection.curve``). ``False`` skips it where
-        that makes the solve faster, with the same matching size and total: ``k="auto"`` (the
-        free problem, then solved one row at a time; much faster on large supports), and a
-        ``k`` that matches every row. ``Selection.curve`` is then None (``"knee"`` always
-        computes its curve).
-
-    Returns
-    -------
-    Selection
-
-    Raises
-    ------
-    InfeasibleError
-        ``k`` is larger than the support admits (the message gives the maximum).
-
-    Examples
-    --------
-    >>> from globalmatch import Support
-    >>> support = Support((2, 2), rows=[0, 0, 1, 1], cols=[0, 1, 0, 1])
-    >>> sel = select_matches([0.9, 0.85, 0.3, 0.95], support)
-    >>> sel.k, sel.pairs.tolist()
-    (2, [[0, 0], [1, 1]])
-    >>> select_matches([0.9, 0.85, 0.3, 0.95], [0, 0, 1, 1], [0, 1, 0, 1], (2, 2), k=1).col_ind
-    array([1])
-    """
-    from globalmatch import SparseCost, solve_assignment
-
-    maximize = _v.check_bool(maximize, "maximize")
-    want_curve = _v.check_bool(curve, "curve")
-    shape, r, c = _support_arrays(support, cols, shape)
-    s = _v.as_value_array(scores, "scores")
-    if isinstance(k, str):
-        if k not in ("auto", "knee", "max"):
-            raise ValueError(f"`k` must be an int or one of 'auto', 'knee', 'max', got {k!r}")
-    else:
-        k = _v.check_int(k, "k", 0)
-    t = float(threshold)
-    if not np.isfinite(t):
-        raise ValueError(f"`threshold` must be finite, got {threshold!r}")
-
-    values: FloatArray | None
-    if k == "auto":
-        res = solve_assignment(
-            SparseCost(shape, r, c, s - t), constraint="free", maximize=maximize, curve=want_curve
-        )
-        values = None
-        if res.curve is not None:
-            values = np.asarray(res.curve) + t * np.arange(len(res.curve))
-        rule = "auto"
-    elif k == "max" or (k == "knee" and want_curve):
-        res = solve_assignment(
-            SparseCost(shape, r, c, s), k=None, maximize=maximize, curve=want_curve
-        )
-        values = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
-        rule = str(k)
-        if k == "knee" and values is not None:
-            k_knee = choose_k(values, rule="knee", maximize=maximize)
-            res = solve_assignment(
-                SparseCost(shape, r, c, s), k=k_knee, maximize=maximize, curve=False
-            )
-    elif k == "knee":
-        res = _knee_without_curve(SparseCost(shape, r, c, s), maximize)
-        values = None
-        rule = "knee"
-    else:
-        k_given = int(k)
-        if k_given > min(shape):
-            # Say the maximum, as the solver does when the support is what limits k.
-            from globalmatch.errors import InfeasibleError
-
-            most = solve_assignment(SparseCost(shape, r, c, s), k=None, curve=False).k
-            raise InfeasibleError(
-                f"the support admits at most {most} disjoint pairs ({shape[0]} x {shape[1]} "
-                f"points), {k_given} were asked for (`k`)",
-                most,
-            )
-        res = solve_assignment(
-            SparseCost(shape, r, c, s), k=k_given, maximize=maximize, curve=want_curve
-        )
-        values = None if res.curve is None else np.asarray(res.curve, dtype=np.float64)
-        rule = "given"
-    mi = np.asarray(res.row_ind, dtype=np.int64)
-    mj = np.asarray(res.col_ind, dtype=np.int64)
-    ms = s[_lookup(r, c, shape[1], mi, mj)] if mi.size else np.empty(0)
-    return Selection(
-        row_ind=mi,
-        col_ind=mj,
-        scores=ms,
-        k=int(mi.size),
-        rule=rule,
-        curve=values,
-        status=res.status,
-        message=res.message,
-        assignment=res,
-    )
-
-
-def _support_arrays(
-    support: object, cols: object, shape: object
-) -> tuple[tuple[int, int], IntArray, IntArray]:
-    """``shape, rows, cols`` of a Support, or of rows, cols and shape given apart."""
-    if isinstance(support, Support):
-        if cols is not None or shape is not None:
-            raise TypeError("`cols` and `shape` must be left out when `support` is a Support")
-        return support.shape, support.rows, support.cols
-    if cols is None or shape is None:
-        raise TypeError(
-            "`support` must be a Support, or the support's rows with `cols` and `shape`, got "
-            f"{type(support).__name__} without `cols` and `shape`"
-        )
-    n_shape = _v.as_shape(shape)
-    return n_shape, _v.as_index_array(support, "rows"), _v.as_index_array(cols, "cols")
-
-
-def _knee_without_curve(cost: Any, maximize: bool) -> Any:
-    """The ``"knee"`` matching of :func:`choose_k` from two free solves instead of the curve.
-
-    On the optimal value curve ``v(t)`` (concave when maximising) the knee maximises
-    ``v(t) - t * v(t_best) / t_best`` over ``t <= t_best``, the distance above the chord from
-    ``(0, 0)`` to the best point ``(t_best, v(t_best))``; with the axes scaled to ``[0, 1]``
-    the maximiser is the same. The first free solve gives ``t_best`` (the fewest pairs of
-    best total) and ``v(t_best)``; the second, on the scores less the chord's slope, gives the
-    maximiser with the fewest pairs and an optimal matching of that size.
-    """
-    from globalmatch import SparseCost, solve_assignment
-
-    best = solve_assignment(cost, constraint="free", maximize=maximize)
-    if best.k == 0 or (best.cost <= 0 if maximize else best.cost >= 0):
-        return solve_assignment(cost, k=0, maximize=maximize)
-    slope = best.cost / best.k
-    shifted = SparseCost(cost.shape, cost.rows, cost.cols, np.asarray(cost.values) - slope)
-    knee = solve_assignment(shifted, constraint="free", maximize=maximize)
-    return solve_assignment(cost, k=knee.k, maximize=maximize)
 
 
 @dataclass(frozen=True, repr=False)
@@ -342,21 +56,25 @@ class MatchResult(Matching, Succeeds):
         patches).
     row_ind, col_ind : (K,) int64
         Match ``t`` joins ``points1[row_ind[t]]`` to ``points2[col_ind[t]]``; sorted by row
-        (``pairs`` gives them as ``(K, 2)``; ``rows`` and ``cols``, the old names, are
-        deprecated).
+        (``pairs`` gives them as ``(K, 2)``).
     scores : (K,) float64
         Score of each match: the patch correlation (NCC in ``[-1, 1]``, larger is better) by
         default, the descriptor distance (smaller is better) with SIFT, ORB or given
         descriptors, and on the guided descriptor path the ratio cost of
         :mod:`globalmatch.images.guided` (distance over the nearest distance at a wrong
-        place; smaller is better).
-    k, rule, curve, status
-        As in :class:`Selection`; ``success`` is ``status == "optimal"``.
+        place; smaller is better). ``objective`` is their total, the optimised value.
+    k, rule, curve
+        As in :class:`~globalmatch.images.selection.Selection`.
+    status : Status
+        The solver's (``"optimal"``) on a support; on the guided descriptor path the
+        geometry's: ``"estimated"`` or ``"given"`` with matches, ``"no_consensus"``,
+        ``"too_few_matches"`` or ``"not_run"`` with none. ``success`` is True for the first
+        three.
     n_support : int
         Number of candidate pairs.
     stage_times : dict
-        Seconds per stage: ``features``, ``support``, ``costs``, ``solve`` (``times``, the old
-        name, is deprecated).
+        Seconds per stage: ``features``, ``support``, ``costs``, ``solve`` (``features``,
+        ``guided`` on the guided descriptor path).
     selection : Selection or None
         The full selection, with the solver's certificate (None on the guided descriptor
         path, whose solves are recorded in ``rounds``).
@@ -368,7 +86,8 @@ class MatchResult(Matching, Succeeds):
         True when scores are similarities (patch correlation), False for descriptor distances.
     geometry : Geometry or None
         The guided descriptor path's robust model (homography or fundamental matrix) with the
-        inlier mask over the matches (:class:`globalmatch.images.guided.Geometry`).
+        inlier mask over the matches and the consensus test's NFA
+        (:class:`globalmatch.images.geometry.Geometry`); None on a support.
     rounds : tuple of GuidedRound
         Every round of the guided path: support, size, matches, inliers, seconds.
     warnings : tuple of str
@@ -391,13 +110,14 @@ class MatchResult(Matching, Succeeds):
     support: Support | None = None
     support_scores: FloatArray | None = None
     maximize: bool = True
-    geometry: Any = None
-    rounds: tuple[Any, ...] = ()
+    geometry: Geometry | None = None
+    rounds: tuple[GuidedRound, ...] = ()
     warnings: tuple[str, ...] = ()
 
-    rows = renamed("MatchResult", "rows", "row_ind")
-    cols = renamed("MatchResult", "cols", "col_ind")
-    times = renamed("MatchResult", "times", "stage_times")
+    @property
+    def objective(self) -> float:
+        """The optimised value: the total score of the matches."""
+        return float(np.sum(self.scores))
 
     def full_curve(self) -> FloatArray:
         """The optimal total score ``v(t)`` for every ``t = 0..k_max`` (one more solve).
@@ -475,11 +195,27 @@ def build_support(
     max_pairs: int = 50_000_000,
 ) -> Support:
     """The support of :func:`match_images` (see there); never dense unless nothing bounds it."""
+    return _build_support(
+        _v.as_points(points1, "points1"), _v.as_points(points2, "points2"),
+        fundamental=fundamental, rectified=_v.check_bool(rectified, "rectified"), band=band,
+        min_disparity=min_disparity, max_disparity=max_disparity, max_pairs=max_pairs,
+    )  # fmt: skip
+
+
+def _build_support(
+    p1: FloatArray,
+    p2: FloatArray,
+    *,
+    fundamental: Any,
+    rectified: bool,
+    band: float,
+    min_disparity: float | None,
+    max_disparity: float | None,
+    max_pairs: int = 50_000_000,
+) -> Support:
+    """:func:`build_support` on checked points."""
     from globalmatch.images import support as sp
 
-    p1 = _v.as_points(points1, "points1")
-    p2 = _v.as_points(points2, "points2")
-    rectified = _v.check_bool(rectified, "rectified")
     if fundamental is not None and rectified:
         raise ValueError("give either `fundamental` or `rectified=True`, not both")
     if not (np.isfinite(band) and band >= 0):
@@ -681,28 +417,23 @@ def match_images(
         raise ValueError("give only one of `homography`, `fundamental` and `rectified=True`")
     given = _check_descriptor_options(descriptor, descriptors1, descriptors2, points1, points2)
     if (descriptor != "patch" or given) and not rectified and max_disparity is None:
-        for d, pts, name in (
-            (descriptors1, points1, "descriptors1"),
-            (descriptors2, points2, "descriptors2"),
-        ):
-            arr = None if d is None else np.asarray(d)
-            if arr is not None and (arr.ndim != 2 or len(arr) != len(pts)):
-                raise ValueError(
-                    f"`{name}` must have one row per point ({len(pts)}), got shape {arr.shape}"
-                )
+        given_points = None
+        if points1 is not None:
+            given_points = _given_keypoints(points1, points2, descriptors1, descriptors2)
         if max_distance is not None:
             raise ValueError(
                 "`max_distance` applies to descriptors on a fixed support (`rectified=True` or "
                 "`max_disparity`); the guided descriptor path uses `ratio` and `guided_ratio`"
             )
-        return _match_guided(
-            g1, g2, timer, points1=points1, points2=points2, descriptor=descriptor,
-            descriptors1=descriptors1, descriptors2=descriptors2, n_points=n_points,
-            fundamental=fundamental, homography=homography, model=model, knn=knn,
-            ratio=ratio, guided_ratio=guided_ratio, radius=radius,
-            band=1.0 if band is None else band,
-            threshold=geometry_threshold, min_inliers=min_inliers, max_rounds=max_rounds, k=k,
+        opts = _guided._check_options(
+            model=model, homography=homography, fundamental=fundamental, knn=knn, ratio=ratio,
+            guided_ratio=guided_ratio, radius=radius, band=1.0 if band is None else band,
+            threshold=geometry_threshold, min_inliers=min_inliers, max_rounds=max_rounds,
+            k=_guided_k(k),
         )  # fmt: skip
+        kind = descriptor if descriptor != "patch" else "sift"
+        n_points = _v.check_int(n_points, "n_points", 1)
+        return _match_guided(g1, g2, timer, opts, kind, n_points, given_points)
     if homography is not None:
         raise ValueError(
             "`homography` needs descriptors (`descriptor='sift'|'orb'` or given ones) and no "
@@ -710,40 +441,58 @@ def match_images(
         )
     if detector not in ("shi_tomasi", "harris", "canny"):
         raise ValueError(f"`detector` must be 'shi_tomasi', 'harris' or 'canny', got {detector!r}")
-    n_points = _v.check_int(n_points, "n_points", 1)
-    patch_size = _v.check_int(patch_size, "patch_size", 3)
+    return _match_on_support(
+        g1, g2, timer, points=(points1, points2), descriptors=(descriptors1, descriptors2),
+        given=given, descriptor=descriptor, fundamental=fundamental, rectified=rectified,
+        band=2.0 if band is None else band, min_disparity=min_disparity,
+        max_disparity=max_disparity, k=k, min_correlation=min_correlation,
+        n_points=_v.check_int(n_points, "n_points", 1), detector=detector,
+        min_distance=_v.check_int(min_distance, "min_distance", 1),
+        patch_size=_v.check_int(patch_size, "patch_size", 3), metric=metric,
+        max_distance=max_distance, curve=curve,
+    )  # fmt: skip
+
+
+def _guided_k(k: object) -> int | None:
+    """``k`` of the guided descriptor path: ``"auto"`` (the ``guided_ratio`` rule) or a number."""
+    if isinstance(k, str):
+        if k != "auto":
+            raise ValueError(
+                f"`k` must be 'auto' or a number on the guided descriptor path, got {k!r}"
+            )
+        return None
+    return _v.check_int(k, "k", 0)
+
+
+def _match_on_support(g1: FloatArray, g2: FloatArray, timer: StageTimer, **o: Any) -> MatchResult:
+    """The support pipeline of :func:`match_images`: features, support, scores, selection."""
+    patch_size = o["patch_size"]
     border = max(8, patch_size // 2)
-    min_distance = _v.check_int(min_distance, "min_distance", 1)
-    c1 = _features(g1, points1, n_points, detector, border, "points1", min_distance)
-    c2 = _features(g2, points2, n_points, detector, border, "points2", min_distance)
-    maximize = descriptor == "patch" and not given
-    (x1, kept1), (x2, kept2) = _describe(
-        (g1, g2), (c1, c2), descriptor, (descriptors1, descriptors2), patch_size
-    )
+    points1, points2 = o["points"]
+    c1 = _features(g1, points1, o["n_points"], o["detector"], border, "points1", o["min_distance"])
+    c2 = _features(g2, points2, o["n_points"], o["detector"], border, "points2", o["min_distance"])
+    maximize = o["descriptor"] == "patch" and not o["given"]
+    (x1, kept1), (x2, kept2) = _describe((g1, g2), (c1, c2), o["descriptor"], o["descriptors"],
+                                         patch_size)  # fmt: skip
     metric_name: str | None = None
     if maximize:
-        threshold = float(min_correlation)
+        threshold = float(o["min_correlation"])
     else:
-        metric_name, threshold = _distance_options(metric, max_distance, descriptor, x1, given, k)
+        metric_name, threshold = _distance_options(
+            o["metric"], o["max_distance"], o["descriptor"], x1, o["given"], o["k"]
+        )
     p1, p2 = c1[kept1], c2[kept2]
     timer.lap("features")
-    band = 2.0 if band is None else band
     if len(p1) == 0 or len(p2) == 0:
         which = "image1" if len(p1) == 0 else "image2"
         raise ValueError(
             f"no usable feature in `{which}` (none detected, or all too close to the border "
             f"or in flat regions for {patch_size} x {patch_size} patches)"
         )
-
-    support = build_support(
-        p1,
-        p2,
-        fundamental=fundamental,
-        rectified=rectified,
-        band=band,
-        min_disparity=min_disparity,
-        max_disparity=max_disparity,
-    )
+    support = _build_support(
+        p1, p2, fundamental=o["fundamental"], rectified=o["rectified"], band=o["band"],
+        min_disparity=o["min_disparity"], max_disparity=o["max_disparity"],
+    )  # fmt: skip
     timer.lap("support")
     if support.nnz == 0:
         raise ValueError(
@@ -752,7 +501,9 @@ def match_images(
         )
     scores = _scores(x1, x2, support, maximize, metric_name)
     timer.lap("costs")
-    sel = select_matches(scores, support, k=k, threshold=threshold, maximize=maximize, curve=curve)
+    sel = select_matches(
+        scores, support, k=o["k"], threshold=threshold, maximize=maximize, curve=o["curve"]
+    )
     timer.lap("solve")
     return MatchResult(
         points1=p1,
@@ -785,7 +536,6 @@ def _opencv_features(gray: Any, kind: str, n_points: int) -> tuple[Any, Any, Any
     import cv2
 
     from globalmatch.images.features import to_uint8_gray
-    from globalmatch.images.guided import keypoint_arrays
 
     g = to_uint8_gray(gray)
     dtype: Any
@@ -804,47 +554,46 @@ def _opencv_features(gray: Any, kind: str, n_points: int) -> tuple[Any, Any, Any
     if desc is None or not kps:
         empty = np.empty(0)
         return np.empty((0, 2)), empty, empty, np.empty((0, width), dtype=dtype)
-    pts, sizes, angles = keypoint_arrays(list(kps))
+    pts, sizes, angles = _guided._keypoint_fields(list(kps))
     return pts, sizes, angles, np.asarray(desc, dtype=dtype)
 
 
-def _given_features(
-    gray: Any, points: Any, descriptors: Any, kind: str, name: str
-) -> tuple[Any, Any, Any, Any, Any]:
-    """``points, sizes, angles, descriptors, kept`` for given points (and descriptors)."""
+def _given_keypoints(points1: Any, points2: Any, descriptors1: Any, descriptors2: Any) -> Any:
+    """The given points (arrays or ``cv2.KeyPoint`` lists) as ``(points, sizes, angles)`` of
+    each image, and the given descriptors checked against them (None when not given)."""
+    k1 = _guided.keypoint_arrays(points1, "points1")
+    k2 = _guided.keypoint_arrays(points2, "points2")
+    if descriptors1 is None:
+        return k1, k2, None
+    return k1, k2, _guided._check_descriptors(len(k1[0]), len(k2[0]), descriptors1, descriptors2)
+
+
+def _described(gray: Any, keypoints: Any, kind: str) -> tuple[Any, Any, Any, Any]:
+    """``points, sizes, angles, descriptors`` of given points, the descriptors computed here
+    (points OpenCV cannot describe are dropped)."""
     from globalmatch.images.features import compute_descriptors
-    from globalmatch.images.guided import keypoint_arrays
 
-    pts, sizes, angles = keypoint_arrays(points, name)
-    if descriptors is not None:
-        arr = np.asarray(descriptors)
-        dname = "descriptors1" if name == "points1" else "descriptors2"
-        if arr.ndim != 2 or len(arr) != len(pts):
-            raise ValueError(
-                f"`{dname}` must have one row per point ({len(pts)}), got shape {arr.shape}"
-            )
-        return pts, sizes, angles, arr, np.arange(len(pts))
+    pts, sizes, angles = keypoints
     desc, kept = compute_descriptors(gray, pts, kind=kind)  # type: ignore[arg-type]
-    return pts[kept], sizes[kept], angles[kept], desc, kept
+    return pts[kept], sizes[kept], angles[kept], desc
 
 
-def _match_guided(g1: Any, g2: Any, timer: StageTimer, **o: Any) -> MatchResult:
-    """The guided descriptor path of :func:`match_images` (see there)."""
-    from globalmatch.images.guided import guided_match, warped_rescorer
+def _match_guided(
+    g1: FloatArray,
+    g2: FloatArray,
+    timer: StageTimer,
+    opts: Any,
+    kind: str,
+    n_points: int,
+    given: Any,
+) -> MatchResult:
+    """The guided descriptor pipeline of :func:`match_images` (see there): features (OpenCV's,
+    or the given points with given or computed descriptors), then
+    :func:`globalmatch.images.guided.guided_match`'s steps on the checked arrays."""
+    from globalmatch.images.features import to_uint8_gray
 
-    k = o["k"]
-    if isinstance(k, str):
-        if k != "auto":
-            raise ValueError(
-                f"`k` must be 'auto' or a number on the guided descriptor path, got {k!r}"
-            )
-        k_fixed = None
-    else:
-        k_fixed = _v.check_int(k, "k", 0)
-    n_points = _v.check_int(o["n_points"], "n_points", 1)
-    kind = o["descriptor"] if o["descriptor"] != "patch" else "sift"
-    given = o["descriptors1"] is not None
-    if o["points1"] is None:
+    own = given is None or given[2] is None  # descriptors computed here: re-scored warped
+    if given is None:
         # OpenCV releases the GIL: both images at once.
         from concurrent.futures import ThreadPoolExecutor
 
@@ -853,36 +602,32 @@ def _match_guided(g1: Any, g2: Any, timer: StageTimer, **o: Any) -> MatchResult:
             f2 = pool.submit(_opencv_features, g2, kind, n_points)
             p1, s1, a1, d1 = f1.result()
             p2, _, _, d2 = f2.result()
+    elif given[2] is None:
+        p1, s1, a1, d1 = _described(g1, given[0], kind)
+        p2, _, _, d2 = _described(g2, given[1], kind)
     else:
-        p1, s1, a1, d1, _ = _given_features(g1, o["points1"], o["descriptors1"], kind, "points1")
-        p2, _, _, d2, _ = _given_features(g2, o["points2"], o["descriptors2"], kind, "points2")
-    timer.lap("features")
+        (p1, s1, a1), (p2, _, _), (d1, d2) = given
     rescore = None
-    if not given and len(p1) and len(p2):
-        rescore = warped_rescorer(g1, g2, s1, a1, p2, d1, kind)
-    out = guided_match(
-        p1, p2, d1, d2, model=o["model"], homography=o["homography"],
-        fundamental=o["fundamental"], knn=o["knn"], ratio=o["ratio"],
-        guided_ratio=o["guided_ratio"], radius=o["radius"], band=o["band"],
-        threshold=o["threshold"], min_inliers=o["min_inliers"], max_rounds=o["max_rounds"],
-        k=k_fixed, rescore=rescore,
-    )  # fmt: skip
+    if own and len(p1) and len(p2):
+        u1, u2 = to_uint8_gray(g1), to_uint8_gray(g2)
+        rescore = _guided._warped_rescorer(u1, u2, s1, a1, p2, d1, kind)
+    timer.lap("features")
+    out = _guided._guided(p1, p2, d1, d2, opts, rescore)
     timer.lap("guided")
-    support = out.support
     return MatchResult(
         points1=p1,
         points2=p2,
         row_ind=out.row_ind,
         col_ind=out.col_ind,
         scores=out.scores,
-        k=len(out.row_ind),
-        rule="auto" if k_fixed is None else "given",
+        k=out.k,
+        rule="auto" if opts.k is None else "given",
         curve=None,
-        status="optimal",
-        n_support=support.nnz,
+        status=out.status,
+        n_support=out.support.nnz,
         stage_times=timer.times,
         selection=None,
-        support=support,
+        support=out.support,
         support_scores=out.support_costs,
         maximize=False,
         geometry=out.geometry,
