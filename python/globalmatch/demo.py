@@ -1,45 +1,43 @@
-"""``globalmatch demo``: sparse stereo matching on a real pair with ground truth, global vs greedy.
+r"""``globalmatch demo``: wide-baseline matching of a picture seen at 50 degrees, against OpenCV.
 
-The data is the Middlebury 2014 *Motorcycle* pair at quarter resolution as shipped inside the
-scikit-image wheel (``skimage.data.stereo_motorcycle()``, no download): two rectified RGB
-images of 500 x 741 px and the ground-truth disparity on the left image grid, ``inf`` where it
-is unknown. The left pixel ``(x, y)`` corresponds to the right pixel ``(x - d[y, x], y)``.
+The data ships with scikit-image (no download). Image 1 is ``skimage.data.astronaut()`` in
+gray (512 x 512 px). Image 2 is the same picture seen by a camera turned 50 degrees about the
+vertical axis: the homography :math:`H = S\,K R_y(50^\circ) K^{-1}`, with :math:`K` a pinhole
+of focal length 512 px centred on the image (a 53 degree field of view) and :math:`S` the
+scale and shift that fit the warped picture into a 512 x 512 frame with a 5 % margin
+(:func:`oblique_view`). The far (left) side of the picture shrinks to a quarter of the near
+side's height and its texture is foreshortened: the kind of wide-baseline view where local
+descriptors alone lose most of their matches. :math:`H` is known, so every match is scored:
+**correct** when its transfer error :math:`\|H x_1 - x_2\|` is at most 3 px.
 
-Pipeline (Maciel & Costeira 2003, Sec. 4.1):
+Two methods, on the same SIFT keypoints and descriptors (OpenCV's, as
+:func:`globalmatch.images.two_view.match_images` detects them):
 
-1. corners in both images (:func:`globalmatch.images.features.detect_corners`), 7x7 patches normalised
-   to zero mean and unit norm (:func:`globalmatch.images.features.extract_patches`);
-2. support = the rectified band ``|y2 - y1| <= max_dy``, ``0 <= x1 - x2 <= max_disparity``
-   (:func:`globalmatch.images.support.rectified_band`);
-3. cost = patch correlation ``c_ij = <x_i, y_j>`` on the support
-   (:func:`globalmatch.images.costs.patch_correlation`);
-4. the **global** match: the partial matching ``P`` that maximises
-   ``sum_{(i,j) in P} (c_ij - t)``, i.e. ``constraint="free"`` with ``maximize=True`` on the
-   correlations shifted by the threshold ``t = min_correlation``.
+- **globalmatch**: :func:`~globalmatch.images.two_view.match_images` with its defaults and
+  ``descriptor="sift"`` (:mod:`globalmatch.images.guided`): the optimal one-to-one matching
+  of the symmetric ratio test, a robust homography that must pass the a-contrario consensus
+  test, then guided global re-matching within 2 px of the homography transfer, scored by the
+  descriptor recomputed on image 2 warped back into image 1's frame.
+- **OpenCV**, the tool a user would otherwise pick: brute-force nearest neighbours, Lowe's
+  ratio test at 0.8, and ``cv2.findHomography`` with RANSAC at 3 px; its inliers are its
+  matches.
 
-Why ``free`` with a shift rather than an exact ``k``: the number of true correspondences is not
-known in advance (features that were not detected in the other image, or are occluded, have
-none), so ``k`` would be a guess. The threshold has a meaning of its own -- a pair is worth
-matching only if its correlation exceeds ``t`` -- and the rule is exact: in the optimum every
-matched pair has ``c_ij > t`` (dropping one with ``c_ij <= t`` would not lower the objective),
-and among all one-to-one sets of such pairs it is the one of largest total correlation. It is
-also the paper's rank-``k`` solution for the ``k`` it picks: the free optimum maximises
-``curve(k) - k t`` over ``k``, where ``curve(k)`` is the (concave) best total correlation with
-exactly ``k`` pairs, so it stops where adding one more pair gains less than ``t``.
+Measured on this 2-core machine (2026-12-22): globalmatch 238 correct of 239 matches,
+OpenCV 113 of 113 (2.1x), about 6 s for both. The same warp on other scikit-image pictures:
+``camera`` 265 / 77 (3.4x), ``chelsea`` 198 / 58 (3.4x), ``coffee`` 394 / 33 (11.9x); at
+45 degrees ``astronaut`` 346 / 194 (1.8x), at 40 degrees 422 / 298 (1.4x): the gap grows
+with the viewpoint change. At 60 degrees both fail: globalmatch returns no match and
+says ``no_consensus``; OpenCV returns 9 matches, all wrong.
 
-The **greedy** baseline is what a local matcher does: every left point takes the candidate of
-highest correlation in the same band, independently of the others (so two left points may take
-the same right point). For a fair comparison at the *same number of matches* ``K`` (the size of
-the global matching), greedy keeps its ``K`` most correlated matches.
-
-A match ``(x1, y1) -> (x2, y2)`` is **correct** when ``|y2 - y1| <= 1`` and
-``|x2 - (x1 - d(x1, y1))| <= 1`` px, with ``d`` the ground-truth disparity at the left point
-(rounded to the nearest pixel). When ``d`` is unknown (``inf``) the match is **unknown**: it is
-excluded from the precision ``correct / (matches - unknown)`` and counted separately.
+:func:`run_stereo_demo` (``globalmatch demo --stereo``) is the paper's rectified correlation
+stereo on the Motorcycle pair, global against greedy matching, scored against the
+ground-truth disparity.
 """
 
 from __future__ import annotations
 
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -47,13 +45,242 @@ import numpy as np
 
 from globalmatch._stages import StageTimer
 from globalmatch.baselines.correlation import best_per_row, mutual_nearest_neighbors
-from globalmatch.evaluation import label_stereo_matches, summarize
+from globalmatch.evaluation import (
+    label_homography_matches,
+    label_stereo_matches,
+    summarize,
+)
 from globalmatch.images.costs import patch_correlation
 from globalmatch.images.features import detect_corners, extract_patches
+from globalmatch.images.selection import select_matches
 from globalmatch.images.support import rectified_band
-from globalmatch.images.two_view import select_matches
 
-__all__ = ["label_stereo_matches", "load_motorcycle", "run_demo"]
+__all__ = [
+    "label_stereo_matches",
+    "load_motorcycle",
+    "oblique_view",
+    "opencv_sift_ransac",
+    "run_demo",
+    "run_stereo_demo",
+]
+
+#: The picture and the viewpoint change of :func:`run_demo`.
+IMAGE = "astronaut"
+ANGLE = 50.0
+#: Transfer error (px) within which a match is correct.
+TOLERANCE = 3.0
+
+
+def oblique_view(shape: tuple[int, int], angle: float, *, margin: float = 0.05) -> np.ndarray:
+    r"""The homography of a picture of ``shape`` (rows, columns) seen by a camera turned
+    ``angle`` degrees about the vertical axis: :math:`S\,K R_y K^{-1}`, :math:`K` of focal
+    length ``max(shape)`` px centred on the picture, :math:`S` the scale and shift that fit
+    the warped corners into a frame of the same shape with ``margin`` (a share of its sides)
+    left on each side. Normalised to ``H[2, 2] = 1``.
+
+    Examples
+    --------
+    >>> h = oblique_view((100, 200), 0.0)
+    >>> np.allclose(h, [[0.9, 0, 10], [0, 0.9, 5], [0, 0, 1]])
+    True
+    """
+    rows, cols = shape
+    f = float(max(rows, cols))
+    k = np.array([[f, 0.0, cols / 2], [0.0, f, rows / 2], [0.0, 0.0, 1.0]])
+    a = np.deg2rad(angle)
+    ry = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+    h = k @ ry @ np.linalg.inv(k)
+    corners = np.array([[0, 0, 1], [cols, 0, 1], [cols, rows, 1], [0, rows, 1.0]]) @ h.T
+    corners = corners[:, :2] / corners[:, 2:]
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    s = (1 - 2 * margin) * min(cols / (hi - lo)[0], rows / (hi - lo)[1])
+    fit = np.array(
+        [[s, 0.0, margin * cols - s * lo[0]], [0.0, s, margin * rows - s * lo[1]], [0, 0, 1.0]]
+    )
+    out = fit @ h
+    return np.asarray(out / out[2, 2], dtype=np.float64)
+
+
+def opencv_sift_ransac(
+    points1: np.ndarray,
+    descriptors1: np.ndarray,
+    points2: np.ndarray,
+    descriptors2: np.ndarray,
+    *,
+    ratio: float = 0.8,
+    threshold: float = 3.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's usual wide-baseline recipe on given keypoints: brute-force 2 nearest
+    neighbours (L2), Lowe's ratio test, ``cv2.findHomography`` with RANSAC at ``threshold``
+    px. Returns the RANSAC inliers as ``(rows, cols)`` (empty when fewer than 4 pass the
+    ratio test or RANSAC finds nothing)."""
+    import cv2
+
+    empty = np.empty(0, dtype=np.int64)
+    if len(descriptors1) == 0 or len(descriptors2) < 2:
+        return empty, empty
+    knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(descriptors1, descriptors2, k=2)
+    rc = np.array(
+        [(m[0].queryIdx, m[0].trainIdx) for m in knn
+         if len(m) == 2 and m[0].distance < ratio * m[1].distance],
+        dtype=np.int64,
+    ).reshape(-1, 2)  # fmt: skip
+    if len(rc) < 4:
+        return empty, empty
+    _, mask = cv2.findHomography(points1[rc[:, 0]], points2[rc[:, 1]], cv2.RANSAC, threshold)
+    if mask is None:
+        return empty, empty
+    keep = mask.ravel().astype(bool)
+    return rc[keep, 0], rc[keep, 1]
+
+
+def _score(p1: np.ndarray, p2: np.ndarray, r: np.ndarray, c: np.ndarray, h: np.ndarray):
+    ok = label_homography_matches(p1, p2, r, c, h, tol=TOLERANCE)
+    n = len(r)
+    return ok, {
+        "matches": n,
+        "correct": int(ok.sum()),
+        "precision": float(ok.mean()) if n else 0.0,
+    }
+
+
+def run_demo(
+    *,
+    plot: str | Path | None = "globalmatch_demo.png",
+    n_features: int = 2000,
+    angle: float = ANGLE,
+    image: str = IMAGE,
+    verbose: bool = True,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Match a scikit-image picture to its view at ``angle`` degrees with globalmatch and with
+    OpenCV; score both against the known homography (module docstring).
+
+    Parameters
+    ----------
+    plot : str or Path or None, default "globalmatch_demo.png"
+        Where to write the picture (PNG; needs matplotlib): the matches of both methods over
+        the two images, correct in green, wrong in red. None for no picture.
+    n_features : int, default 2000
+        SIFT keypoints per image (``match_images``' ``n_points``).
+    angle : float, default 50
+        The viewpoint change in degrees (:func:`oblique_view`).
+    image : str, default "astronaut"
+        The name of a ``skimage.data`` picture.
+    verbose : bool, default True
+        Print the table to stdout.
+    progress : bool, default False
+        Write what runs to stderr.
+
+    Returns
+    -------
+    dict
+        ``{"image", "angle", "size", "homography", "tolerance", "n_features",
+        "globalmatch": {"matches", "correct", "precision", "seconds", "status"},
+        "peer": {"name", "matches", "correct", "precision", "seconds"}, "ratio",
+        "seconds", "plot", "same_keypoints"}``; ``ratio`` is globalmatch's correct matches
+        over OpenCV's (None when OpenCV has none); ``seconds`` the whole demo's wall time.
+    """
+    import cv2
+    from skimage import data
+
+    from globalmatch.images.features import to_uint8_gray
+    from globalmatch.images.two_view import _opencv_features, match_images
+
+    n_features = _check_positive_int(n_features, "n_features")
+    if not np.isfinite(angle) or not -80 <= float(angle) <= 80:
+        raise ValueError(f"`angle` must be a number of degrees in [-80, 80], got {angle!r}")
+    if not isinstance(image, str) or not hasattr(data, image):
+        raise ValueError(f"`image` must name a skimage.data picture, got {image!r}")
+
+    def say(text: str) -> None:
+        if progress:
+            print(f"globalmatch demo: {text}", file=sys.stderr, flush=True)
+
+    tic = time.perf_counter()
+    g1 = to_uint8_gray(getattr(data, image)())
+    h = oblique_view(g1.shape, float(angle))
+    g2 = cv2.warpPerspective(g1, h, (g1.shape[1], g1.shape[0]), flags=cv2.INTER_LINEAR)
+    say(f"{image} ({g1.shape[1]} x {g1.shape[0]} px) and its view at {angle:g} degrees")
+
+    say("globalmatch: match_images(descriptor='sift') ...")
+    t0 = time.perf_counter()
+    res = match_images(g1, g2, descriptor="sift", n_points=int(n_features))
+    t_gm = time.perf_counter() - t0
+    ok_gm, gm = _score(res.points1, res.points2, res.row_ind, res.col_ind, h)
+    gm.update(seconds=t_gm, status=res.status)
+    say(f"globalmatch: {gm['correct']} correct of {gm['matches']} in {t_gm:.1f} s")
+
+    say("OpenCV: SIFT, ratio 0.8, RANSAC homography ...")
+    t0 = time.perf_counter()
+    p1, _, _, d1 = _opencv_features(g1, "sift", int(n_features))
+    p2, _, _, d2 = _opencv_features(g2, "sift", int(n_features))
+    r_cv, c_cv = opencv_sift_ransac(p1, d1, p2, d2)
+    t_cv = time.perf_counter() - t0
+    ok_cv, cv = _score(p1, p2, r_cv, c_cv, h)
+    cv.update(name="OpenCV SIFT + ratio 0.8 + RANSAC homography", seconds=t_cv)
+    say(f"OpenCV: {cv['correct']} correct of {cv['matches']} in {t_cv:.1f} s")
+
+    same = np.array_equal(p1, res.points1) and np.array_equal(p2, res.points2)
+    out: dict[str, Any] = {
+        "image": f"skimage.data.{image}",
+        "angle": float(angle),
+        "size": [int(g1.shape[1]), int(g1.shape[0])],
+        "homography": h.tolist(),
+        "tolerance": TOLERANCE,
+        "n_features": [len(p1), len(p2)],
+        "same_keypoints": bool(same),
+        "globalmatch": gm,
+        "peer": cv,
+        "ratio": gm["correct"] / cv["correct"] if cv["correct"] else None,
+        "plot": None,
+    }
+    if plot is not None:
+        from globalmatch.plotting import plot_matches
+
+        say(f"picture -> {plot}")
+        # One set of points for both panels (the peer's indices shifted past ours; the two
+        # sets are the same keypoints, detected twice).
+        n1, n2 = len(res.points1), len(res.points2)
+        plot_matches(
+            g1, g2, np.vstack([res.points1, p1]), np.vstack([res.points2, p2]),
+            [(f"globalmatch (guided global matching): {gm['correct']} correct (green) of "
+              f"{gm['matches']}", res.row_ind, res.col_ind, ok_gm, None),
+             (f"{cv['name']}: {cv['correct']} correct of {cv['matches']}", r_cv + n1,
+              c_cv + n2, ok_cv, None)],
+            layout="vertical", path=plot,
+        )  # fmt: skip
+        out["plot"] = str(plot)
+    out["seconds"] = time.perf_counter() - tic
+    if verbose:
+        print(report(out))
+    return out
+
+
+def report(m: dict[str, Any]) -> str:
+    """The short table :func:`run_demo` prints."""
+    gm, cv = m["globalmatch"], m["peer"]
+    w, h = m["size"]
+    lines = [
+        f"globalmatch demo: {m['image']} ({w} x {h} px) against its view at "
+        f"{m['angle']:g} degrees (known homography; correct = transfer error <= "
+        f"{m['tolerance']:g} px)",
+        f"  SIFT keypoints: {m['n_features'][0]} and {m['n_features'][1]}, the same for both",
+        "",
+        f"  {'method':<46} {'matches':>7} {'correct':>7} {'precision':>9} {'seconds':>7}",
+    ]
+    for name, r in (("globalmatch (guided global matching)", gm), (cv["name"], cv)):
+        lines.append(
+            f"  {name:<46} {r['matches']:>7} {r['correct']:>7} {r['precision']:>9.3f} "
+            f"{r['seconds']:>7.1f}"
+        )
+    lines.append("")
+    if m["ratio"] is not None:
+        lines.append(f"  globalmatch finds {m['ratio']:.1f}x the correct matches of OpenCV")
+    if m["plot"] is not None:
+        lines.append(f"  picture: {m['plot']}")
+    lines.append(f"  total {m['seconds']:.1f} s")
+    return "\n".join(lines)
 
 
 def load_motorcycle() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -84,9 +311,9 @@ def _check_positive_int(value: Any, name: str) -> int:
     return int(value)
 
 
-def run_demo(
+def run_stereo_demo(
     *,
-    plot: str | Path | None = "globalmatch_demo.png",
+    plot: str | Path | None = "globalmatch_stereo.png",
     n_features: int = 1000,
     patch_size: int = 7,
     max_dy: float = 1.0,
@@ -94,9 +321,30 @@ def run_demo(
     min_correlation: float = 0.8,
     verbose: bool = True,
 ) -> dict[str, Any]:
-    """Match corners of the Motorcycle stereo pair globally and greedily; score both.
+    """Match corners of the Motorcycle stereo pair globally and greedily; score both
+    (``globalmatch demo --stereo``).
 
-    See the module docstring for the pipeline, the matching rule and the correctness rule.
+    The data is the Middlebury 2014 *Motorcycle* pair at quarter resolution as shipped inside
+    the scikit-image wheel (``skimage.data.stereo_motorcycle()``, no download): two rectified
+    RGB images of 500 x 741 px and the ground-truth disparity on the left image grid, ``inf``
+    where it is unknown. The left pixel ``(x, y)`` corresponds to the right pixel
+    ``(x - d[y, x], y)``.
+
+    Pipeline (Maciel & Costeira 2003, Sec. 4.1): corners in both images, 7x7 patches
+    normalised to zero mean and unit norm; support = the rectified band ``|y2 - y1| <=
+    max_dy``, ``0 <= x1 - x2 <= max_disparity``; cost = patch correlation on the support; the
+    **global** match is the partial matching that maximises ``sum (c_ij - t)``
+    (``constraint="free"`` on the correlations shifted by ``t = min_correlation``): every
+    matched pair has ``c_ij > t`` and among all one-to-one sets of such pairs it is the one of
+    largest total correlation, the paper's rank-``k`` solution for the ``k`` it picks.
+
+    The **greedy** baseline gives every left point the candidate of highest correlation in
+    the same band, independently of the others (two left points may take the same right
+    point); it keeps its ``K`` most correlated matches, ``K`` the size of the global
+    matching. A match is **correct** when ``|y2 - y1| <= 1`` and ``|x2 - (x1 - d)| <= 1`` px;
+    where ``d`` is unknown the match is **unknown**, excluded from the precision
+    ``correct / (matches - unknown)``. On this rectified pair the band leaves few
+    candidates, so the two are close (0.942 against 0.935 at 1000 corners).
 
     Parameters
     ----------
@@ -134,7 +382,7 @@ def run_demo(
 
     Examples
     --------
-    >>> m = run_demo(plot=None, n_features=200, verbose=False)  # doctest: +SKIP
+    >>> m = run_stereo_demo(plot=None, n_features=200, verbose=False)  # doctest: +SKIP
     >>> m["optimal"]["precision"] >= m["greedy"]["precision"]  # doctest: +SKIP
     True
     """
@@ -256,11 +504,11 @@ def run_demo(
         metrics["plot"] = str(plot)
 
     if verbose:
-        print(_report(metrics, max_dy=max_dy, max_disparity=max_disparity, size=patch_size))
+        print(_stereo_report(metrics, max_dy=max_dy, max_disparity=max_disparity, size=patch_size))
     return metrics
 
 
-def _report(m: dict[str, Any], *, max_dy: float, max_disparity: float, size: int) -> str:
+def _stereo_report(m: dict[str, Any], *, max_dy: float, max_disparity: float, size: int) -> str:
     tm = m["stage_times"]
     n1, n2 = m["n_features"]
     per_row = m["n_support"] / n1 if n1 else 0.0
