@@ -312,3 +312,26 @@ def test_match_images_with_given_descriptors(rng):
                      descriptors2=desc, max_distance=1.0)  # fmt: skip
     with pytest.raises(ValueError, match="`descriptor` must be"):
         match_images(left, right, descriptor="surf")
+
+
+def test_old_names_are_gone():
+    """The result fields have one name each: the old aliases raise AttributeError."""
+    from globalmatch import Support
+    from globalmatch.baselines.correlation import greedy_matching
+
+    sel = select_matches([0.9, 0.85, 0.3, 0.95], Support((2, 2), [0, 0, 1, 1], [0, 1, 0, 1]))
+    rng = np.random.default_rng(0)
+    left = rng.random((60, 80))
+    res = match_images(left, np.roll(left, -5, axis=1), rectified=True, band=0.5,
+                       min_disparity=0, max_disparity=8, n_points=60)  # fmt: skip
+    base = greedy_matching([0.9, 0.85, 0.3, 0.95], [0, 0, 1, 1], [0, 1, 0, 1])
+    for obj, names in ((sel, ("rows", "cols")), (res, ("rows", "cols", "times")),
+                       (base, ("rows", "cols"))):  # fmt: skip
+        for name in names:
+            with pytest.raises(AttributeError):
+                getattr(obj, name)
+    assert sel.objective == pytest.approx(sel.scores.sum()) == pytest.approx(1.85)
+    assert res.objective == pytest.approx(res.scores.sum())
+    assert not base.success and base.status == "heuristic"
+    with pytest.raises(ImportError):
+        from globalmatch.images.two_view import choose_k  # noqa: F401

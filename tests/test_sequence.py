@@ -501,3 +501,29 @@ def test_reject_outlier_tracks_bad_matrix():
 def test_lazy_submodule():
     assert gm.images.sequence.factorize is factorize
     assert "images" in dir(gm) and "io" in dir(gm)
+
+
+def test_match_sequence_blocks_are_the_frame_pairs():
+    """``blocks`` holds each frame pair's matches in its own indices; ``pairs`` is the
+    block-diagonal problem's (frame ``f``'s rows offset by the sizes of frames before it)."""
+    from globalmatch.images.sequence import match_sequence
+
+    scene = np.random.default_rng(1).random((80, 140))
+    frames = [scene[:, 3 * f : 3 * f + 100] for f in range(3)]
+    res = match_sequence(frames, max_disparity=6, n_points=80)
+    assert res.status == "optimal" and res.success
+    assert len(res.blocks) == len(res.block_shapes) == 2
+    n = [len(p) for p in res.points]
+    assert res.block_shapes == ((n[0], n[1]), (n[1], n[2]))
+    for b, m in zip(res.blocks, res.matches):
+        np.testing.assert_array_equal(b, m.pairs)
+    want = np.vstack([res.matches[0].pairs, res.matches[1].pairs + np.array([n[0], n[1]])])
+    np.testing.assert_array_equal(res.pairs, want)
+    assert res.pairs.dtype == np.int64
+    # every frame shifts by 3 px: each match's disparity is 3 (planted)
+    for f, b in enumerate(res.blocks):
+        d = res.points[f][b[:, 0]] - res.points[f + 1][b[:, 1]]
+        assert np.mean(np.all(np.isclose(d, [3.0, 0.0]), axis=1)) > 0.9
+    assert res.objective == pytest.approx(sum(m.scores.sum() for m in res.matches))
+    with pytest.raises(AttributeError):
+        res.times  # noqa: B018

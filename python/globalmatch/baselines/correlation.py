@@ -39,8 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from globalmatch import _validation as _v
-from globalmatch._deprecation import renamed
-from globalmatch.solvers.outcome import Matching
+from globalmatch.solvers.outcome import Matching, Status, Succeeds
 
 __all__ = [
     "Matches",
@@ -59,10 +58,9 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, repr=False)
-class Matches(Matching):
+class Matches(Matching, Succeeds):
     """Matches of a baseline: ``row_ind[t] -> col_ind[t]`` with score ``scores[t]``, sorted by
-    row (``pairs`` gives them as ``(k, 2)``; ``rows`` and ``cols``, the old names, are
-    deprecated).
+    row (``pairs`` gives them as ``(k, 2)``); ``objective`` is the total score.
 
     ``fundamental`` is the ``F`` a robust filter estimated (``x2^T F x1 = 0``), or None.
     A baseline proves nothing: ``status`` is ``"heuristic"`` and ``success`` False.
@@ -73,11 +71,12 @@ class Matches(Matching):
     scores: FloatArray
     fundamental: FloatArray | None = None
     info: dict[str, Any] = field(default_factory=dict)
-    status: Literal["heuristic"] = "heuristic"
-    success: bool = False
+    status: Status = "heuristic"
 
-    rows = renamed("Matches", "rows", "row_ind")
-    cols = renamed("Matches", "cols", "col_ind")
+    @property
+    def objective(self) -> float:
+        """The total score of the matches."""
+        return float(np.sum(self.scores))
 
     def __len__(self) -> int:
         return int(self.row_ind.size)

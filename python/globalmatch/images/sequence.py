@@ -44,7 +44,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from globalmatch import _validation as _v
-from globalmatch._deprecation import renamed
 from globalmatch._stages import StageTimer
 from globalmatch.images.selection import KRule, Selection, select_matches
 from globalmatch.images.two_view import _features
@@ -719,11 +718,13 @@ class SequenceMatches(BlockMatchings, Succeeds):
     tracks : Tracks
         The chained tracks (:func:`chain_tracks`).
     stage_times : dict
-        Seconds per stage: ``features``, ``support``, ``costs``, ``solve`` (summed over frames;
-        ``times``, the old name, is deprecated).
+        Seconds per stage: ``features``, ``support``, ``costs``, ``solve`` (summed over frames).
 
     ``status`` is ``"optimal"`` when every frame pair was solved to optimality (``success``
-    likewise); ``pairs``, ``row_ind`` and ``col_ind`` hold one entry per frame pair.
+    likewise). ``blocks[f]`` holds the ``(k_f, 2)`` matches of frames ``f, f + 1`` in their
+    own indices, ``block_shapes[f]`` their ``(n_f, n_{f+1})``; ``pairs``, ``row_ind`` and
+    ``col_ind`` are those of the block-diagonal problem. ``objective`` is the total of the
+    frame pairs' objectives.
     """
 
     points: list[NDArray[np.float64]]
@@ -731,17 +732,25 @@ class SequenceMatches(BlockMatchings, Succeeds):
     tracks: Any
     stage_times: dict[str, float] = dataclasses.field(default_factory=dict)
 
-    times = renamed("SequenceMatches", "times", "stage_times")
-
     @property
     def status(self) -> Status:
         """``"optimal"`` when every frame pair is, else the first other status."""
         return next((m.status for m in self.matches if m.status != "optimal"), "optimal")
 
     @property
-    def pairs(self) -> tuple[NDArray[np.int64], ...]:
+    def blocks(self) -> tuple[NDArray[np.int64], ...]:  # type: ignore[override]
         """The matches of every frame pair ``f, f + 1``, each ``(k_f, 2)`` int64."""
         return tuple(m.pairs for m in self.matches)
+
+    @property
+    def block_shapes(self) -> tuple[tuple[int, int], ...]:  # type: ignore[override]
+        """``(n_f, n_{f+1})`` of every frame pair."""
+        return tuple((len(a), len(b)) for a, b in zip(self.points[:-1], self.points[1:]))
+
+    @property
+    def objective(self) -> float:
+        """The total of the frame pairs' objectives (optimal total correlations)."""
+        return float(sum(m.objective for m in self.matches))
 
     def __repr__(self) -> str:
         return (

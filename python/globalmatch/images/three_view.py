@@ -184,8 +184,10 @@ class TrinocularMatches(ChainMatching, Succeeds):
     problem : TrinocularProblem
     result : TrinocularResult
         Objective, lower bound, gap, status, nodes and time of the exact solve (``status``,
-        ``success``, ``time``, ``pairs``, ``row_ind`` and ``col_ind`` are also properties of
-        the matches).
+        ``success``, ``objective`` and ``time`` are also properties of the matches).
+
+    ``shape`` is ``(n1, n2, n3)``; ``blocks`` is ``(pairs12, pairs23)`` and ``pairs`` the
+    pairs of the block-diagonal problem (views 1-2, then 2-3, offset by ``n1`` and ``n2``).
     """
 
     points: tuple[FloatArray, FloatArray, FloatArray]
@@ -197,9 +199,20 @@ class TrinocularMatches(ChainMatching, Succeeds):
     result: TrinocularResult
 
     @property
+    def shape(self) -> tuple[int, int, int]:  # type: ignore[override]
+        """``(n1, n2, n3)``: the number of points in each view."""
+        n1, n2, n3 = (len(p) for p in self.points)
+        return (n1, n2, n3)
+
+    @property
     def status(self) -> Status:
         """The exact solve's status (``result.status``)."""
         return self.result.status
+
+    @property
+    def objective(self) -> float:
+        """The exact solve's objective (``result.objective``)."""
+        return float(self.result.objective)
 
     @property
     def time(self) -> float:
