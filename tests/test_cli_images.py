@@ -120,3 +120,26 @@ def test_track_reconstructs_a_pan(tmp_path, rng, capsys):
     cloud = read_ply(ply)
     assert cloud.points.shape == (data["inliers"].size, 3)
     assert skio.imread(plot).ndim == 3
+
+
+def test_match_unrelated_pictures_reports_no_consensus(tmp_path, capsys):
+    """Two different pictures with SIFT at 4000 features: chance explains the fundamental
+    matrix the tentative matches fit, so no match is written and the status and a warning
+    say so (the command still succeeds: no overlap is an outcome, not an error)."""
+    pytest.importorskip("cv2")
+    from skimage import data
+
+    a, b, out = tmp_path / "a.png", tmp_path / "b.png", tmp_path / "m.csv"
+    skio.imsave(a, data.astronaut(), check_contrast=False)
+    skio.imsave(b, data.camera(), check_contrast=False)
+    code = main(["match", str(a), str(b), "--descriptor", "sift", "--features", "4000",
+                 "--out", str(out), "--json"])  # fmt: skip
+    captured = capsys.readouterr()
+    assert code == 0
+    summary = json.loads(captured.out)
+    assert summary["matches"] == 0 and summary["status"] == "no_consensus"
+    geo = summary["geometry"]
+    assert geo["status"] == "no_consensus" and geo["matrix"] is None and geo["log10_nfa"] > 0
+    assert "may not overlap" in captured.err and summary["warnings"]
+    assert out.read_text().strip() == "x1,y1,x2,y2,score"  # the header, no row
+    assert set(summary["stage_times"]) >= {"read", "features", "guided", "total"}

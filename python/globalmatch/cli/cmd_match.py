@@ -238,7 +238,7 @@ def _cmd_match(args: argparse.Namespace) -> int:
         "rule": res.rule,
         "status": res.status,
         "mean_score": float(res.scores.mean()) if res.k else None,
-        "times": {"read": read, **res.stage_times, "total": total},
+        "stage_times": {"read": read, **res.stage_times, "total": total},
     }
     geo = res.geometry
     if geo is not None:
@@ -247,6 +247,7 @@ def _cmd_match(args: argparse.Namespace) -> int:
             "status": geo.status,
             "message": geo.message,
             "inliers": geo.n_inliers,
+            "log10_nfa": geo.log10_nfa if np.isfinite(geo.log10_nfa) else None,
             "matrix": None if geo.matrix is None else geo.matrix.tolist(),
         }
         summary["rounds"] = [dataclasses.asdict(r) for r in res.rounds]

@@ -119,7 +119,7 @@ def _cmd_trinocular(args: argparse.Namespace) -> int:
         "lower_bound": r.lower_bound,
         "gap": r.gap,
         "nodes": r.nodes,
-        "times": {"solve": r.time, "total": total},
+        "stage_times": {"solve": r.time, "total": total},
     }
     if args.json:
         print(json.dumps(summary, indent=2))
