@@ -378,7 +378,7 @@ def _guided_support(prob: _Problem, model: str, matrix: FloatArray, radius: floa
     p1, p2 = prob.p1, prob.p2
     if model == "homography":
         q1 = transfer(matrix, p1)
-        s = sp.radius_support(q1, p2, radius)
+        s = sp._radius_support(q1, p2, radius)
         hinv = np.asarray(np.linalg.inv(matrix), dtype=np.float64)
         q2 = transfer(hinv, p2)
         i12, _ = prob.knn12
@@ -387,7 +387,7 @@ def _guided_support(prob: _Problem, model: str, matrix: FloatArray, radius: floa
         far2 = np.linalg.norm(p1[i21] - q2[:, None, :], axis=2) > 2 * radius
         what = f"homography transfer <= {radius:g} px"
     else:
-        s = sp.epipolar_band(p1, p2, matrix, max_distance=band)
+        s = sp._epipolar_band(p1, p2, matrix, band)
         i12, _ = prob.knn12
         i21, _ = prob.knn21
         n1, k1 = i12.shape

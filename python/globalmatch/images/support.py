@@ -135,7 +135,18 @@ def rectified_band(
         raise TypeError(f"`chunk_size` must be an int, got {type(chunk_size).__name__}")
     if chunk_size < 1:
         raise ValueError(f"`chunk_size` must be >= 1, got {chunk_size}")
+    return _rectified_band(p1, p2, dy, dmin, dmax, int(chunk_size))
 
+
+def _rectified_band(
+    p1: np.ndarray,
+    p2: np.ndarray,
+    dy: float,
+    dmin: float | None,
+    dmax: float | None,
+    chunk_size: int = _DEFAULT_CHUNK,
+) -> Support:
+    """:func:`rectified_band` on checked points and bounds."""
     n1, n2 = len(p1), len(p2)
     if n1 == 0 or n2 == 0:
         return _empty((n1, n2))
@@ -479,12 +490,26 @@ def epipolar_band(
     >>> s.rows.tolist(), s.cols.tolist()
     ([0, 1], [0, 1])
     """
-    p1 = _v.as_points(points1, "points1")
-    p2 = _v.as_points(points2, "points2")
-    F = _v.as_fundamental(fundamental, "fundamental")
-    delta = _v.as_nonnegative(max_distance, "max_distance")
-    symmetric = _v.check_bool(symmetric, "symmetric")
-    chunk = _v.check_positive_int(chunk_size, "chunk_size")
+    return _epipolar_band(
+        _v.as_points(points1, "points1"),
+        _v.as_points(points2, "points2"),
+        _v.as_fundamental(fundamental, "fundamental"),
+        _v.as_nonnegative(max_distance, "max_distance"),
+        symmetric=_v.check_bool(symmetric, "symmetric"),
+        chunk=_v.check_positive_int(chunk_size, "chunk_size"),
+    )
+
+
+def _epipolar_band(
+    p1: np.ndarray,
+    p2: np.ndarray,
+    F: np.ndarray,
+    delta: float,
+    *,
+    symmetric: bool = False,
+    chunk: int = _DEFAULT_CHUNK,
+) -> Support:
+    """:func:`epipolar_band` on checked points, matrix and options."""
     n1, n2 = len(p1), len(p2)
     if n1 == 0 or n2 == 0:
         return _empty((n1, n2))
@@ -751,7 +776,11 @@ def radius_support(points1, points2, radius: float) -> Support:
     ([0, 1], [0, 2])
     """
     p1, p2 = _point_sets(points1, points2)
-    r = _v.as_nonnegative(radius, "radius")
+    return _radius_support(p1, p2, _v.as_nonnegative(radius, "radius"))
+
+
+def _radius_support(p1: np.ndarray, p2: np.ndarray, r: float) -> Support:
+    """:func:`radius_support` on checked points (float64, one per row) and radius."""
     if len(p1) == 0 or len(p2) == 0:
         return _empty((len(p1), len(p2)))
     coord = max(float(np.abs(p1).max()), float(np.abs(p2).max()))

@@ -222,21 +222,28 @@ def _build_support(
         raise ValueError(f"`band` must be a finite number >= 0, got {band!r}")
     shape = (len(p1), len(p2))
     if rectified:
-        return sp.rectified_band(
-            p1, p2, max_dy=band, min_disparity=min_disparity, max_disparity=max_disparity
-        )
+        bounds = (sp._as_bound(min_disparity, "min_disparity"),
+                  sp._as_bound(max_disparity, "max_disparity"))  # fmt: skip
+        if bounds[0] is not None and bounds[1] is not None and bounds[0] > bounds[1]:
+            raise ValueError(
+                f"`min_disparity` must be <= `max_disparity`, got {min_disparity!r} > "
+                f"{max_disparity!r}"
+            )
+        return sp._rectified_band(p1, p2, float(band), *bounds)
     if min_disparity is not None:
         raise ValueError(
             "`min_disparity` needs `rectified=True` (disparity x1 - x2 is defined on rectified "
             "pairs); bound the displacement with `max_disparity` instead"
         )
     if fundamental is not None:
-        band_support = sp.epipolar_band(p1, p2, fundamental, max_distance=band)
+        band_support = sp._epipolar_band(p1, p2, _v.as_fundamental(fundamental), band)
         if max_disparity is None:
             return band_support
-        return band_support & sp.radius_support(p1, p2, max_disparity)
+        return band_support & sp._radius_support(
+            p1, p2, _v.as_nonnegative(max_disparity, "max_disparity")
+        )
     if max_disparity is not None:
-        return sp.radius_support(p1, p2, max_disparity)
+        return sp._radius_support(p1, p2, _v.as_nonnegative(max_disparity, "max_disparity"))
     if shape[0] * shape[1] > max_pairs:
         raise ValueError(
             f"no support given for {shape[0]} x {shape[1]} points: pass `fundamental`, "
