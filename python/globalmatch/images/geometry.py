@@ -22,7 +22,7 @@ sample and every size ``k``, that would fit ``k`` random matches as well as ``M`
 probability :math:`\alpha`. A model is kept only when :math:`\mathrm{NFA}(M) < 1`.
 
 :math:`\alpha` is measured, not assumed: it is the share of the mismatched pairs
-:math:`(x_i, y_j)`, :math:`j = (i + t) \bmod n`, :math:`t = 1..T` (at most 200 000 pairs;
+:math:`(x_i, y_j)`, :math:`j = (i + t) \bmod n`, :math:`t = 1..T` (at most 50 000 pairs;
 deterministic), with residual at most :math:`\varepsilon` (plus one, over their number plus
 one), and at least the uniform-background value (:math:`\pi \varepsilon^2 / A` for ``H``,
 :math:`\min(1, 2 \varepsilon D / A)` for ``F``, :math:`A` and :math:`D` the area and the
@@ -70,7 +70,7 @@ _MODELS_PER_SAMPLE = {"homography": 1, "fundamental": 3}
 _PLANE_SHARE = 0.8
 _H_WIDER = 1.5
 # Mismatched pairs measured for the background residual distribution.
-_NULL_PAIRS = 200_000
+_NULL_PAIRS = 50_000
 
 
 @dataclass(frozen=True, repr=False)
@@ -218,12 +218,7 @@ def log10_nfa(
         return float("inf"), 0
     # Residuals of mismatched pairs (x1[i], x2[(i + t) mod n]): the background.
     shifts = min(n - 1, int(np.ceil(_NULL_PAIRS / n)))
-    idx = np.arange(n)
-    null = np.sort(
-        np.concatenate(
-            [residuals(model, matrix, x1, x2[(idx + t) % n]) for t in range(1, shifts + 1)]
-        )
-    )
+    null = np.sort(_shifted_residuals(model, matrix, x1, x2, shifts))
     measured = (np.searchsorted(null, eps, side="right") + 1.0) / (null.size + 1.0)
     w, h = max(box2[0], 1.0), max(box2[1], 1.0)
     if model == "homography":
@@ -239,6 +234,28 @@ def log10_nfa(
     )
     best = int(np.argmin(log_nfa))
     return float(log_nfa[best]), int(ks[best])
+
+
+def _shifted_residuals(
+    model: str, matrix: FloatArray, x1: FloatArray, x2: FloatArray, shifts: int
+) -> FloatArray:
+    """The residuals of the pairs ``(x1[i], x2[(i + t) mod n])``, ``t = 1..shifts``: the
+    model applied to ``x1`` once, then compared with every shifted ``x2``."""
+    n = len(x1)
+    rows = np.arange(n)
+    if model == "homography":
+        q = transfer(matrix, x1)
+        out = [np.hypot(*(q - x2[(rows + t) % n]).T) for t in range(1, shifts + 1)]
+    else:
+        lines = np.column_stack([x1, np.ones(n)]) @ matrix.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lines = lines / np.hypot(lines[:, 0], lines[:, 1])[:, None]
+        out = []
+        for t in range(1, shifts + 1):
+            y = x2[(rows + t) % n]
+            out.append(np.abs(lines[:, 0] * y[:, 0] + lines[:, 1] * y[:, 1] + lines[:, 2]))
+    null = np.concatenate(out) if out else np.empty(0)
+    return np.where(np.isfinite(null), null, np.inf)
 
 
 def _box(points: FloatArray) -> tuple[float, float]:
