@@ -50,8 +50,8 @@ def test_greedy_is_maximal_and_blocked_pairs_are_worse(rng):
         r, c, s, mask = _random_support(rng, 10, 10, 0.4)
         m = greedy_matching(s, r, c)
         assert np.unique(m.row_ind).size == len(m) and np.unique(m.col_ind).size == len(m)
-        taken_rows = dict(zip(m.row_ind.tolist(), m.scores.tolist()))
-        taken_cols = dict(zip(m.col_ind.tolist(), m.scores.tolist()))
+        taken_rows = dict(zip(m.row_ind.tolist(), m.pair_scores.tolist()))
+        taken_cols = dict(zip(m.col_ind.tolist(), m.pair_scores.tolist()))
         for i, j, v in zip(r.tolist(), c.tolist(), s.tolist()):
             # maximal: no support pair has both ends free
             assert i in taken_rows or j in taken_cols
@@ -64,7 +64,7 @@ def test_greedy_is_maximal_and_blocked_pairs_are_worse(rng):
         dense[r, c] = s
         ri, ci = linear_sum_assignment(dense, maximize=True)
         opt = dense[ri, ci].sum()
-        assert m.scores.sum() <= opt + 1e-12
+        assert m.pair_scores.sum() <= opt + 1e-12
 
 
 def test_greedy_k_and_threshold(rng):
@@ -76,7 +76,7 @@ def test_greedy_k_and_threshold(rng):
         zip(full.row_ind.tolist(), full.col_ind.tolist())
     )
     high = greedy_matching(s, r, c, threshold=0.5)
-    assert np.all(high.scores > 0.5)
+    assert np.all(high.pair_scores > 0.5)
     with pytest.raises(ValueError, match="`k` must be >= 0"):
         greedy_matching(s, r, c, k=-1)
 
@@ -165,7 +165,7 @@ def test_fundamental_filter_keeps_the_inliers(rng, method):
 
 def test_fundamental_filter_too_few_matches_and_errors(rng):
     p1, p2, putative, _, _ = _two_views(rng, 10, 0)
-    few = Matches(putative.row_ind[:7], putative.col_ind[:7], putative.scores[:7])
+    few = Matches(putative.row_ind[:7], putative.col_ind[:7], putative.pair_scores[:7])
     out = fundamental_filter(p1, p2, few)
     assert len(out) == 0 and out.fundamental is None and "at least 8" in out.info["reason"]
     with pytest.raises(ValueError, match="`method` must be"):

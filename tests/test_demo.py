@@ -436,7 +436,7 @@ def test_demo_json_is_one_object_on_stdout(demo_cli):
     for r in (m["globalmatch"], m["peer"]):
         assert 0 <= r["correct"] <= r["matches"]
         assert r["precision"] == pytest.approx(r["correct"] / r["matches"])
-        assert r["seconds"] > 0
+        assert r["time"] > 0
     assert m["image"] == "skimage.data.astronaut" and m["angle"] == 50.0
     assert np.asarray(m["homography"]).shape == (3, 3)
     # progress went to stderr, the picture to its file

@@ -112,7 +112,7 @@ def test_motorcycle_without_geometry_finds_the_epipolar_geometry(motorcycle):
     # every round is recorded, the guided ones on the epipolar band
     assert res.rounds[0].support.startswith("2 nearest")
     assert res.rounds[-1].support.startswith("epipolar band")
-    assert all(r.n_support > 0 and r.seconds >= 0 for r in res.rounds)
+    assert all(r.n_support > 0 and r.time >= 0 for r in res.rounds)
 
 
 def test_graffiti_beats_opencv_ratio_ransac(data_dir):
@@ -141,7 +141,7 @@ def test_guided_match_on_arrays_is_a_frozen_result(motorcycle):
     out = guided_match(p1, p2, d1, d2)
     assert out.pairs.shape == (out.k, 2) and out.k > 100
     assert out.status == "estimated" and out.success and out.geometry.status == "estimated"
-    assert out.objective == pytest.approx(out.scores.sum())
+    assert out.objective == pytest.approx(out.pair_scores.sum())
     assert label_homography_matches(p1, p2, out.row_ind, out.col_ind, h).mean() >= 0.95
     with pytest.raises(AttributeError):
         out.k_extra = 1  # type: ignore[attr-defined]

@@ -44,7 +44,7 @@ def test_exact_k_and_curve_match_brute_force(rng, maximize):
             assert sel.k == k and sel.rule == "given"
             assert close(_total(inst, sel.row_ind, sel.col_ind), bf.best[k], inst.scale)
             # scores are the support values of the matched pairs
-            assert close(float(sel.scores.sum()), bf.best[k], inst.scale)
+            assert close(float(sel.pair_scores.sum()), bf.best[k], inst.scale)
             assert np.all(np.diff(sel.row_ind) > 0)
             assert np.unique(sel.col_ind).size == sel.k
 
@@ -93,7 +93,7 @@ def test_auto_rule_is_the_marginal_rule_on_the_brute_force_curve(rng, maximize):
         assert fast.curve is None and fast.assignment.curve is None and fast.rule == "auto"
         assert fast.k == sel.k
         assert close(_total(inst, fast.row_ind, fast.col_ind), bf.best[sel.k], inst.scale)
-        assert close(float(fast.scores.sum()), bf.best[sel.k], inst.scale)
+        assert close(float(fast.pair_scores.sum()), bf.best[sel.k], inst.scale)
 
 
 @pytest.mark.parametrize("k", ["auto", "max", "knee", 2])
@@ -117,7 +117,7 @@ def test_knee_rule_solves_at_the_knee_of_the_full_curve(rng):
     bf = brute_force(inst, maximize=True)
     sel = select_matches(inst.values, inst.rows, inst.cols, inst.shape, k="knee")
     assert sel.k == choose_k(bf.best, rule="knee")
-    assert close(float(sel.scores.sum()), bf.best[sel.k], inst.scale)
+    assert close(float(sel.pair_scores.sum()), bf.best[sel.k], inst.scale)
 
 
 def test_select_matches_errors():
@@ -185,7 +185,7 @@ def test_match_images_rectified_recovers_a_planted_disparity(rng):
     inside = m[:, 0] >= 6 + 8  # away from the wrapped-around columns
     np.testing.assert_array_equal(m[inside, 0] - m[inside, 2], 6)
     np.testing.assert_array_equal(m[:, 1], m[:, 3])
-    assert np.all(res.scores > 0.8)
+    assert np.all(res.pair_scores > 0.8)
     assert set(res.stage_times) == {"features", "support", "costs", "solve"}
 
 
@@ -287,7 +287,7 @@ def test_match_images_with_opencv_descriptors_recovers_the_shift(rng, descriptor
     assert res.k == 30 and not res.maximize
     d = res.matches[:, 0] - res.matches[:, 2]
     assert np.mean(d == 5) > 0.9
-    assert res.full_curve()[30] == pytest.approx(res.scores.sum())
+    assert res.full_curve()[30] == pytest.approx(res.pair_scores.sum())
 
 
 def test_match_images_with_given_descriptors(rng):
@@ -299,7 +299,7 @@ def test_match_images_with_given_descriptors(rng):
                        descriptors1=desc, descriptors2=desc[::-1], max_disparity=60,
                        max_distance=1.0)  # fmt: skip
     assert res.k == 3 and res.row_ind.tolist() == [0, 1, 2] and res.col_ind.tolist() == [2, 1, 0]
-    np.testing.assert_allclose(res.scores, 0.0)
+    np.testing.assert_allclose(res.pair_scores, 0.0)
     with pytest.raises(ValueError, match="`max_distance` is needed"):
         match_images(left, right, points1=pts, points2=pts, descriptors1=desc,
                      descriptors2=desc, max_disparity=60)  # fmt: skip
@@ -330,8 +330,8 @@ def test_old_names_are_gone():
         for name in names:
             with pytest.raises(AttributeError):
                 getattr(obj, name)
-    assert sel.objective == pytest.approx(sel.scores.sum()) == pytest.approx(1.85)
-    assert res.objective == pytest.approx(res.scores.sum())
+    assert sel.objective == pytest.approx(sel.pair_scores.sum()) == pytest.approx(1.85)
+    assert res.objective == pytest.approx(res.pair_scores.sum())
     assert not base.success and base.status == "heuristic"
     with pytest.raises(ImportError):
         from globalmatch.images.two_view import choose_k  # noqa: F401

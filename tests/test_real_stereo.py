@@ -90,7 +90,7 @@ def matched(request):
     K = auto.k
     at_k = select_matches(corr, rows, cols, shape, k=K)
     best = best_per_row(corr, rows, cols)
-    top = np.lexsort((best.row_ind, -best.scores))[:K]
+    top = np.lexsort((best.row_ind, -best.pair_scores))[:K]
     g11 = greedy_matching(corr, rows, cols, k=K)
     mnn = mutual_nearest_neighbors(np.sqrt(np.maximum(2 - 2 * corr, 0)), rows, cols, ratio=0.8)
     at_mnn = select_matches(corr, rows, cols, shape, k=len(mnn))

@@ -524,6 +524,6 @@ def test_match_sequence_blocks_are_the_frame_pairs():
     for f, b in enumerate(res.blocks):
         d = res.points[f][b[:, 0]] - res.points[f + 1][b[:, 1]]
         assert np.mean(np.all(np.isclose(d, [3.0, 0.0]), axis=1)) > 0.9
-    assert res.objective == pytest.approx(sum(m.scores.sum() for m in res.matches))
+    assert res.objective == pytest.approx(sum(m.pair_scores.sum() for m in res.matches))
     with pytest.raises(AttributeError):
         res.times  # noqa: B018

@@ -176,10 +176,11 @@ def run_demo(
     -------
     dict
         ``{"image", "angle", "size", "homography", "tolerance", "n_features",
-        "globalmatch": {"matches", "correct", "precision", "seconds", "status"},
-        "peer": {"name", "matches", "correct", "precision", "seconds"}, "ratio",
+        "globalmatch": {"matches", "correct", "precision", "time", "status"},
+        "peer": {"name", "matches", "correct", "precision", "time"}, "ratio",
         "seconds", "plot", "same_keypoints"}``; ``ratio`` is globalmatch's correct matches
-        over OpenCV's (None when OpenCV has none); ``seconds`` the whole demo's wall time.
+        over OpenCV's (None when OpenCV has none); ``time`` is each method's seconds (its
+        features included), ``seconds`` the whole demo's wall time.
     """
     import cv2
     from skimage import data
@@ -208,7 +209,7 @@ def run_demo(
     res = match_images(g1, g2, descriptor="sift", n_points=int(n_features))
     t_gm = time.perf_counter() - t0
     ok_gm, gm = _score(res.points1, res.points2, res.row_ind, res.col_ind, h)
-    gm.update(seconds=t_gm, status=res.status)
+    gm.update(time=t_gm, status=res.status)
     say(f"globalmatch: {gm['correct']} correct of {gm['matches']} in {t_gm:.1f} s")
 
     say("OpenCV: SIFT, ratio 0.8, RANSAC homography ...")
@@ -218,7 +219,7 @@ def run_demo(
     r_cv, c_cv = opencv_sift_ransac(p1, d1, p2, d2)
     t_cv = time.perf_counter() - t0
     ok_cv, cv = _score(p1, p2, r_cv, c_cv, h)
-    cv.update(name="OpenCV SIFT + ratio 0.8 + RANSAC homography", seconds=t_cv)
+    cv.update(name="OpenCV SIFT + ratio 0.8 + RANSAC homography", time=t_cv)
     say(f"OpenCV: {cv['correct']} correct of {cv['matches']} in {t_cv:.1f} s")
 
     same = np.array_equal(p1, res.points1) and np.array_equal(p2, res.points2)
@@ -272,7 +273,7 @@ def report(m: dict[str, Any]) -> str:
     for name, r in (("globalmatch (guided global matching)", gm), (cv["name"], cv)):
         lines.append(
             f"  {name:<46} {r['matches']:>7} {r['correct']:>7} {r['precision']:>9.3f} "
-            f"{r['seconds']:>7.1f}"
+            f"{r['time']:>7.1f}"
         )
     lines.append("")
     if m["ratio"] is not None:
@@ -416,7 +417,7 @@ def run_stereo_demo(
     lap("costs")
 
     sel = select_matches(corr, support, k="auto", threshold=t)
-    oi, oj, ov = sel.row_ind, sel.col_ind, sel.scores
+    oi, oj, ov = sel.row_ind, sel.col_ind, sel.pair_scores
     lap("solve")
 
     # Local baselines on the same support and scores. Greedy: the best candidate of every left
@@ -424,9 +425,9 @@ def run_stereo_demo(
     # neighbours + ratio test (patch distance sqrt(2 - 2 NCC)), and the global optimum with
     # exactly as many matches, one more solve.
     best = best_per_row(corr, rows, cols)
-    top = np.lexsort((best.row_ind, -best.scores))[: oi.size]
+    top = np.lexsort((best.row_ind, -best.pair_scores))[: oi.size]
     top.sort()
-    gi, gj, gv = best.row_ind[top], best.col_ind[top], best.scores[top]
+    gi, gj, gv = best.row_ind[top], best.col_ind[top], best.pair_scores[top]
     mnn = mutual_nearest_neighbors(
         np.sqrt(np.maximum(2.0 - 2.0 * corr, 0.0)), rows, cols, ratio=0.8
     )
@@ -445,12 +446,12 @@ def run_stereo_demo(
     greedy["total_correlation"] = float(gv.sum())
     greedy["conflicts"] = int(gj.size - np.unique(gj).size)
     mutual = summarize(m_correct, m_unknown)
-    mutual["total_correlation"] = float(np.sum(1.0 - mnn.scores**2 / 2.0))
+    mutual["total_correlation"] = float(np.sum(1.0 - mnn.pair_scores**2 / 2.0))
     if same is not None:
         optimal_same = summarize(
             *label_stereo_matches(p1, p2, same.row_ind, same.col_ind, disparity)
         )
-        optimal_same["total_correlation"] = float(same.scores.sum())
+        optimal_same["total_correlation"] = float(same.pair_scores.sum())
     else:
         optimal_same = summarize(np.zeros(0, dtype=bool))
         optimal_same["total_correlation"] = 0.0

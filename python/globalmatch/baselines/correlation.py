@@ -59,7 +59,7 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True, repr=False)
 class Matches(Matching, Succeeds):
-    """Matches of a baseline: ``row_ind[t] -> col_ind[t]`` with score ``scores[t]``, sorted by
+    """Matches of a baseline: ``row_ind[t] -> col_ind[t]`` with score ``pair_scores[t]``, sorted by
     row (``pairs`` gives them as ``(k, 2)``); ``objective`` is the total score.
 
     ``fundamental`` is the ``F`` a robust filter estimated (``x2^T F x1 = 0``), or None.
@@ -68,7 +68,7 @@ class Matches(Matching, Succeeds):
 
     row_ind: IntArray
     col_ind: IntArray
-    scores: FloatArray
+    pair_scores: FloatArray
     fundamental: FloatArray | None = None
     info: dict[str, Any] = field(default_factory=dict)
     status: Status = "heuristic"
@@ -76,7 +76,7 @@ class Matches(Matching, Succeeds):
     @property
     def objective(self) -> float:
         """The total score of the matches."""
-        return float(np.sum(self.scores))
+        return float(np.sum(self.pair_scores))
 
     def __len__(self) -> int:
         return int(self.row_ind.size)
@@ -158,7 +158,7 @@ def greedy_matching(
     --------
     >>> # greedy takes (0, 0) = 0.9 first and is left with (1, 1) = 0.1; the optimum is 0.8 + 0.8
     >>> m = greedy_matching([0.9, 0.8, 0.8, 0.1], [0, 0, 1, 1], [0, 1, 0, 1])
-    >>> m.row_ind.tolist(), m.col_ind.tolist(), m.scores.tolist()
+    >>> m.row_ind.tolist(), m.col_ind.tolist(), m.pair_scores.tolist()
     ([0, 1], [0, 1], [0.9, 0.1])
     """
     maximize = _v.check_bool(maximize, "maximize")
@@ -304,7 +304,9 @@ def fundamental_filter(
         empty = np.empty(0, dtype=np.int64)
         return Matches(empty, empty.copy(), np.empty(0), None, info)
     keep = mask.ravel().astype(bool)
-    return Matches(r[keep], c[keep], matches.scores[keep], np.asarray(f, dtype=np.float64), info)
+    return Matches(
+        r[keep], c[keep], matches.pair_scores[keep], np.asarray(f, dtype=np.float64), info
+    )
 
 
 def torr_matching(points1, points2, scores, rows, cols, *, maximize: bool = True) -> Matches:
@@ -346,7 +348,7 @@ def global_lmeds(
         threshold=threshold,
         maximize=maximize,
     )
-    putative = Matches(sel.row_ind, sel.col_ind, sel.scores)
+    putative = Matches(sel.row_ind, sel.col_ind, sel.pair_scores)
     return fundamental_filter(p1, p2, putative, method="lmeds")
 
 

@@ -205,7 +205,7 @@ def _cmd_match(args: argparse.Namespace) -> int:
         **guided,
     )
     if args.out:
-        table = np.column_stack([res.matches, res.scores])
+        table = np.column_stack([res.matches, res.pair_scores])
         np.savetxt(
             args.out, table, delimiter=",", header="x1,y1,x2,y2,score", comments="", fmt="%.6g"
         )
@@ -237,7 +237,7 @@ def _cmd_match(args: argparse.Namespace) -> int:
         "matches": res.k,
         "rule": res.rule,
         "status": res.status,
-        "mean_score": float(res.scores.mean()) if res.k else None,
+        "mean_score": float(res.pair_scores.mean()) if res.k else None,
         "stage_times": {"read": read, **res.stage_times, "total": total},
     }
     geo = res.geometry
@@ -264,7 +264,7 @@ def _cmd_match(args: argparse.Namespace) -> int:
         for r in res.rounds:
             print(
                 f"  round {r.index}: {r.support}, {r.n_support} pairs -> {r.matches} matches, "
-                f"{r.inliers} inliers, {r.seconds:.3f} s"
+                f"{r.inliers} inliers, {r.time:.3f} s"
             )
         for what, path in (("matches", args.out), ("picture", args.plot), ("curve", args.curve)):
             if path:

@@ -115,7 +115,7 @@ class GuidedMatch(Matching, Succeeds):
     ----------
     row_ind, col_ind : (K,) int64
         The final matches (``pairs`` gives them as ``(K, 2)``).
-    scores : (K,) float64
+    pair_scores : (K,) float64
         Their costs (the guided ratio of the round they come from; smaller is better);
         ``objective`` is their total, the value the round's solve minimised (less
         ``guided_ratio`` per match).
@@ -135,7 +135,7 @@ class GuidedMatch(Matching, Succeeds):
 
     row_ind: IntArray
     col_ind: IntArray
-    scores: FloatArray
+    pair_scores: FloatArray
     support: Support
     support_costs: FloatArray
     geometry: Geometry
@@ -145,8 +145,8 @@ class GuidedMatch(Matching, Succeeds):
 
     @property
     def objective(self) -> float:
-        """Total cost of the matches (``scores.sum()``)."""
-        return float(np.sum(self.scores))
+        """Total cost of the matches (``pair_scores.sum()``)."""
+        return float(np.sum(self.pair_scores))
 
     @property
     def k(self) -> int:
@@ -169,7 +169,7 @@ class GuidedRound:
     solve with each model, which decides the model; their ``inliers`` are not counted, 0);
     ``model`` is the geometry that built the round's support (None for the kNN round);
     ``inliers`` counts the round's matches that fit the model re-estimated from them;
-    ``seconds`` is the round's wall time (support, cost, solve, geometry).
+    ``time`` is the round's wall time in seconds (support, cost, solve, geometry).
     """
 
     index: int
@@ -178,7 +178,7 @@ class GuidedRound:
     matches: int
     inliers: int
     model: str | None
-    seconds: float
+    time: float
     warm_start: bool = False
 
 
@@ -770,7 +770,7 @@ def _final(
         model, matrix, mask, status, geometry.message, n, opts.threshold, start.log10_nfa
     )
     return GuidedMatch(
-        row_ind=best.rows, col_ind=best.cols, scores=best.costs, support=best.support,
+        row_ind=best.rows, col_ind=best.cols, pair_scores=best.costs, support=best.support,
         support_costs=best.support_costs, geometry=geo, rounds=tuple(rounds), warnings=(),
         status=status,
     )  # fmt: skip
@@ -797,7 +797,7 @@ def _empty(
     """No match, with the reason (``geometry.status``) and the support that was searched."""
     empty_i = np.empty(0, dtype=np.int64)
     return GuidedMatch(
-        row_ind=empty_i, col_ind=empty_i, scores=np.empty(0), support=support,
+        row_ind=empty_i, col_ind=empty_i, pair_scores=np.empty(0), support=support,
         support_costs=np.asarray(support_costs, dtype=np.float64), geometry=geometry,
         rounds=tuple(rounds), warnings=tuple(warnings), status=geometry.status,
     )  # fmt: skip

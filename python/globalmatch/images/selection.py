@@ -52,7 +52,7 @@ class Selection(Matching, Succeeds):
     ----------
     row_ind, col_ind : (K,) int64
         Matched pairs, sorted by row (``pairs`` gives them as ``(K, 2)``).
-    scores : (K,) float64
+    pair_scores : (K,) float64
         Score of each matched pair (``objective`` is their total, the optimised value).
     k : int
         Number of matches ``K``.
@@ -73,7 +73,7 @@ class Selection(Matching, Succeeds):
 
     row_ind: IntArray
     col_ind: IntArray
-    scores: FloatArray
+    pair_scores: FloatArray
     k: int
     rule: str
     curve: FloatArray | None
@@ -85,7 +85,7 @@ class Selection(Matching, Succeeds):
     def objective(self) -> float:
         """The optimised value: the total score of the matches (maximised for similarities,
         minimised for costs)."""
-        return float(np.sum(self.scores))
+        return float(np.sum(self.pair_scores))
 
     @property
     def time(self) -> float:
@@ -274,7 +274,7 @@ def select_matches(
     return Selection(
         row_ind=mi,
         col_ind=mj,
-        scores=ms,
+        pair_scores=ms,
         k=int(mi.size),
         rule=rule,
         curve=values,

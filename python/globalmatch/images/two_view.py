@@ -57,7 +57,7 @@ class MatchResult(Matching, Succeeds):
     row_ind, col_ind : (K,) int64
         Match ``t`` joins ``points1[row_ind[t]]`` to ``points2[col_ind[t]]``; sorted by row
         (``pairs`` gives them as ``(K, 2)``).
-    scores : (K,) float64
+    pair_scores : (K,) float64
         Score of each match: the patch correlation (NCC in ``[-1, 1]``, larger is better) by
         default, the descriptor distance (smaller is better) with SIFT, ORB or given
         descriptors, and on the guided descriptor path the ratio cost of
@@ -99,7 +99,7 @@ class MatchResult(Matching, Succeeds):
     points2: FloatArray
     row_ind: IntArray
     col_ind: IntArray
-    scores: FloatArray
+    pair_scores: FloatArray
     k: int
     rule: str
     curve: FloatArray | None
@@ -117,7 +117,7 @@ class MatchResult(Matching, Succeeds):
     @property
     def objective(self) -> float:
         """The optimised value: the total score of the matches."""
-        return float(np.sum(self.scores))
+        return float(np.sum(self.pair_scores))
 
     def full_curve(self) -> FloatArray:
         """The optimal total score ``v(t)`` for every ``t = 0..k_max`` (one more solve).
@@ -149,7 +149,9 @@ class MatchResult(Matching, Succeeds):
 
         return [
             cv2.DMatch(int(i), int(j), float(d))
-            for i, j, d in zip(self.row_ind.tolist(), self.col_ind.tolist(), self.scores.tolist())
+            for i, j, d in zip(
+                self.row_ind.tolist(), self.col_ind.tolist(), self.pair_scores.tolist()
+            )
         ]
 
     def __repr__(self) -> str:
@@ -517,7 +519,7 @@ def _match_on_support(g1: FloatArray, g2: FloatArray, timer: StageTimer, **o: An
         points2=p2,
         row_ind=sel.row_ind,
         col_ind=sel.col_ind,
-        scores=sel.scores,
+        pair_scores=sel.pair_scores,
         k=sel.k,
         rule=sel.rule,
         curve=sel.curve,
@@ -626,7 +628,7 @@ def _match_guided(
         points2=p2,
         row_ind=out.row_ind,
         col_ind=out.col_ind,
-        scores=out.scores,
+        pair_scores=out.pair_scores,
         k=out.k,
         rule="auto" if opts.k is None else "given",
         curve=None,
