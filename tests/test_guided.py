@@ -129,6 +129,21 @@ def test_graffiti_beats_opencv_ratio_ransac(data_dir):
     assert ok.sum() >= cv_ok.sum() and ok.mean() >= 0.97
 
 
+def test_graffiti_wider_baseline_is_still_a_consensus(data_dir):
+    """Graffiti 1 -> 3 (a 40 degree viewpoint change): the consensus test keeps the
+    homography, and the guided matches still outnumber OpenCV's correct ones."""
+    root = data_dir / "oxford_graffiti"
+    g1 = to_uint8_gray(skio.imread(root / "img1.png"))
+    g3 = to_uint8_gray(skio.imread(root / "img3.png"))
+    h = np.loadtxt(root / "H1to3p")
+    res = match_images(g1, g3, descriptor="sift", n_points=2000)
+    assert res.status == "estimated" and res.geometry.model == "homography"
+    assert res.geometry.log10_nfa < -100 and not res.warnings
+    ok = label_homography_matches(res.points1, res.points2, res.row_ind, res.col_ind, h)
+    p1, p2, r, c = _opencv_ratio_ransac(g1, g3, 2000, "homography")
+    assert ok.sum() >= label_homography_matches(p1, p2, r, c, h).sum()
+
+
 def test_guided_match_on_arrays_is_a_frozen_result(motorcycle):
     g1 = motorcycle[0]
     h = np.array([[0.8, 0.1, 30.0], [-0.1, 0.85, 20.0], [1e-4, 0.0, 1.0]])
