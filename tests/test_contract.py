@@ -36,9 +36,8 @@ from globalmatch.solvers.outcome import STATUSES, SUCCESS_STATUSES, Status, Succ
 CASES_DIR = Path(__file__).parent / "contract_cases"
 #: Statuses whose result holds no answer (an empty matching).
 NO_ANSWER = frozenset({"too_few_matches", "no_consensus", "degenerate", "not_run"})
-#: Names of the total that the contract calls ``objective`` (``scores``, where a result has it,
-#: is the per-pair array whose total is ``objective``), and of ``time`` and ``nit``.
-RETIRED = frozenset({"cost", "costs", "seconds", "iterations"})
+#: Other names of ``objective`` (per-pair values are ``pair_scores``), ``time`` and ``nit``.
+RETIRED = frozenset({"cost", "costs", "scores", "seconds", "iterations"})
 #: scipy's word, kept beside ``objective`` (the same value).
 KEEPS_COST = "globalmatch.solvers.assignment.AssignmentResult"
 
@@ -252,7 +251,7 @@ def run_match_sequence():
 
 def run_select_matches():
     support = gm.Support((2, 2), [0, 0, 1, 1], [0, 1, 0, 1])
-    return gm.images.two_view.select_matches([0.9, 0.85, 0.3, 0.95], support)
+    return gm.images.selection.select_matches([0.9, 0.85, 0.3, 0.95], support)
 
 
 def run_baseline_matches():

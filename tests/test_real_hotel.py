@@ -17,8 +17,8 @@ import pytest
 from globalmatch.baselines.correlation import greedy_matching
 from globalmatch.images.costs import descriptor_distance, patch_correlation
 from globalmatch.images.features import extract_patches, to_gray
+from globalmatch.images.selection import select_matches
 from globalmatch.images.sequence import factorize
-from globalmatch.images.two_view import select_matches
 
 
 def data_root() -> Path:
@@ -78,7 +78,7 @@ def test_shape_context_global_beats_greedy():
         gr = greedy_matching(d, ROWS, COLS, maximize=False)
         assert opt.k == N and len(gr) == N
         # oracle: the optimum's total distance is never above greedy's
-        assert opt.scores.sum() <= gr.scores.sum() + 1e-9
+        assert opt.pair_scores.sum() <= gr.pair_scores.sum() + 1e-9
         glob_correct.append(n_correct(opt.row_ind, opt.col_ind))
         greedy_correct.append(n_correct(gr.row_ind, gr.col_ind))
     # measured: global [26, 24, 20, 20, 30] = 120, greedy [23, 10, 18, 18, 28] = 97 of 150
@@ -96,7 +96,7 @@ def test_patch_correlation_global_at_least_greedy():
         s = patch_correlation(patches(f), patches(g), ROWS, COLS)
         opt = select_matches(s, ROWS, COLS, (N, N), k=N)
         gr = greedy_matching(s, ROWS, COLS)
-        assert opt.scores.sum() >= gr.scores.sum() - 1e-9
+        assert opt.pair_scores.sum() >= gr.pair_scores.sum() - 1e-9
         glob_correct += n_correct(opt.row_ind, opt.col_ind)
         greedy_correct += n_correct(gr.row_ind, gr.col_ind)
     # measured: global 82, greedy 78 of 150 (21 x 21 patches)

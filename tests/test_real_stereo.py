@@ -25,8 +25,8 @@ from globalmatch.baselines.correlation import (
 from globalmatch.evaluation import label_stereo_matches, summarize
 from globalmatch.images.costs import patch_correlation
 from globalmatch.images.features import detect_corners, extract_patches, to_gray
+from globalmatch.images.selection import select_matches
 from globalmatch.images.support import rectified_band
-from globalmatch.images.two_view import select_matches
 
 
 def data_root() -> Path:

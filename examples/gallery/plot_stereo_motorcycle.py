@@ -34,7 +34,7 @@ print({stage: round(seconds, 3) for stage, seconds in res.stage_times.items()})
 p1, p2 = res.points1, res.points2
 good, unknown = label_stereo_matches(p1, p2, res.row_ind, res.col_ind, disparity)
 local = best_per_row(res.support_scores, res.support.rows, res.support.cols)
-best = np.argsort(-local.scores, kind="stable")[: res.k]
+best = np.argsort(-local.pair_scores, kind="stable")[: res.k]
 l_rows, l_cols = local.row_ind[best], local.col_ind[best]
 l_good, l_unknown = label_stereo_matches(p1, p2, l_rows, l_cols, disparity)
 print("global:", summarize(good, unknown))

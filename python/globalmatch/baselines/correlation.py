@@ -5,7 +5,7 @@ local, greedy correlation matcher whose outliers are then removed by a robust es
 fundamental matrix with the least median of squared epipolar distances (LMedS, random
 sampling). Today's common practice is **mutual nearest neighbours + Lowe's ratio test + RANSAC**.
 Both are here, on the same scored support as the global matcher
-(:func:`globalmatch.images.two_view.select_matches`), so that every method sees the same candidates and
+(:func:`globalmatch.images.selection.select_matches`), so that every method sees the same candidates and
 the same scores:
 
 - :func:`best_per_row`: every left point takes its best candidate (right points may be taken
@@ -332,10 +332,10 @@ def global_lmeds(
 ) -> Matches:
     """The paper's variant of Torr's method: the global matcher, then LMedS on ``F``.
 
-    :func:`globalmatch.images.two_view.select_matches` (``k``, ``threshold``) in place of the greedy
+    :func:`globalmatch.images.selection.select_matches` (``k``, ``threshold``) in place of the greedy
     stage, followed by the same :func:`fundamental_filter` with ``method="lmeds"``.
     """
-    from globalmatch.images.two_view import select_matches
+    from globalmatch.images.selection import select_matches
 
     p1 = _v.as_points(points1, "points1")
     p2 = _v.as_points(points2, "points2")

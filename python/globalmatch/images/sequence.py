@@ -774,7 +774,7 @@ def match_sequence(
     """Match every frame to the next one globally and chain the matches into tracks.
 
     Features are detected once per frame (or given as ``points``, a list of ``(n_f, 2)``
-    arrays); frame ``f`` is matched to frame ``f + 1`` by :func:`~globalmatch.images.two_view.select_matches` on the patch
+    arrays); frame ``f`` is matched to frame ``f + 1`` by :func:`~globalmatch.images.selection.select_matches` on the patch
     correlations of the pairs within ``max_disparity`` px of each other (the motion between
     consecutive frames is small); the matches are chained with
     :func:`globalmatch.images.sequence.chain_tracks` (Maciel & Costeira 2003, Secs. 2.10 and 4.1.1).
