@@ -33,9 +33,11 @@ Subcommands:
     cluster may speak TLS (``tls://`` addresses, certificates given by the ``--tls-*``
     options).
 
-``globalmatch demo [--plot PATH] [--features N]``
-    Match features between the two views of scikit-image's Motorcycle stereo pair (needs the
-    ``images`` extra) and save a figure.
+``globalmatch demo [--plot PATH | --no-plot] [--features N] [--json] [--stereo]``
+    Match scikit-image's astronaut picture to a view of it from a camera turned 50 degrees, by
+    guided global matching and by OpenCV SIFT + ratio test + RANSAC, count the correct matches
+    of each against the known homography and save a figure (needs the ``images`` extra;
+    ``--json`` prints one JSON object, ``--stereo`` runs the Motorcycle stereo pair).
 
 Bad files or arguments print one line ``globalmatch: error: ...`` on stderr and exit with code 2.
 """
