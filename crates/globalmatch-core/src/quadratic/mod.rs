@@ -21,9 +21,11 @@
 //!   Koopmans-Beckmann form and a robust tabu search incumbent.
 
 pub mod bnb;
+mod child_bounds;
 pub mod concave;
 pub mod frank_wolfe;
 pub mod general;
+mod gilmore_lawler;
 pub mod graph_match;
 mod lap;
 mod problem;
@@ -31,7 +33,6 @@ pub mod qap;
 pub mod ranking;
 mod reform;
 pub mod trinocular;
-mod warm;
 
 pub use bnb::{branch_and_bound, BnbOptions, Limits, QuadraticSolution, Status};
 pub use frank_wolfe::{frank_wolfe, FwOptions, FwResult, Rng, Stopper};

@@ -2,10 +2,10 @@
 //! heuristic with a bound.
 //!
 //! The Gilmore-Lawler values of the root give a linear underestimator
-//! `L(x) = J(empty) + sum_v l_v x_v <= J(x)` on every vertex `x` (see [`super::bnb`]). The
-//! vertices are enumerated in increasing order of `L` by Murty's ranking
-//! ([`crate::assign::KBest`]), one ranking per block merged into a ranking of their Cartesian
-//! product (`L` is separable by block); each ranked vertex is evaluated exactly and may
+//! `L(x) = J(empty) + sum_v l_v x_v <= J(x)` on every vertex `x` (see
+//! [`super::gilmore_lawler`]). The vertices are enumerated in increasing order of `L` by
+//! Murty's ranking ([`crate::assign::KBest`]), one ranking per block merged into a ranking of
+//! their Cartesian product (`L` is separable by block); each ranked vertex is evaluated exactly and may
 //! improve the incumbent. As soon as the next vertex's `L` reaches the incumbent, no vertex
 //! not yet seen can be better: the incumbent is optimal. Single full-permutation blocks are
 //! first reformulated as for branch-and-bound ([`super::bnb::BnbOptions::reformulate`]), which
@@ -14,8 +14,9 @@
 use crate::heap::min_first_order;
 use std::collections::BinaryHeap;
 
-use super::bnb::{gl_bound, incumbent, with_reformulation, BnbOptions, QuadraticSolution, Status};
+use super::bnb::{incumbent, with_reformulation, BnbOptions, QuadraticSolution, Status};
 use super::frank_wolfe::{frank_wolfe, FwOptions, Stopper};
+use super::gilmore_lawler::gl_bound;
 use super::problem::{QuadraticProblem, FREE};
 use crate::assign::{Constraint, KBest, Options, RankedMatching};
 use crate::error::{Error, Result};

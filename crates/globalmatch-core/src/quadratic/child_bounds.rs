@@ -6,9 +6,9 @@
 //! parent with row `r` and column `s` removed, and `v`'s linear term gains `2 Q_vf`. So each
 //! parent inner problem is solved once ([`Hungarian::solve`], `O(m^3)`) and every child's from
 //! it by one augmenting path ([`Hungarian::solve_without`], `O(m^2)`). The bounds are those of
-//! [`gl_bound`](super::bnb::gl_bound) on each child's state (the tests compare them).
+//! [`gl_bound`](super::gilmore_lawler::gl_bound) on each child's state (the tests compare them).
 
-use super::bnb::{Bound, NodeSets};
+use super::gilmore_lawler::{Bound, NodeSets};
 use super::lap::{Hungarian, Rows};
 use super::problem::{LinearVertex, QuadraticProblem, FORBIDDEN, FORCED, FREE};
 use crate::error::Result;
@@ -298,7 +298,7 @@ impl Rows for LazySub<'_> {
 mod tests {
     use super::child_bounds;
     use crate::assign::Constraint;
-    use crate::quadratic::bnb::gl_bound;
+    use crate::quadratic::gilmore_lawler::gl_bound;
     use crate::quadratic::problem::{Block, QuadraticProblem, FORCED, FREE};
     use crate::quadratic::Rng;
 
