@@ -38,11 +38,10 @@
 //! `u_i = c_{i,x(i)} - v_{x(i)}`, so matched pairs are tight to one rounding. Ties are broken
 //! by index throughout: the result is deterministic.
 
-use super::{Assignment, Constraint, Options};
+use super::checks::check_magnitude;
+use super::{ssp, Assignment, Constraint};
 use crate::error::{Error, Result};
 use crate::graph::{CostGraph, CsrCost};
-
-use super::ssp::HEADROOM;
 
 const NONE: u32 = u32::MAX;
 
@@ -170,21 +169,6 @@ const SAMPLE: usize = 256;
 /// can be long (with 10 candidates per row on uniform 3000^2 costs, 656 repairs took 3 s
 /// where the dense initialisation takes 0.15 s).
 const MAX_REPAIR_FRACTION: usize = 64;
-
-/// Rejects costs whose magnitude could overflow the prices.
-fn check_magnitude(max_abs: f64, n1: usize) -> Result<()> {
-    let limit = f64::MAX / (HEADROOM * (n1 as f64 + 1.0));
-    if max_abs > limit {
-        return Err(Error::invalid(
-            "cost",
-            format!(
-                "values are too large for exact arithmetic: max |c| = {max_abs:e}, at most \
-                 {limit:e} for this size; rescale the costs"
-            ),
-        ));
-    }
-    Ok(())
-}
 
 /// The state of one run; `NEG` negates the costs (maximisation).
 struct Jv<'a, const NEG: bool> {
@@ -314,12 +298,7 @@ impl<'a, const NEG: bool> Jv<'a, NEG> {
     fn warm_start(&mut self, pairs: &[Pair], max_abs: f64) -> Result<bool> {
         let (n1, n2) = (self.rows.len(), self.n_cols);
         let g = CsrCost::from_triplets(n1, n2, pairs)?;
-        let opts = Options {
-            constraint: Constraint::Rows,
-            maximize: false,
-            curve: false,
-        };
-        let a = super::solve(&g, &opts)?;
+        let a = ssp::solve_rows(&g, 1.0)?;
         self.n_searches += a.n_searches;
         self.v.copy_from_slice(&a.col_dual);
         for (&i, &j) in a.row_ind.iter().zip(&a.col_ind) {

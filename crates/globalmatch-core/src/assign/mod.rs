@@ -10,6 +10,9 @@
 mod auction;
 mod batch;
 mod cardinality;
+mod checks;
+mod choose;
+mod deficient;
 mod jv;
 mod murty;
 mod ssp;
@@ -183,7 +186,7 @@ fn solve_with<G: CostGraph>(
     let sign = if options.maximize { -1.0 } else { 1.0 };
     // Internal potentials minimise sign * c: the duals of a maximisation are negated.
     let warm: Option<Vec<f64>> = warm.map(|v| v.iter().map(|x| sign * x).collect());
-    let mut a = ssp::solve(
+    let mut a = choose::solve(
         graph,
         options.constraint,
         sign,

@@ -15,6 +15,12 @@
 //! After a search that ends at distance `D`, every settled node moves by `d - D` (the standard
 //! update `p += min(d, D)` shifted by `-D`), which touches the settled nodes only, and the
 //! marginal cost of the `t`-th pair is `-p(s)`.
+//!
+//! The entry points: [`Run`] (searches toward a number of pairs, with the cost curve, handing
+//! control back when the searches stop being local or run out), [`solve_rows`] (every row,
+//! one at a time from auction prices and exact bidding, [`start`]), [`solve_free`] (the free
+//! problem with private dummy columns) and [`solve_k_with_hubs`] (`k` pairs as a perfect
+//! matching with hubs, [`hubs`]). Which one runs is decided by [`super::choose`].
 
 mod hubs;
 mod start;
@@ -23,12 +29,11 @@ use crate::heap::min_first_order;
 use std::collections::BinaryHeap;
 
 use super::auction;
-use super::cardinality::{deficiency_split, maximum_matching, maximum_matching_size};
+use super::cardinality::maximum_matching_size;
+use super::checks::{check_magnitude, infeasible_k, rows_infeasible};
 use super::{Assignment, Constraint};
-use crate::error::{Error, Result};
-use crate::graph::{transpose, CostGraph, CsrCost};
-use std::borrow::Cow;
-use std::sync::atomic::{AtomicBool, Ordering};
+use crate::error::Result;
+use crate::graph::CostGraph;
 
 const NONE: u32 = u32::MAX;
 /// The best target of a free-mode search is a row's own dummy column ([`Solver::dummy_row`]).
@@ -98,7 +103,7 @@ struct Solver<'g, G: CostGraph> {
     n_searches: usize,
     /// Largest |cost|, for the overflow check.
     max_abs: f64,
-    /// Pairs read by the searches so far ([`HUB_SWITCH_READS`]).
+    /// Pairs read by the searches so far (the chooser hands over to the hubs on it).
     arcs_read: u64,
     /// The free problem solved one row at a time with private dummy columns
     /// ([`Solver::run_free_dummies`]).
@@ -615,324 +620,211 @@ impl<'g, G: CostGraph> Solver<'g, G> {
 
 /// Row-complete problems from this many rows start with exact bidding, square ones with
 /// auction prices first; smaller ones take the rows one at a time from the start.
-const AUCTION_MIN_ROWS: usize = 64;
+pub(super) const AUCTION_MIN_ROWS: usize = 64;
 /// The auction gives up (and the run starts from zero prices) after reading this many
 /// pairs per support pair.
-const AUCTION_WORK: f64 = 50.0;
+pub(super) const AUCTION_WORK: f64 = 50.0;
 /// Exact bids per free row and pass, from auction prices and from zero prices.
 const ARR_BIDS_AFTER_AUCTION: usize = 20;
 const ARR_BIDS: usize = 100;
 
-/// Successive shortest paths for `k` pairs (without the curve) hand over to the hubs once
-/// their searches have read this many pairs per support pair (and row): about the cost of
-/// the maximum matching and the auction, which the hubs path spends whatever `k` is.
-const HUB_SWITCH_READS: u64 = 8;
-/// Smaller problems keep successive shortest paths all the way, even near the maximum:
-/// faster up to a few hundred rows (0.1 against 0.6 ms at 90 pairs of 100 x 300; the 512
-/// registration LPs of 100 x 300 at k = 90 took 0.06 s against 0.12 s with the hand-over).
-const HUB_MIN_SIDE: usize = 500;
+/// How [`Run::advance`] stopped.
+pub(super) enum Halt {
+    /// The run reached its target (free mode: no path pays any more).
+    Done,
+    /// The searches read more pairs than the limit given, before the target.
+    ReadLimit,
+    /// No free column is reachable before the target: the support admits no more pairs.
+    Exhausted,
+}
 
-/// Exactly `k <= maximum` pairs (`maximum` = the size of a maximum matching) without the
-/// curve: the fast path of `k = None` at the maximum; below it, an auction for the problem
-/// with hubs (from the `warm` column duals, if any) and the exact placement of
-/// [`Solver::place_k_with_hubs`]. `None` when the auction gives up (the caller then runs
-/// successive shortest paths).
-fn solve_k_near_maximum<G: CostGraph>(
+/// A run of successive shortest paths toward `target` pairs, with the cost curve if asked.
+pub(super) struct Run<'g, G: CostGraph> {
+    s: Solver<'g, G>,
+    constraint: Constraint,
+    target: usize,
+    want_curve: bool,
+    curve: Vec<f64>,
+    total: f64,
+    matched: usize,
+    sequential: bool,
+}
+
+impl<'g, G: CostGraph> Run<'g, G> {
+    /// The potentials of the start (row reduction). Without the curve, a problem that
+    /// matches every row takes the rows one at a time (`sequential`).
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidInput`] (`cost`) when the costs are too large for `target` pairs.
+    pub(super) fn new(
+        g: &'g G,
+        sign: f64,
+        constraint: Constraint,
+        target: usize,
+        want_curve: bool,
+    ) -> Result<Self> {
+        let (n1, n2) = (g.n_rows(), g.n_cols());
+        let sequential = !want_curve && target == n1 && n1 <= n2 && constraint != Constraint::Free;
+        let s = Solver::new(g, sign, sequential, false);
+        check_magnitude(s.max_abs, target)?;
+        let mut curve = Vec::with_capacity(if want_curve {
+            target.min(1 << 20) + 1
+        } else {
+            1
+        });
+        curve.push(0.0);
+        Ok(Run {
+            s,
+            constraint,
+            target,
+            want_curve,
+            curve,
+            total: 0.0,
+            matched: 0,
+            sequential,
+        })
+    }
+
+    /// Whether the run takes the rows one at a time.
+    pub(super) fn is_sequential(&self) -> bool {
+        self.sequential
+    }
+
+    /// The first row without a support pair, if any.
+    pub(super) fn row_without_pairs(&self) -> Option<usize> {
+        (0..self.s.g.n_rows()).find(|&i| self.s.degree_zero(i))
+    }
+
+    /// Matches rows before the searches ([`Solver::start_row_complete`]); sequential runs
+    /// only.
+    pub(super) fn start_row_complete(
+        &mut self,
+        warm: Option<&[f64]>,
+        computed: Option<Option<Vec<f64>>>,
+    ) {
+        self.matched = self.s.start_row_complete(warm, computed);
+        self.total = self.s.matched_cost();
+    }
+
+    /// Pairs matched so far.
+    pub(super) fn matched(&self) -> usize {
+        self.matched
+    }
+
+    /// The first unmatched row (0 when every row is matched).
+    pub(super) fn first_free_row(&self) -> usize {
+        self.s
+            .row_match
+            .iter()
+            .position(|&j| j == NONE)
+            .unwrap_or(0)
+    }
+
+    /// Runs searches until the target is reached, or the searches have read more than
+    /// `read_limit` pairs in all before it, or they run out. Free mode runs until a search
+    /// fails to pay (or finds nothing): that last search is what moves the certificate to
+    /// `lam = 0`.
+    pub(super) fn advance(&mut self, read_limit: Option<u64>) -> Halt {
+        let s = &mut self.s;
+        let free = self.constraint == Constraint::Free;
+        while self.matched < self.target || free {
+            // A path pays in free mode when its cost, dist - p(s), is negative: nothing at
+            // reduced distance p(s) or more is worth searching.
+            let limit = if free { s.p_s } else { f64::INFINITY };
+            match s.search(limit) {
+                Search::Found { col, dist } => {
+                    s.update_potentials(dist);
+                    self.total += s.augment(col);
+                    s.requeue_free_rows();
+                    self.matched += 1;
+                    if self.want_curve {
+                        self.curve.push(self.total);
+                    }
+                    if read_limit.is_some_and(|r| s.arcs_read > r) && self.matched < self.target {
+                        return Halt::ReadLimit;
+                    }
+                }
+                Search::Exhausted if free => {
+                    // Settle for lam = 0: every node nearer than p(s) was settled.
+                    if s.p_s > 0.0 {
+                        s.update_potentials(s.p_s);
+                    }
+                    return Halt::Done;
+                }
+                Search::Exhausted => return Halt::Exhausted,
+            }
+        }
+        Halt::Done
+    }
+
+    /// The matching and its certificate.
+    pub(super) fn finish(mut self) -> Assignment {
+        debug_assert_eq!(self.matched, self.s.n_matched());
+        if self.constraint == Constraint::Free && self.s.p_s < 0.0 {
+            // Nothing matched: every pair costs more than zero; lam = 0 is feasible.
+            self.s.p_s = 0.0;
+        }
+        let curve = self.want_curve.then_some(self.curve);
+        finish(self.s, self.constraint, curve)
+    }
+}
+
+/// The free problem without the curve, one row at a time with private dummy columns
+/// ([`Solver::run_free_dummies`]).
+///
+/// # Errors
+/// [`crate::Error::InvalidInput`] (`cost`) when the costs are too large for exact potentials.
+pub(super) fn solve_free<G: CostGraph>(g: &G, sign: f64) -> Result<Assignment> {
+    let mut s = Solver::new(g, sign, false, true);
+    check_magnitude(s.max_abs, g.n_rows().min(g.n_cols()))?;
+    let matched = s.run_free_dummies();
+    debug_assert_eq!(matched, s.n_matched());
+    Ok(finish(s, Constraint::Free, None))
+}
+
+/// Every row matched without the curve, on a support that can match every row (`n_rows <=
+/// n_cols`): the start of [`Solver::start_row_complete`], then one search per row left.
+///
+/// # Errors
+/// [`crate::Error::InvalidInput`] (`cost`) when the costs are too large for exact potentials;
+/// [`crate::Error::Infeasible`] when the support cannot match every row after all.
+pub(super) fn solve_rows<G: CostGraph>(g: &G, sign: f64) -> Result<Assignment> {
+    let n1 = g.n_rows();
+    let mut run = Run::new(g, sign, Constraint::Rows, n1, false)?;
+    run.start_row_complete(None, None);
+    match run.advance(None) {
+        Halt::Exhausted => Err(rows_infeasible(
+            maximum_matching_size(g),
+            n1,
+            run.first_free_row(),
+        )),
+        Halt::Done | Halt::ReadLimit => Ok(run.finish()),
+    }
+}
+
+/// Exactly `k < maximum` pairs without the curve (`maximum`: the size of a maximum matching):
+/// an auction for the problem with hubs (from the `warm` column duals, if any), then the
+/// exact placement of [`Solver::place_k_with_hubs`]. `None` when the auction gives up.
+///
+/// # Errors
+/// [`crate::Error::InvalidInput`] (`cost`) when the costs are too large for exact potentials;
+/// [`crate::Error::Infeasible`] when the support admits fewer than `k` pairs.
+pub(super) fn solve_k_with_hubs<G: CostGraph>(
     g: &G,
     sign: f64,
     k: usize,
     maximum: usize,
     warm: Option<&[f64]>,
 ) -> Result<Option<Assignment>> {
-    let exact = Constraint::Exact(Some(k));
-    if k == maximum {
-        let a = solve_known(g, Constraint::Exact(None), sign, false, warm, Some(maximum))?;
-        return Ok(Some(a));
-    }
     let mut s = Solver::new(g, sign, false, false);
-    check_magnitude(&s, g.n_rows() + g.n_cols())?;
+    check_magnitude(s.max_abs, g.n_rows() + g.n_cols())?;
     let Some((v, assigned)) = auction::prices_k(g, sign, k, AUCTION_WORK, warm) else {
         return Ok(None);
     };
     if !s.place_k_with_hubs(&v, &assigned, k) {
         return Err(infeasible_k(k, maximum));
     }
-    Ok(Some(finish(s, exact, None)))
-}
-
-/// A maximum matching (its size and a row it leaves over) and, beside it on the other core,
-/// the auction's prices for the row-complete path of a square problem; the auction stops as
-/// soon as the matching leaves a row over, and its prices are then dropped (`None`).
-/// The inner option is the auction's own (`None`: it gave up).
-#[allow(clippy::type_complexity)]
-fn matching_beside_prices<G: CostGraph>(
-    g: &G,
-    sign: f64,
-) -> (usize, Option<usize>, Option<Option<Vec<f64>>>) {
-    let stop = AtomicBool::new(false);
-    let ((maximum, row), prices) = rayon::join(
-        || {
-            let found = maximum_matching(g);
-            if found.1.is_some() {
-                stop.store(true, Ordering::Relaxed);
-            }
-            found
-        },
-        || auction::prices_until(g, sign, AUCTION_WORK, &stop),
-    );
-    (maximum, row, row.is_none().then_some(prices))
-}
-
-/// [`crate::Error::InvalidInput`] (`cost`) when the costs are too large for the potentials of
-/// a run of `size` pairs (or hub copies) to stay exact.
-fn check_magnitude<G: CostGraph>(s: &Solver<'_, G>, size: usize) -> Result<()> {
-    let limit = f64::MAX / (HEADROOM * (size as f64 + 1.0));
-    if s.max_abs > limit {
-        return Err(Error::invalid(
-            "cost",
-            format!(
-                "values are too large for exact arithmetic: max |c| = {:e}, at most {:e} \
-                 for this size; rescale the costs",
-                s.max_abs, limit
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// Costs whose magnitude times this factor (times the number of pairs) could overflow the
-/// potentials (or prices), which add up to about twice the cost of a matching.
-pub(super) const HEADROOM: f64 = 8.0;
-
-pub(super) fn solve<G: CostGraph>(
-    g: &G,
-    constraint: Constraint,
-    sign: f64,
-    want_curve: bool,
-    warm: Option<&[f64]>,
-) -> Result<Assignment> {
-    solve_known(g, constraint, sign, want_curve, warm, None)
-}
-
-/// [`solve`] with the size of a maximum matching already known (`known_max`), or not.
-fn solve_known<G: CostGraph>(
-    g: &G,
-    constraint: Constraint,
-    sign: f64,
-    want_curve: bool,
-    warm: Option<&[f64]>,
-    known_max: Option<usize>,
-) -> Result<Assignment> {
-    let (n1, n2) = (g.n_rows(), g.n_cols());
-    let target = match constraint {
-        Constraint::Exact(Some(k)) => {
-            if k > n1.min(n2) {
-                return Err(Error::invalid(
-                    "k",
-                    format!("must be at most min(p1, p2) = {}, got {k}", n1.min(n2)),
-                ));
-            }
-            k
-        }
-        Constraint::Exact(None) | Constraint::Free => n1.min(n2),
-        Constraint::Rows => {
-            if n1 > n2 {
-                return Err(Error::invalid(
-                    "cost",
-                    format!(
-                        "has more rows than columns ({n1} > {n2}): every row cannot be matched"
-                    ),
-                ));
-            }
-            n1
-        }
-    };
-    // Dense, every row (or every column) matched, no curve: Jonker-Volgenant (jv.rs).
-    if !want_curve && warm.is_none() {
-        if let Some(a) = super::jv::try_solve(g, constraint, sign)? {
-            return Ok(a);
-        }
-    }
-    // The size of a maximum matching, where it decides the path or a request may exceed it
-    // (Hopcroft-Karp, O(m sqrt(n)): small beside the weighted work at that end).
-    let dense = n1 > 0 && g.dense_row(0).is_some();
-    // A warm start on a square problem assumes every row can still be matched and skips
-    // the maximum matching; if the searches run out, the problem is solved again cold.
-    let optimistic = warm.is_some()
-        && n1 == n2
-        && !want_curve
-        && matches!(constraint, Constraint::Exact(None) | Constraint::Rows);
-    // Auction prices computed beside the maximum matching ([`matching_beside_prices`]).
-    let mut early_prices: Option<Option<Vec<f64>>> = None;
-    let k_max = match constraint {
-        _ if dense => Some(n1.min(n2)),
-        _ if known_max.is_some() => known_max,
-        _ if optimistic => Some(n1),
-        Constraint::Exact(None) if !want_curve && n1 == n2 && n1 >= AUCTION_MIN_ROWS => {
-            let (maximum, _, prices) = matching_beside_prices(g, sign);
-            early_prices = prices;
-            Some(maximum)
-        }
-        Constraint::Exact(None) if !want_curve => Some(maximum_matching_size(g)),
-        // Near the top only: below, the searches stay local and cost less than the
-        // matching (an infeasible k is then found when the searches run out).
-        Constraint::Exact(Some(k))
-            if k == n1 && n1 == n2 && n1 >= AUCTION_MIN_ROWS && !want_curve =>
-        {
-            // Every row: as k = None.
-            let (maximum, _, prices) = matching_beside_prices(g, sign);
-            early_prices = prices;
-            Some(maximum)
-        }
-        Constraint::Exact(Some(k)) if 10 * k >= 9 * n1.min(n2) && k > 0 => {
-            Some(maximum_matching_size(g))
-        }
-        _ => None,
-    };
-    if let (Constraint::Exact(Some(k)), Some(maximum)) = (constraint, k_max) {
-        if k > maximum {
-            return Err(infeasible_k(k, maximum));
-        }
-    }
-    let target = match (constraint, k_max) {
-        (Constraint::Exact(None), Some(maximum)) => maximum,
-        _ => target,
-    };
-    // k pairs without the curve: near the maximum, straight to the hubs (hubs.rs); below it,
-    // successive shortest paths while they stay local, then the hubs if they do not.
-    let mut switch_after = None;
-    if let Constraint::Exact(Some(k)) = constraint {
-        if !dense && !want_curve && k > 0 && n1.min(n2) >= HUB_MIN_SIDE {
-            match k_max {
-                // k = n_rows = n_cols with the prices already computed: the path below.
-                Some(_) if early_prices.is_some() => {}
-                Some(maximum) => {
-                    if let Some(a) = solve_k_near_maximum(g, sign, k, maximum, warm)? {
-                        return Ok(a);
-                    }
-                }
-                None => switch_after = Some(HUB_SWITCH_READS * (g.nnz() as u64 + n1 as u64)),
-            }
-        }
-    }
-    if constraint == Constraint::Exact(None) && !want_curve && !dense {
-        if n1 > n2 && target == n2 {
-            // Every column can be matched: the row-complete path on the transpose.
-            return solve_transposed(g, n2, sign);
-        }
-        if target < n1.min(n2) {
-            // Rows and columns left over: a row-complete and a column-complete part.
-            return solve_deficient(g, sign);
-        }
-    }
-    // Without a curve, a problem that matches every row can take the rows one at a time.
-    let sequential = !want_curve && target == n1 && n1 <= n2 && constraint != Constraint::Free;
-    // Free without a curve: one row at a time with private dummy columns.
-    let free_dummies = !want_curve && constraint == Constraint::Free;
-    let mut s = Solver::new(g, sign, sequential, free_dummies);
-    check_magnitude(&s, target)?;
-    if free_dummies {
-        let matched = s.run_free_dummies();
-        debug_assert_eq!(matched, s.n_matched());
-        return Ok(finish(s, constraint, None));
-    }
-    if constraint == Constraint::Rows {
-        if let Some(i) = (0..n1).find(|&i| s.degree_zero(i)) {
-            return Err(Error::Infeasible {
-                message: format!(
-                    "the support cannot match every row: row {i} has no support pairs"
-                ),
-                maximum: maximum_matching_size(g),
-            });
-        }
-        if !optimistic {
-            let (maximum, row) = if n1 == n2 && n1 >= AUCTION_MIN_ROWS && !want_curve {
-                let (maximum, row, prices) = matching_beside_prices(g, sign);
-                early_prices = prices;
-                (maximum, row)
-            } else {
-                maximum_matching(g)
-            };
-            if let Some(row) = row {
-                return Err(rows_infeasible(maximum, n1, row));
-            }
-        }
-    }
-    let mut curve = Vec::with_capacity(if want_curve {
-        target.min(1 << 20) + 1
-    } else {
-        1
-    });
-    curve.push(0.0);
-    let mut total = 0.0;
-    let mut matched = 0usize;
-    if sequential {
-        matched = s.start_row_complete(warm, early_prices);
-        total = s.matched_cost();
-    }
-    // Free mode runs until a search fails to pay (or finds nothing): that last search is what
-    // moves the certificate to lam = 0.
-    while matched < target || constraint == Constraint::Free {
-        // A path pays in free mode when its cost, dist - p(s), is negative: nothing at
-        // reduced distance p(s) or more is worth searching.
-        let limit = if constraint == Constraint::Free {
-            s.p_s
-        } else {
-            f64::INFINITY
-        };
-        match s.search(limit) {
-            Search::Found { col, dist } => {
-                s.update_potentials(dist);
-                total += s.augment(col);
-                s.requeue_free_rows();
-                matched += 1;
-                if want_curve {
-                    curve.push(total);
-                }
-                if let (Some(limit), Constraint::Exact(Some(k))) = (switch_after, constraint) {
-                    if s.arcs_read > limit && matched < k {
-                        // The searches stopped being local: the hubs from here.
-                        let maximum = maximum_matching_size(g);
-                        if k > maximum {
-                            return Err(infeasible_k(k, maximum));
-                        }
-                        if let Some(a) = solve_k_near_maximum(g, sign, k, maximum, warm)? {
-                            return Ok(a);
-                        }
-                        switch_after = None;
-                    }
-                }
-            }
-            Search::Exhausted => {
-                if optimistic {
-                    // The support lost its perfect matching: solve cold, on the right path.
-                    return solve(g, constraint, sign, want_curve, None);
-                }
-                let maximum = if sequential {
-                    maximum_matching_size(g)
-                } else {
-                    matched
-                };
-                match constraint {
-                    Constraint::Exact(Some(k)) => return Err(infeasible_k(k, maximum)),
-                    Constraint::Rows => {
-                        let row = s.row_match.iter().position(|&j| j == NONE).unwrap_or(0);
-                        return Err(rows_infeasible(maximum, n1, row));
-                    }
-                    // Settle for lam = 0: every node nearer than p(s) was settled.
-                    Constraint::Free if s.p_s > 0.0 => s.update_potentials(s.p_s),
-                    _ => {}
-                }
-                break;
-            }
-        }
-    }
-    debug_assert_eq!(matched, s.n_matched());
-    if constraint == Constraint::Free && s.p_s < 0.0 {
-        // Nothing matched: every pair costs more than zero; lam = 0 is feasible.
-        s.p_s = 0.0;
-    }
-    Ok(finish(s, constraint, want_curve.then_some(curve)))
+    Ok(Some(finish(s, Constraint::Exact(Some(k)), None)))
 }
 
 /// Reads the matching and the LP certificate off the final potentials.
@@ -999,182 +891,4 @@ fn finish<G: CostGraph>(
         curve,
         n_searches: s.n_searches,
     }
-}
-
-/// The least-cost maximum matching when it leaves rows and columns over, from the split of
-/// [`deficiency_split`]: part `B` (rows outside `Z`) row-complete, part `A` (columns in `Z`)
-/// column-complete, each on the row-complete path. The two certificates join into one of
-/// `Exact(k_max)`: with `lam` at least every row dual of `B`, every column dual of `A` and
-/// `u_i + v_j - c_ij` on the pairs between them (in no maximum matching), `B`'s rows and
-/// `A`'s columns move by `-lam`; every pair stays feasible, the signs hold, and the duality
-/// gap stays zero because exactly `|B rows| + |A cols|` = `k_max` pairs take `lam`.
-fn solve_deficient<G: CostGraph>(g: &G, sign: f64) -> Result<Assignment> {
-    let (n1, n2) = (g.n_rows(), g.n_cols());
-    let split = deficiency_split(g);
-    // New indices: B's rows and columns, and A's columns (the rows of its transpose) and rows.
-    let number = |keep: &dyn Fn(usize) -> bool, n: usize| -> (Vec<u32>, Vec<usize>) {
-        let mut index = vec![NONE; n];
-        let mut back = Vec::new();
-        for (x, slot) in index.iter_mut().enumerate() {
-            if keep(x) {
-                *slot = back.len() as u32;
-                back.push(x);
-            }
-        }
-        (index, back)
-    };
-    let (_, b_rows) = number(&|i| !split.row_in_z[i], n1);
-    let (b_col, b_cols) = number(&|j| !split.col_in_z[j], n2);
-    let (a_row, a_rows) = number(&|i| split.row_in_z[i], n1);
-    let (a_col, a_cols) = number(&|j| split.col_in_z[j], n2);
-    // Part B in CSR order; part A transposed by a counting sort on its columns.
-    let (mut b_ptr, mut b_idx, mut b_val) = (vec![0usize], Vec::new(), Vec::new());
-    let mut a_count = vec![0usize; a_cols.len() + 1];
-    for &i in &b_rows {
-        g.for_each_in_row(i, |j, c| {
-            if b_col[j] != NONE {
-                b_idx.push(b_col[j]);
-                b_val.push(c);
-            }
-        });
-        b_ptr.push(b_idx.len());
-    }
-    for &i in &a_rows {
-        g.for_each_in_row(i, |j, _| a_count[a_col[j] as usize + 1] += 1);
-    }
-    for t in 0..a_cols.len() {
-        a_count[t + 1] += a_count[t];
-    }
-    let mut next = a_count.clone();
-    let mut a_idx = vec![0u32; a_count[a_cols.len()]];
-    let mut a_val = vec![0f64; a_idx.len()];
-    for &i in &a_rows {
-        g.for_each_in_row(i, |j, c| {
-            let t = a_col[j] as usize;
-            a_idx[next[t]] = a_row[i];
-            a_val[next[t]] = c;
-            next[t] += 1;
-        });
-    }
-    let part_b = CsrCost::validated(
-        b_rows.len(),
-        b_cols.len(),
-        Cow::Owned(b_ptr),
-        Cow::Owned(b_idx),
-        Cow::Owned(b_val),
-    )
-    .map_err(|e| Error::from_validated("maximum matching, row-complete part", e))?;
-    let part_a = CsrCost::validated(
-        a_cols.len(),
-        a_rows.len(),
-        Cow::Owned(a_count),
-        Cow::Owned(a_idx),
-        Cow::Owned(a_val),
-    )
-    .map_err(|e| Error::from_validated("maximum matching, column-complete part", e))?;
-    let in_part = |e| Error::from_validated("maximum matching, parts", e);
-    let b = solve(&part_b, Constraint::Rows, sign, false, None).map_err(in_part)?;
-    let a = solve(&part_a, Constraint::Rows, sign, false, None).map_err(in_part)?;
-    // Internal (minimisation) duals: B's row duals and A's column duals (the row duals of
-    // its transpose) have free sign; the others are <= 0 and 0 where unmatched.
-    let mut lam = b
-        .row_dual
-        .iter()
-        .chain(&a.row_dual)
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
-    for (t, &i) in b_rows.iter().enumerate() {
-        g.for_each_in_row(i, |j, c| {
-            if a_col[j] != NONE {
-                lam = lam.max(b.row_dual[t] + a.row_dual[a_col[j] as usize] - sign * c);
-            }
-        });
-    }
-    if !lam.is_finite() {
-        lam = 0.0;
-    }
-    let mut row_dual = vec![0.0; n1];
-    let mut col_dual = vec![0.0; n2];
-    for (t, &i) in b_rows.iter().enumerate() {
-        row_dual[i] = b.row_dual[t] - lam;
-    }
-    for (t, &j) in b_cols.iter().enumerate() {
-        col_dual[j] = b.col_dual[t];
-    }
-    for (t, &i) in a_rows.iter().enumerate() {
-        row_dual[i] = a.col_dual[t];
-    }
-    for (t, &j) in a_cols.iter().enumerate() {
-        col_dual[j] = a.row_dual[t] - lam;
-    }
-    let mut pairs: Vec<(usize, usize)> = b
-        .row_ind
-        .iter()
-        .zip(&b.col_ind)
-        .map(|(&r, &c)| (b_rows[r], b_cols[c]))
-        .chain(
-            a.row_ind
-                .iter()
-                .zip(&a.col_ind)
-                .map(|(&c, &r)| (a_rows[r], a_cols[c])),
-        )
-        .collect();
-    pairs.sort_unstable();
-    debug_assert_eq!(pairs.len(), split.size);
-    let (row_ind, col_ind) = pairs.into_iter().unzip();
-    Ok(Assignment {
-        row_ind,
-        col_ind,
-        cost: b.cost + a.cost,
-        row_dual,
-        col_dual,
-        k_dual: lam,
-        curve: None,
-        n_searches: b.n_searches + a.n_searches,
-    })
-}
-
-fn infeasible_k(k: usize, maximum: usize) -> Error {
-    Error::Infeasible {
-        message: format!(
-            "the support admits at most {maximum} disjoint pairs, {k} were asked for (`k`)"
-        ),
-        maximum,
-    }
-}
-
-fn rows_infeasible(maximum: usize, n_rows: usize, row: usize) -> Error {
-    Error::Infeasible {
-        message: format!(
-            "the support cannot match every row: at most {maximum} of the {n_rows} rows can \
-             be matched at once (row {row} is left over)"
-        ),
-        maximum,
-    }
-}
-
-/// Every one of the `n_cols` columns matched: solves the transpose (columns as rows) and
-/// reads the answer back: pairs and duals swap, the cardinality dual stays.
-fn solve_transposed<G: CostGraph>(g: &G, n_cols: usize, sign: f64) -> Result<Assignment> {
-    let t = transpose(g)?;
-    let exact = Constraint::Exact(Some(n_cols));
-    let a = solve_known(&t, exact, sign, false, None, Some(n_cols))?;
-    let mut pairs: Vec<(usize, usize)> = a
-        .col_ind
-        .iter()
-        .copied()
-        .zip(a.row_ind.iter().copied())
-        .collect();
-    pairs.sort_unstable();
-    let (row_ind, col_ind) = pairs.into_iter().unzip();
-    Ok(Assignment {
-        row_ind,
-        col_ind,
-        cost: a.cost,
-        row_dual: a.col_dual,
-        col_dual: a.row_dual,
-        k_dual: a.k_dual,
-        curve: None,
-        n_searches: a.n_searches,
-    })
 }

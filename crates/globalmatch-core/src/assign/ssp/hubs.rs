@@ -12,7 +12,7 @@
 //! (`p(s) = p_G`, `p(t) = p_H`), so the end state gives the certificate of
 //! [`super::finish`].
 //!
-//! The auction of [`super::auction::prices_k`] places every row to within `eps`. Each row
+//! The auction of [`super::super::auction::prices_k`] places every row to within `eps`. Each row
 //! takes the tight potential of its cheapest pair; its auction column rises to make the
 //! pair tight where no other row's reduced cost into it would turn negative. `p_G` is the
 //! highest potential among the rows `G` holds and `p_H` the highest value the columns `H`
