@@ -94,7 +94,7 @@ fn solve_known<G: CostGraph>(
     };
     // k pairs without the curve: near the maximum, straight to the hubs; below it,
     // successive shortest paths while they stay local, then the hubs if they do not.
-    let mut hand_over: Option<(usize, u64)> = None;
+    let mut hand_over = None;
     if let Constraint::Exact(Some(k)) = constraint {
         if !dense && !want_curve && k > 0 && n1.min(n2) >= HUB_MIN_SIDE {
             match k_max {
@@ -126,42 +126,73 @@ fn solve_known<G: CostGraph>(
     if run.is_sequential() {
         run.start_row_complete(warm, early_prices);
     }
+    let paths = Paths {
+        constraint,
+        sign,
+        want_curve,
+        warm,
+        optimistic,
+        hand_over,
+    };
+    shortest_paths(g, run, paths)
+}
+
+/// How the searches of [`shortest_paths`] go on when they stop before their target.
+struct Paths<'w> {
+    constraint: Constraint,
+    sign: f64,
+    want_curve: bool,
+    warm: Option<&'w [f64]>,
+    /// The warm start assumed a perfect matching: if the searches run out, solve cold.
+    optimistic: bool,
+    /// `(k, reads)`: hand over to the hubs for `k` pairs once the searches have read more
+    /// than `reads` pairs.
+    hand_over: Option<(usize, u64)>,
+}
+
+/// Runs the searches of `run` to their end: the answer, or the hubs once the searches stop
+/// being local, or a cold solve or an error when they run out before the target.
+fn shortest_paths<G: CostGraph>(
+    g: &G,
+    mut run: Run<'_, G>,
+    mut p: Paths<'_>,
+) -> Result<Assignment> {
     loop {
-        match run.advance(hand_over.map(|(_, reads)| reads)) {
-            Halt::Done => break,
+        match run.advance(p.hand_over.map(|(_, reads)| reads)) {
+            Halt::Done => return Ok(run.finish()),
             Halt::ReadLimit => {
                 // The searches stopped being local: the hubs from here (once).
-                if let Some((k, _)) = hand_over.take() {
+                if let Some((k, _)) = p.hand_over.take() {
                     let maximum = maximum_matching_size(g);
                     if k > maximum {
                         return Err(infeasible_k(k, maximum));
                     }
-                    if let Some(a) = solve_k_near_maximum(g, sign, k, maximum, warm)? {
+                    if let Some(a) = solve_k_near_maximum(g, p.sign, k, maximum, p.warm)? {
                         return Ok(a);
                     }
                 }
             }
             Halt::Exhausted => {
-                if optimistic {
+                if p.optimistic {
                     // The support lost its perfect matching: solve cold, on the right path.
-                    return solve(g, constraint, sign, want_curve, None);
+                    return solve(g, p.constraint, p.sign, p.want_curve, None);
                 }
                 let maximum = if run.is_sequential() {
                     maximum_matching_size(g)
                 } else {
                     run.matched()
                 };
-                match constraint {
-                    Constraint::Exact(Some(k)) => return Err(infeasible_k(k, maximum)),
+                return match p.constraint {
+                    Constraint::Exact(Some(k)) => Err(infeasible_k(k, maximum)),
                     Constraint::Rows => {
-                        return Err(rows_infeasible(maximum, n1, run.first_free_row()))
+                        Err(rows_infeasible(maximum, g.n_rows(), run.first_free_row()))
                     }
-                    _ => break,
-                }
+                    // Every pair the support admits is matched.
+                    _ => Ok(run.finish()),
+                };
             }
         }
     }
-    Ok(run.finish())
 }
 
 /// The number of pairs the constraint asks for, at most (`min(n_rows, n_cols)` for

@@ -106,6 +106,8 @@ impl AscentSearch<'_> {
         }
     }
 
+    /// Explores the node of the current placement, whose subproblem is `s`; `None` when
+    /// finished, else the least estimate of what was left unexplored (a limit was reached).
     pub(super) fn ascent_dfs(
         &mut self,
         mut s: Sub,
@@ -120,13 +122,38 @@ impl AscentSearch<'_> {
             });
         }
         if self.stopped.is_some() {
-            return Some(f64::NEG_INFINITY);
+            return Some(f64::NEG_INFINITY); // replaced by the caller's estimate
         }
-        let m = s.fac.len();
         if depth > 0 && depth >= self.ascent_depth {
             return self.hand_over(stop);
         }
         self.nodes += 1;
+        let bound = self.ascent_rounds(&mut s, depth, stop)?;
+        let bound = self.subgradient_steps(&mut s, depth, bound, stop)?;
+        if depth == 0 {
+            self.root_bound = bound;
+            if self.adaptive {
+                self.choose_ascent_depth(bound);
+            }
+        }
+        if s.fac.len() <= 1 {
+            return None;
+        }
+        let children = self.children(&s, depth, bound)?;
+        self.explore(&s, &children, depth, stop)
+    }
+
+    /// Records `bound` as the root's when the root is pruned by it; `None` (pruned) always.
+    fn prune(&mut self, depth: usize, bound: f64) -> Option<f64> {
+        if depth == 0 {
+            self.root_bound = bound;
+        }
+        None
+    }
+
+    /// Rounds of dual ascent on `s`, left in the state of the best bound; that bound, or
+    /// `None` when it prunes the node.
+    fn ascent_rounds(&mut self, s: &mut Sub, depth: usize, stop: &Stopper<'_>) -> Option<f64> {
         let rounds = if depth == 0 {
             self.root_rounds
         } else {
@@ -146,8 +173,8 @@ impl AscentSearch<'_> {
             } else {
                 self.incumbent - s.k
             };
-            let value = ascent(&mut s, round > 0 || depth > 0, &mut self.work, limit);
-            self.consider(&s);
+            let value = ascent(s, round > 0 || depth > 0, &mut self.work, limit);
+            self.consider(s);
             if value <= bound {
                 last_best = false;
                 idle += 1;
@@ -161,10 +188,7 @@ impl AscentSearch<'_> {
             last_best = true;
             idle = 0;
             if self.pruned(bound) {
-                if depth == 0 {
-                    self.root_bound = bound;
-                }
-                return None;
+                return self.prune(depth, bound);
             }
             if depth == 0 && stop.should_stop() {
                 break;
@@ -178,80 +202,93 @@ impl AscentSearch<'_> {
         }
         if !last_best {
             if let Some(b) = best {
-                s = b;
+                *s = b;
             }
         }
-        // Subgradient steps on the twin transfers (the level-1 RLT Lagrangian), from the best
-        // state so far: Polyak steps towards the incumbent, halved after `SG_PATIENCE` steps
-        // without a gain.
+        Some(bound)
+    }
+
+    /// Subgradient steps on the twin transfers (the level-1 RLT Lagrangian) from `s` and its
+    /// `bound`: Polyak steps towards the incumbent, halved after [`SG_PATIENCE`] steps
+    /// without a gain. `s` is left in the state of the best bound; that bound, or `None` when
+    /// it prunes the node.
+    fn subgradient_steps(
+        &mut self,
+        s: &mut Sub,
+        depth: usize,
+        mut bound: f64,
+        stop: &Stopper<'_>,
+    ) -> Option<f64> {
         let sg_rounds = if depth == 0 {
             self.root_subgradient
         } else {
             self.node_subgradient
         };
-        if sg_rounds > 0 && m >= 2 {
-            let mut cur = s.clone();
-            let mut value = ascent(&mut cur, false, &mut self.work, f64::INFINITY);
-            let mut mu = self.sg_step;
-            let (mut idle, mut local) = (0, value);
-            for _ in 0..sg_rounds {
-                let mis = mismatches(&cur, &self.work);
-                let t = mu * (self.incumbent - value) / mis.len().max(1) as f64;
-                if mis.is_empty() || t.is_nan() || t <= 0.0 {
-                    break;
+        if sg_rounds == 0 || s.fac.len() < 2 {
+            return Some(bound);
+        }
+        let mut cur = s.clone();
+        let mut value = ascent(&mut cur, false, &mut self.work, f64::INFINITY);
+        let mut mu = self.sg_step;
+        let (mut idle, mut local) = (0, value);
+        for _ in 0..sg_rounds {
+            let mis = mismatches(&cur, &self.work);
+            let t = mu * (self.incumbent - value) / mis.len().max(1) as f64;
+            if mis.is_empty() || t.is_nan() || t <= 0.0 {
+                break;
+            }
+            transfer(&mut cur, &mis, t);
+            value = ascent(&mut cur, false, &mut self.work, f64::INFINITY);
+            self.consider(&cur);
+            if value > bound {
+                bound = value;
+                s.clone_from(&cur);
+                if self.pruned(bound) {
+                    return self.prune(depth, bound);
                 }
-                transfer(&mut cur, &mis, t);
-                value = ascent(&mut cur, false, &mut self.work, f64::INFINITY);
-                self.consider(&cur);
-                if value > bound {
-                    bound = value;
-                    s.clone_from(&cur);
-                    if self.pruned(bound) {
-                        if depth == 0 {
-                            self.root_bound = bound;
-                        }
-                        return None;
-                    }
-                }
-                if value > local {
-                    local = value;
+            }
+            if value > local {
+                local = value;
+                idle = 0;
+            } else {
+                idle += 1;
+                if idle >= SG_PATIENCE {
+                    mu *= 0.5;
                     idle = 0;
-                } else {
-                    idle += 1;
-                    if idle >= SG_PATIENCE {
-                        mu *= 0.5;
-                        idle = 0;
-                        if mu < SG_MIN_STEP {
-                            break;
-                        }
+                    if mu < SG_MIN_STEP {
+                        break;
                     }
                 }
-                if depth == 0 && stop.should_stop() {
-                    break;
-                }
+            }
+            if depth == 0 && stop.should_stop() {
+                break;
             }
         }
-        if depth == 0 {
-            self.root_bound = bound;
-            if self.adaptive {
-                // Dual ascent below the root only where it beats Gilmore-Lawler by half the gap.
-                let g = &mut self.gl;
-                g.incumbent = self.incumbent;
-                g.best_p.copy_from_slice(&self.best_p);
-                let gl_root = match g.bound(0, 0.0) {
-                    Some((v, _)) => v,
-                    None => g.root_bound,
-                };
-                g.nodes -= 1;
-                self.incumbent = g.incumbent;
-                self.best_p.copy_from_slice(&g.best_p);
-                let gain = (bound - gl_root) / (self.incumbent - gl_root).max(1e-300);
-                self.ascent_depth = if gain >= 0.5 { usize::MAX } else { 1 };
-            }
-        }
-        if m <= 1 {
-            return None;
-        }
+        Some(bound)
+    }
+
+    /// At the root (`bound`: its dual-ascent bound): dual ascent below the root only where it
+    /// beats Gilmore-Lawler's root bound by half the gap to the incumbent.
+    fn choose_ascent_depth(&mut self, bound: f64) {
+        let g = &mut self.gl;
+        g.incumbent = self.incumbent;
+        g.best_p.copy_from_slice(&self.best_p);
+        let gl_root = match g.bound(0, 0.0) {
+            Some((v, _)) => v,
+            None => g.root_bound,
+        };
+        g.nodes -= 1;
+        self.incumbent = g.incumbent;
+        self.best_p.copy_from_slice(&g.best_p);
+        let gain = (bound - gl_root) / (self.incumbent - gl_root).max(1e-300);
+        self.ascent_depth = if gain >= 0.5 { usize::MAX } else { 1 };
+    }
+
+    /// The children of the node (`s`, its `bound`) that its reduced costs do not prune, in
+    /// increasing estimate: the placements of the branching line, or at the root, with
+    /// symmetries, one location per orbit; `None` when none is left.
+    fn children(&self, s: &Sub, depth: usize, bound: f64) -> Option<Vec<Child>> {
+        let m = s.fac.len();
         let red = |x: usize, y: usize| s.lin[x * m + y];
         let (by_row, x, count) = branching_line(m, red, |r| self.pruned(bound + r))?;
         if count == 0 {
@@ -297,6 +334,18 @@ impl AscentSearch<'_> {
                 .collect(),
         };
         children.sort_by(|p, q| p.2.total_cmp(&q.2).then(p.0.cmp(&q.0)).then(p.1.cmp(&q.1)));
+        Some(children)
+    }
+
+    /// Searches the `children` (local indices of `s`) in order; `None` when all are
+    /// finished, else the least estimate of what was left (a limit was reached).
+    fn explore(
+        &mut self,
+        s: &Sub,
+        children: &[Child],
+        depth: usize,
+        stop: &Stopper<'_>,
+    ) -> Option<f64> {
         for (c, &(xi, yj, est)) in children.iter().enumerate() {
             if self.stopped.is_some() {
                 return Some(est);
