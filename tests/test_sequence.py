@@ -1,9 +1,10 @@
-"""Sequences: chaining matches into tracks, the track matrix, rank-3 outlier rejection and the
-Tomasi-Kanade factorization.
+"""Sequences: chaining matches into tracks, the track matrix, rank-3 outlier rejection, the
+Tomasi-Kanade factorization and match_sequence.
 
 Oracles: hand-traced and brute-force-built tracks, synthetic orthographic cameras (scipy's
 random rotations, known 3-D points), the metric constraints themselves, an independent
-Procrustes fit (scipy.linalg.orthogonal_procrustes), and the CMU Hotel landmarks (real data).
+Procrustes fit (scipy.linalg.orthogonal_procrustes), the CMU Hotel landmarks (real data), and
+frames cut from a textured image at a planted shift (match_sequence).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from globalmatch.images.sequence import (
     Tracks,
     chain_tracks,
     factorize,
+    match_sequence,
     reject_outlier_tracks,
     track_matrix,
 )
@@ -527,3 +529,38 @@ def test_match_sequence_blocks_are_the_frame_pairs():
     assert res.objective == pytest.approx(sum(m.pair_scores.sum() for m in res.matches))
     with pytest.raises(AttributeError):
         res.times  # noqa: B018
+
+
+# --------------------------------------------------------------------------------------------
+# match_sequence
+
+
+def _textured(rng, h=90, w=120):
+    from scipy import ndimage
+
+    return ndimage.gaussian_filter(rng.random((h, w)), 1.0)
+
+
+def test_match_sequence_tracks_a_pan(rng):
+    scene = _textured(rng, 90, 170)
+    frames = [scene[:, 4 * f : 4 * f + 120] for f in range(5)]
+    seq = match_sequence(frames, max_disparity=7, n_points=120)
+    complete = seq.tracks.complete()
+    assert complete.n_tracks > 30
+    pts = complete.points(seq.points)  # (F, T, 2)
+    steps = np.diff(pts[..., 0], axis=0)
+    # the scene moves 4 px left per frame: every complete track must follow it exactly
+    np.testing.assert_array_equal(steps, -4.0)
+    np.testing.assert_array_equal(np.diff(pts[..., 1], axis=0), 0.0)
+
+
+def test_match_sequence_errors(rng):
+    frame = _textured(rng)
+    with pytest.raises(ValueError, match="at least 2 images"):
+        match_sequence([frame])
+    with pytest.raises(ValueError, match="same size"):
+        match_sequence([frame, frame[:-2]])
+    with pytest.raises(ValueError, match="one array per frame"):
+        match_sequence([frame, frame], points=[np.zeros((1, 2))])
+    with pytest.raises(ValueError, match="`max_disparity` must be"):
+        match_sequence([frame, frame], max_disparity=-1)

@@ -784,3 +784,71 @@ def test_epipolar_distance_of_a_support_is_at_most_the_band(rng):
         epipolar_distance(p1, p2, F, band, band.cols)
     with pytest.raises(TypeError, match="`cols` is required unless `rows` is a Support"):
         epipolar_distance(p1, p2, F, band.rows)
+
+
+# --------------------------------------------------------------------------------------------
+# rectified_band
+
+
+def _band_brute_force(p1, p2, max_dy, dmin, dmax):
+    """Dense n1 x n2 construction of the same support (the oracle)."""
+    dy = np.abs(p2[None, :, 1] - p1[:, None, 1])
+    disp = p1[:, None, 0] - p2[None, :, 0]
+    ok = dy <= max_dy
+    if dmin is not None:
+        ok &= disp >= dmin
+    if dmax is not None:
+        ok &= disp <= dmax
+    return np.nonzero(ok)  # row-major: sorted by row then column
+
+
+@pytest.mark.parametrize("integer_coords", [False, True])
+@pytest.mark.parametrize(
+    ("max_dy", "dmin", "dmax"),
+    [(1.0, None, None), (1.0, 0.0, 20.0), (0.0, None, 10.0), (2.5, -5.0, None), (3.0, 4.0, 4.0)],
+)
+@pytest.mark.parametrize("chunk_size", [1, 7, 1 << 20])
+def test_rectified_band_matches_brute_force(rng, integer_coords, max_dy, dmin, dmax, chunk_size):
+    for n1, n2 in [(0, 5), (5, 0), (1, 1), (30, 40), (60, 25)]:
+        if integer_coords:  # many exact ties on the band edges
+            p1 = rng.integers(0, 30, (n1, 2)).astype(float)
+            p2 = rng.integers(0, 30, (n2, 2)).astype(float)
+        else:
+            p1 = rng.uniform(0, 30, (n1, 2))
+            p2 = rng.uniform(0, 30, (n2, 2))
+        supp = rectified_band(
+            p1, p2, max_dy=max_dy, min_disparity=dmin, max_disparity=dmax, chunk_size=chunk_size
+        )
+        rows, cols = supp.rows, supp.cols
+        want_r, want_c = _band_brute_force(p1, p2, max_dy, dmin, dmax)
+        assert rows.dtype == np.int64 and cols.dtype == np.int64
+        np.testing.assert_array_equal(rows, want_r)
+        np.testing.assert_array_equal(cols, want_c)
+
+
+def test_rectified_band_disparity_sign_convention():
+    # d = x1 - x2: a right point 5 px to the LEFT of the left point has disparity +5.
+    left = np.array([[50.0, 10.0]])
+    right = np.array([[45.0, 10.0], [55.0, 10.0]])
+    supp = rectified_band(left, right, min_disparity=0.0)
+    rows, cols = supp.rows, supp.cols
+    assert rows.tolist() == [0] and cols.tolist() == [0]
+    supp = rectified_band(left, right, max_disparity=0.0)
+    rows, cols = supp.rows, supp.cols
+    assert cols.tolist() == [1]
+
+
+def test_rectified_band_errors():
+    p = np.zeros((3, 2))
+    with pytest.raises(ValueError, match="`max_dy`"):
+        rectified_band(p, p, max_dy=-1.0)
+    with pytest.raises(ValueError, match="`min_disparity` must be <= `max_disparity`"):
+        rectified_band(p, p, min_disparity=5, max_disparity=1)
+    with pytest.raises(ValueError, match="`points2` must have shape"):
+        rectified_band(p, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="`points1` must be finite"):
+        rectified_band(np.full((1, 2), np.inf), p)
+    with pytest.raises(TypeError, match="`max_disparity`"):
+        rectified_band(p, p, max_disparity="far")
+    with pytest.raises(ValueError, match="`chunk_size`"):
+        rectified_band(p, p, chunk_size=0)
