@@ -99,7 +99,7 @@ def test_match_images_accepts_colour_and_given_points(rng):
 
 @pytest.mark.parametrize("descriptor", ["sift", "orb"])
 def test_match_images_with_opencv_descriptors_recovers_the_shift(rng, descriptor):
-    left = _textured(rng, 120, 160)
+    left = _textured(rng, 160, 200)  # room for ORB: it drops keypoints within 31 px of a border
     right = np.roll(left, -5, axis=1)
     res = match_images(
         left, right, rectified=True, band=0.5, min_disparity=0, max_disparity=9, n_points=150,
