@@ -67,10 +67,11 @@ impl Sub {
                     + self.r[ab * m * m + x * m + y];
                 let src = &self.r[ab * m * m..(ab + 1) * m * m];
                 let dst = &mut r[(a1 * m1 + b1) * m1 * m1..(a1 * m1 + b1 + 1) * m1 * m1];
+                // Row c of the coupling matrix without its column y.
                 for (c1, c) in keep(x) {
-                    for (d1, d) in keep(y) {
-                        dst[c1 * m1 + d1] = src[c * m + d];
-                    }
+                    let (from, to) = (&src[c * m..(c + 1) * m], &mut dst[c1 * m1..(c1 + 1) * m1]);
+                    to[..y].copy_from_slice(&from[..y]);
+                    to[y..].copy_from_slice(&from[y + 1..]);
                 }
             }
         }
