@@ -31,7 +31,7 @@ own layout: a degenerate ``F`` (an epipole inside a cluster of points, which put
 line near every point) fits mismatched pairs as well as matched ones, and is rejected.
 
 ``min_inliers`` is a floor on top of the test. The ``log10`` of the NFA is kept in
-:attr:`Geometry.log10_nfa`.
+``Geometry.log10_nfa``.
 """
 
 from __future__ import annotations
