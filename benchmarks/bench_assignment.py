@@ -35,32 +35,39 @@ import importlib.util
 import inspect
 import json
 import math
-import multiprocessing as mp
-import os
-import platform
-import subprocess
 import sys
 import tempfile
-import time
 import traceback
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-DEFAULT_OUT = HERE / "results" / "assignment.jsonl"
-SCALE = 1e6  # every cost is an integer / SCALE
+import harness
+import peers
+from harness import Skip
+from peers import (
+    SCALE,
+    Instance,
+    Outcome,
+    _lemon_network,
+    _lemon_outcome,
+    _lsa_applicable,
+    _padded_check,
+    _scaled_int64,
+    padded_size,
+    run_ortools_mcf,
+)
 
-# Timing policy (see README): a warm-up, then `repeats` timed runs. When the warm-up takes
-# longer than LONG_RUN_S it counts as a sample and only as many more runs are made as fit in
-# LONG_RUN_BUDGET_S; when it takes longer than MEDIUM_RUN_S, at most MEDIUM_RUN_BUDGET_S of
-# timed runs are made (at least 3).
-LONG_RUN_S = 10.0
-LONG_RUN_BUDGET_S = 40.0
-MEDIUM_RUN_S = 2.0
-MEDIUM_RUN_BUDGET_S = 20.0
+HERE = Path(__file__).resolve().parent
+SCRIPT = "bench_assignment"
+
+# Timing policy (harness.measure): a warm-up, then `repeats` timed runs; when they would take
+# more than RUN_BUDGET_S, fewer (at least 3; the warm-up alone when it exceeds the budget).
+RUN_BUDGET_S = 40.0
+COST_LIMIT = 0.01  # the rejection instances: a pair is taken only when its cost is under it
 # Time-outs (seconds) of runs in a forked child (peers) or a subprocess (globalmatch);
 # --quick shortens them.
 TIMEOUTS = {
@@ -197,85 +204,6 @@ def max_cardinality(shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray) 
 
 
 @dataclass
-class Instance:
-    """One benchmark problem: a dense matrix or a sparse COO support, a constraint and k.
-
-    ``constraint == "k"`` with ``k is None`` is the default call ``solve_assignment(cost)``:
-    as many pairs as the support admits (``k_max``), at least cost.
-    """
-
-    name: str
-    family: str  # "dense" | "stereo" | "banded" | "random"
-    constraint: str  # "k" | "rows" | "free"
-    k: int | None  # number of pairs (mode "k"); None = the maximum cardinality
-    shape: tuple[int, int]
-    k_max: int | None = None  # maximum cardinality of the support, when known
-    dense: np.ndarray | None = None
-    rows: np.ndarray | None = None
-    cols: np.ndarray | None = None
-    values: np.ndarray | None = None
-    _key: np.ndarray | None = field(default=None, repr=False)
-
-    @property
-    def is_dense(self) -> bool:
-        return self.dense is not None
-
-    @property
-    def nnz(self) -> int:
-        return self.shape[0] * self.shape[1] if self.is_dense else int(self.rows.shape[0])
-
-    @property
-    def input_bytes(self) -> int:
-        if self.is_dense:
-            return int(self.dense.nbytes)
-        return int(self.rows.nbytes + self.cols.nbytes + self.values.nbytes)
-
-    @property
-    def is_max(self) -> bool:
-        """Mode "k" at the maximum cardinality (k=None, or k = k_max)."""
-        return self.constraint == "k" and (self.k is None or self.k == self.k_max)
-
-    @property
-    def is_perfect(self) -> bool:
-        """Square, and every row and column matched."""
-        p1, p2 = self.shape
-        if p1 != p2:
-            return False
-        if self.constraint == "rows":
-            return True
-        return self.constraint == "k" and (self.k == p1 or (self.k is None and self.k_max == p1))
-
-    def coo(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rows, cols, values) of the support; for a dense matrix, all entries (row-major)."""
-        if self.is_dense:
-            p1, p2 = self.shape
-            r = np.repeat(np.arange(p1, dtype=np.int64), p2)
-            c = np.tile(np.arange(p2, dtype=np.int64), p1)
-            return r, c, self.dense.ravel()
-        return self.rows, self.cols, self.values
-
-    def key(self) -> np.ndarray:
-        if self._key is None:
-            self._key = self.rows * self.shape[1] + self.cols  # sorted: rows, then cols
-        return self._key
-
-    def expected_pairs(self) -> int | None:
-        if self.constraint == "k":
-            return self.k if self.k is not None else self.k_max
-        if self.constraint == "rows":
-            return self.shape[0]
-        return None
-
-    def k_label(self) -> str:
-        if self.constraint != "k":
-            return "-"
-        return f"None (k_max {self.k_max})" if self.k is None else str(self.k)
-
-    def release(self) -> None:
-        self.dense = self.rows = self.cols = self.values = self._key = None
-
-
-@dataclass
 class InstanceSpec:
     name: str
     family: str  # "dense" | "stereo" | "banded" | "random"
@@ -289,6 +217,7 @@ class InstanceSpec:
     warm: bool = False  # also time warm_start after a 1 % cost perturbation
     seed: int = 0
     gen_kwargs: tuple[tuple[str, Any], ...] = ()  # extra generator arguments
+    cost_limit: float | None = None  # dense rejection: constraint "free" on cost - limit
 
     @property
     def k_base(self) -> str:
@@ -317,6 +246,12 @@ def full_grid() -> list[InstanceSpec]:
         InstanceSpec("dense1000-kn", "dense", 1000, "k", 1.0),
         InstanceSpec("dense3000-k0.6", "dense", 3000, "k", 0.6),
         InstanceSpec("dense3000-kn", "dense", 3000, "k", 1.0),
+        InstanceSpec(
+            "dense1000-limit", "dense", 1000, "free", None, curve=False, cost_limit=COST_LIMIT
+        ),
+        InstanceSpec(
+            "dense3000-limit", "dense", 3000, "free", None, curve=False, cost_limit=COST_LIMIT
+        ),
         *_stereo_variants("stereo5k", 5000),
         *_stereo_variants("stereo20k", 20_000, warm_on=0.9),
         InstanceSpec("banded1e5-rows", "banded", 100_000, "rows", None),
@@ -351,6 +286,9 @@ def quick_grid() -> list[InstanceSpec]:
     return [
         InstanceSpec("dense200-k0.6", "dense", 200, "k", 0.6),
         InstanceSpec("dense200-kn", "dense", 200, "k", 1.0),
+        InstanceSpec(
+            "dense200-limit", "dense", 200, "free", None, curve=False, cost_limit=COST_LIMIT
+        ),
         InstanceSpec("stereo1k-k0.6", "stereo", 1000, "k", 0.6),
         InstanceSpec("stereo1k-k0.9", "stereo", 1000, "k", 0.9, warm=True),
         InstanceSpec("stereo1k-kNone", "stereo", 1000, "k", None),
@@ -412,6 +350,19 @@ def build_instance(spec: InstanceSpec) -> Instance:
     if spec.constraint == "k" and spec.k_fraction is not None:
         base = spec.n if spec.k_base == "n" or kmax is None else kmax
         k = round(spec.k_fraction * base)
+    if spec.family == "dense" and spec.cost_limit is not None:
+        shifted = data - spec.cost_limit  # the same problem as "free" on the shifted costs
+        return Instance(
+            spec.name,
+            "dense",
+            "free",
+            None,
+            data.shape,
+            kmax,
+            dense=shifted,
+            cost_limit=spec.cost_limit,
+            raw=data,
+        )
     if spec.family == "dense":
         return Instance(spec.name, "dense", spec.constraint, k, data.shape, kmax, dense=data)
     shape, rows, cols, values = data
@@ -431,27 +382,6 @@ def build_instance(spec: InstanceSpec) -> Instance:
 # --------------------------------------------------------------------------------------
 # Solver adapters: each does its own reduction and returns an Outcome
 # --------------------------------------------------------------------------------------
-
-
-class Skip(Exception):
-    """The solver cannot express the instance, or would exceed the time/memory limits."""
-
-
-@dataclass
-class Outcome:
-    objective: float  # the solver's own objective (in original cost units)
-    n_pairs: int
-    row_ind: np.ndarray
-    col_ind: np.ndarray
-    info: dict[str, Any] = field(default_factory=dict)
-
-
-def _int32(a: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.int32)
-
-
-def _scaled_int64(v: np.ndarray) -> np.ndarray:
-    return np.rint(v * SCALE).astype(np.int64)
 
 
 def globalmatch_available() -> bool:
@@ -477,6 +407,8 @@ def gm_call_kwargs(inst: Instance) -> dict[str, Any]:
 
 
 def gm_call_text(inst: Instance, extra: dict[str, Any] | None = None) -> str:
+    if inst.cost_limit is not None:
+        return f"globalmatch.compat.lapjv(cost, cost_limit={inst.cost_limit:g})"
     kw = {**gm_call_kwargs(inst), **(extra or {})}
     return "solve_assignment(cost" + "".join(f", {a}={b!r}" for a, b in kw.items()) + ")"
 
@@ -496,6 +428,16 @@ def run_globalmatch(
     """globalmatch end to end from numpy arrays: the default call plus ``extra`` options."""
     import globalmatch as gm
 
+    if inst.cost_limit is not None and not extra:
+        # lap's call with rejection, as a tracker makes it: the drop-in facade
+        from globalmatch import compat
+
+        _, x, _ = compat.lapjv(inst.raw, cost_limit=inst.cost_limit)
+        x = np.asarray(x, np.int64)
+        ri = np.flatnonzero(x >= 0).astype(np.int64)
+        ci = x[ri]
+        obj = float(inst.dense[ri, ci].sum())
+        return Outcome(obj, int(ri.size), ri, ci, {"nit": None, "curve": None})
     res = gm.solve_assignment(gm_cost(inst, values), **gm_call_kwargs(inst), **(extra or {}))
     return Outcome(
         float(res.cost),
@@ -509,534 +451,6 @@ def run_globalmatch(
             "_result": res,
         },
     )
-
-
-def _flow_network(
-    inst: Instance, bypass_cost: int | None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
-    """source -> rows -> columns -> sink with unit capacities, costs x 1e6 as int64.
-
-    Nodes: source 0, rows 1..p1, columns p1+1..p1+p2, sink p1+p2+1, so that the arcs are
-    sorted by (tail, head). With ``bypass_cost``: a source -> sink arc of capacity
-    min(p1, p2) and that unit cost (placed after the source arcs). Returns tails, heads,
-    capacities, costs, the number of source arcs before the support arcs, the sink.
-    """
-    p1, p2 = inst.shape
-    r, c, v = inst.coo()
-    snk = p1 + p2 + 1
-    tails = [np.zeros(p1, np.int64), r + 1, np.arange(p1 + 1, p1 + p2 + 1, dtype=np.int64)]
-    heads = [np.arange(1, p1 + 1, dtype=np.int64), c + (p1 + 1), np.full(p2, snk, np.int64)]
-    costs = [np.zeros(p1, np.int64), _scaled_int64(v), np.zeros(p2, np.int64)]
-    caps = [np.ones(p1, np.int64), np.ones(r.size, np.int64), np.ones(p2, np.int64)]
-    first = p1
-    if bypass_cost is not None:
-        tails.insert(1, np.zeros(1, np.int64))
-        heads.insert(1, np.full(1, snk, np.int64))
-        costs.insert(1, np.full(1, bypass_cost, np.int64))
-        caps.insert(1, np.full(1, min(p1, p2), np.int64))
-        first += 1
-    return (
-        np.concatenate(tails),
-        np.concatenate(heads),
-        np.concatenate(caps),
-        np.concatenate(costs),
-        first,
-        snk,
-    )
-
-
-def _big_m(inst: Instance, factor: int) -> int:
-    """A cost per unmatched row/column that makes cardinality come first, exactly.
-
-    Two matchings of sizes a < b differ in real cost by at most (a + b) R <= 2 n R
-    (R = max |scaled cost|, n = min(p1, p2)); a penalty of M per lost pair with
-    M > 2 n R makes every larger matching cheaper. ``factor`` = 2 when one arc per lost
-    pair carries M (flow bypass), 1 when two dummy arcs do (square dummy reduction). This
-    is tighter than sum |c| + 1 (also exact) and keeps the totals far from int64 overflow
-    after OR-tools' internal scaling by ~ the number of nodes.
-    """
-    v = inst.coo()[2]
-    big_r = int(np.abs(_scaled_int64(v)).max(initial=0))
-    return factor * min(inst.shape) * big_r + 1
-
-
-def run_ortools_mcf(inst: Instance, *, k: int | None = None) -> Outcome:
-    """OR-tools SimpleMinCostFlow: source -> rows -> cols -> sink, unit capacities.
-
-    Mode "k": supply k. k=None: supply min(p1, p2) and ``solve_max_flow_with_min_cost()``.
-    Mode "rows": supply p1 (every source arc saturated). Mode "free": supply min(p1, p2)
-    plus a zero-cost source -> sink bypass.
-    """
-    from ortools.graph.python import min_cost_flow
-
-    p1, p2 = inst.shape
-    kk = inst.k if k is None else k
-    free = inst.constraint == "free"
-    tails, heads, caps, costs, first, snk = _flow_network(inst, 0 if free else None)
-    if inst.constraint == "k":
-        supply = min(p1, p2) if kk is None else kk
-    elif inst.constraint == "rows":
-        supply = p1
-    else:
-        supply = min(p1, p2)
-    m = inst.nnz
-    smcf = min_cost_flow.SimpleMinCostFlow()
-    smcf.add_arcs_with_capacity_and_unit_cost(_int32(tails), _int32(heads), caps, costs)
-    del tails, heads, caps, costs
-    smcf.set_nodes_supplies(np.array([0, snk], np.int32), np.array([supply, -supply], np.int64))
-    if inst.constraint == "k" and kk is None:
-        status = smcf.solve_max_flow_with_min_cost()
-    else:
-        status = smcf.solve()
-    if status != smcf.OPTIMAL:
-        raise RuntimeError(f"OR-tools min cost flow status {status}")
-    flows = smcf.flows(np.arange(first, first + m, dtype=np.int32))
-    sel = np.flatnonzero(flows > 0)
-    r, c, _ = inst.coo()
-    return Outcome(smcf.optimal_cost() / SCALE, int(sel.size), r[sel], c[sel])
-
-
-def _dummy_square(
-    inst: Instance,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
-    """Exact sparse reduction to a square perfect matching (N = p1 + p2 per side).
-
-    Left nodes: rows 0..p1-1, then a private dummy row p1 + j per column j. Right nodes:
-    columns 0..p2-1, then a private dummy column p2 + i per row i. Arcs: the support
-    (i, j, c); row i -> its dummy column (i leaves unmatched) and dummy row j -> column j
-    (j unmatched), both of cost M (k=None: cardinality first), 0 ("free"), row arcs
-    absent for "rows"; a zero-cost dummy-dummy arc (p1 + j, p2 + i) for each support pair,
-    which pairs the dummies of a matched (i, j). Every perfect matching is a matching of
-    the support plus a penalty of M per unmatched row and per unmatched column; the
-    optimum is the optimum of the original problem. Returns tails, heads, int64 costs
-    (x 1e6), N and M.
-    """
-    p1, p2 = inst.shape
-    r, c, v = inst.coo()
-    M = _big_m(inst, 1) if inst.is_max else 0
-    tails = [r, p1 + c]
-    heads = [c, p2 + r]
-    costs = [_scaled_int64(v), np.zeros(r.size, np.int64)]
-    if inst.constraint != "rows":
-        tails.append(np.arange(p1, dtype=np.int64))
-        heads.append(p2 + np.arange(p1, dtype=np.int64))
-        costs.append(np.full(p1, M, np.int64))
-    tails.append(p1 + np.arange(p2, dtype=np.int64))
-    heads.append(np.arange(p2, dtype=np.int64))
-    costs.append(np.full(p2, M, np.int64))
-    return np.concatenate(tails), np.concatenate(heads), np.concatenate(costs), p1 + p2, M
-
-
-def _lsa_applicable(inst: Instance) -> None:
-    if inst.constraint == "k" and not (inst.is_perfect or inst.is_max):
-        raise Skip("needs every row matched, k = k_max, k=None or 'free' (no fixed-k form)")
-
-
-def run_ortools_lsa(inst: Instance) -> Outcome:
-    """OR-tools SimpleLinearSumAssignment: direct on square perfect problems, else the
-    dummy reduction of :func:`_dummy_square` (rows not square, free, k=None, k = k_max)."""
-    from ortools.graph.python import linear_sum_assignment
-
-    _lsa_applicable(inst)
-    p1, p2 = inst.shape
-    lsa = linear_sum_assignment.SimpleLinearSumAssignment()
-    if inst.is_perfect:
-        r, c, v = inst.coo()
-        lsa.add_arcs_with_cost(_int32(r), _int32(c), _scaled_int64(v))
-        n_left, M, form = p1, 0, "direct"
-    else:
-        t, h, cst, n_left, M = _dummy_square(inst)
-        lsa.add_arcs_with_cost(_int32(t), _int32(h), cst)
-        del t, h, cst
-        form = "dummy reduction"
-    status = lsa.solve()
-    if status != lsa.OPTIMAL:
-        names = {lsa.INFEASIBLE: "INFEASIBLE", lsa.POSSIBLE_OVERFLOW: "POSSIBLE_OVERFLOW"}
-        raise RuntimeError(f"OR-tools linear sum assignment status {names.get(status, status)}")
-    mates = np.fromiter((lsa.right_mate(i) for i in range(p1)), np.int64, p1)
-    real = mates < p2
-    ri = np.flatnonzero(real).astype(np.int64)
-    ci = mates[real]
-    n_dummy = (p1 - ri.size) + (p2 - ri.size) if inst.constraint != "rows" else p2 - ri.size
-    obj = (lsa.optimal_cost() - M * n_dummy) / SCALE
-    return Outcome(obj, int(ri.size), ri, ci, {"form": form, "nodes_per_side": n_left})
-
-
-def run_lapmod(inst: Instance) -> Outcome:
-    """``lap.lapmod`` (sparse JV, CSR input, square perfect only), on the same direct or
-    dummy reduction as OR-tools LSA. It rejects negative costs and costs >= 1e6
-    (``lap.LARGE``, also its infinity inside: with costs near 1e6 it returns inf or crashes):
-    every arc is shifted by -min(c) (exact: every perfect matching has N arcs) and the costs
-    are passed in original units (float64, <= 1 in magnitude here)."""
-    import lap
-
-    _lsa_applicable(inst)
-    p1, p2 = inst.shape
-    if inst.is_perfect:
-        r, c, v = inst.coo()
-        t, h, cst, N, M = r, c, _scaled_int64(v), p1, 0
-    else:
-        t, h, cst, N, M = _dummy_square(inst)
-    order = np.lexsort((h, t))
-    t, h = t[order], h[order]
-    cc = cst[order].astype(np.float64)
-    shift = -min(0.0, float(cc.min(initial=0.0)))
-    cc += shift
-    cc /= SCALE
-    if cc.size and cc.max() >= lap.LARGE:
-        raise Skip(f"costs up to {cc.max():.3g} after the shift: lapmod needs < {lap.LARGE:g}")
-    ii = np.searchsorted(t, np.arange(N + 1)).astype(np.int64)
-    total, x, _ = lap.lapmod(N, cc, ii, h.astype(np.int64))
-    if not np.isfinite(total):
-        raise RuntimeError(f"lapmod returned a non-finite cost ({total}): wrong answer")
-    x = np.asarray(x, np.int64)
-    ri = np.arange(p1, dtype=np.int64)
-    ci = x[:p1]
-    real = ci < p2
-    ri, ci = ri[real], ci[real]
-    n_dummy = (p1 - ri.size) + (p2 - ri.size) if inst.constraint != "rows" else p2 - ri.size
-    obj = (total * SCALE - shift * N - M * n_dummy) / SCALE
-    return Outcome(float(obj), int(ri.size), ri, ci, {"n": N})
-
-
-def _lemon_network(inst: Instance, transport: bool = True) -> tuple[Any, ...]:
-    """Flow network for LEMON.
-
-    Every row matched ("rows", or square with k = n) and ``transport``: the transportation
-    form, no source or sink (network simplex: 0.77 s instead of 12 s on banded 1e5; cost
-    scaling is the other way round, 178 s instead of 12 s, so it keeps the source/sink
-    network): supply +1 on each row node, -1 on each column node, arcs = the support (pylmcf's
-    default supply type "geq" lets a column receive at most 1 when p1 < p2). Otherwise
-    source -> rows -> columns -> sink: supply k (mode "k"), min(p1, p2) with a zero-cost
-    bypass ("free") or with a bypass of cost 2 n R + 1 per unit (k=None, see _big_m).
-
-    ``pylmcf.Graph`` rejects negative costs: every support arc and the bypass get
-    s = -min(c) added. Each unit of flow takes exactly one of them, so the total grows by
-    s * supply, exactly. Returns tails, heads, capacities, costs, supplies, the bypass cost
-    (before the shift), s, the supply, the index of the first support arc and the node
-    offsets of rows and columns.
-    """
-    p1, p2 = inst.shape
-    m = inst.nnz
-    full = inst.constraint == "rows" or (inst.constraint == "k" and inst.k == p1 <= p2)
-    if transport and full:
-        r, c, v = inst.coo()
-        t, h = r, c + p1
-        cap = np.ones(m, np.int64)
-        cst = _scaled_int64(v)
-        shift = max(0, -int(cst.min(initial=0)))
-        cst += shift
-        sup = np.concatenate([np.ones(p1, np.int64), -np.ones(p2, np.int64)])
-        return t, h, cap, cst, sup, 0, shift, p1, 0, (0, p1)
-    if inst.constraint == "free":
-        bypass: int | None = 0
-    elif inst.constraint == "k" and inst.k is None:
-        bypass = _big_m(inst, 2)
-    else:
-        bypass = None
-    t, h, cap, cst, first, snk = _flow_network(inst, bypass)
-    shift = max(0, -int(cst[first : first + m].min(initial=0)))
-    if shift:
-        cst[first : first + m] += shift
-        if bypass is not None:
-            cst[first - 1] += shift
-    if inst.constraint == "k" and inst.k is not None:
-        supply = inst.k
-    else:
-        supply = min(p1, p2)
-    sup = np.zeros(snk + 1, np.int64)
-    sup[0], sup[snk] = supply, -supply
-    return t, h, cap, cst, sup, int(bypass or 0), shift, supply, first, (1, p1 + 1)
-
-
-def _lemon_outcome(
-    inst: Instance,
-    starts,
-    ends,
-    flows,
-    total: int,
-    bypass: int,
-    shift: int,
-    supply: int,
-    offsets: tuple[int, int],
-) -> Outcome:
-    p1, p2 = inst.shape
-    ro, co = offsets
-    starts = np.asarray(starts, np.int64)
-    ends = np.asarray(ends, np.int64)
-    flows = np.asarray(flows, np.int64)
-    real = (starts >= ro) & (starts < ro + p1) & (ends >= co) & (ends < co + p2) & (flows > 0)
-    ri, ci = starts[real] - ro, ends[real] - co
-    obj = int(total) - shift * supply
-    if ro == 1:  # source/sink network: remove the bypass penalty
-        by = (starts == 0) & (ends == p1 + p2 + 1)
-        obj -= bypass * int(flows[by].sum())
-    return Outcome(obj / SCALE, int(ri.size), ri, ci)
-
-
-def run_lemon(inst: Instance) -> Outcome:
-    """LEMON network simplex through ``pylmcf.Graph`` (block-search pivots; the graph object
-    keeps its basis for warm restarts)."""
-    import pylmcf
-
-    t, h, cap, cst, sup, bypass, shift, supply, _, offsets = _lemon_network(inst)
-    g = pylmcf.Graph(int(sup.size), t, h)
-    g.set_node_supply(sup)
-    g.set_edge_capacities(cap)
-    g.set_edge_costs(cst)
-    g.solve()
-    return _lemon_outcome(
-        inst,
-        g.edge_starts(),
-        g.edge_ends(),
-        g.result(),
-        g.total_cost(),
-        bypass,
-        shift,
-        supply,
-        offsets,
-    )
-
-
-def run_lemon_cs(inst: Instance) -> Outcome:
-    """LEMON cost scaling through ``pylmcf.pylmcf_cpp.lmcf_cost_scaling``."""
-    from pylmcf import pylmcf_cpp
-
-    t, h, cap, cst, sup, bypass, shift, supply, _, offsets = _lemon_network(inst, False)
-    flows = np.asarray(pylmcf_cpp.lmcf_cost_scaling(sup, t, h, cap, cst), np.int64)
-    total = int(np.dot(flows, cst))
-    return _lemon_outcome(inst, t, h, flows, total, bypass, shift, supply, offsets)
-
-
-def run_pot_emd(inst: Instance) -> Outcome:
-    """POT ``ot.emd`` with a sparse COO cost: transport with one dummy row and column.
-
-    Real cells have mass <= 1 per row/column. Mode "k": dummy row mass p2 - k (to real
-    columns), dummy column mass p1 - k (from real rows), no dummy-dummy cell, so exactly k
-    real cells carry mass. Mode "rows": dummy row only (mass p2 - p1). Mode "free":
-    dummy masses p2 and p1 and a zero-cost dummy-dummy cell.
-    """
-    import ot
-    from scipy.sparse import coo_array
-
-    p1, p2 = inst.shape
-    r, c, v = inst.coo()
-    if inst.constraint == "k":
-        dr, dc, dd = p2 - inst.k, p1 - inst.k, False
-    elif inst.constraint == "rows":
-        dr, dc, dd = p2 - p1, 0, False
-    else:
-        dr, dc, dd = p2, p1, True
-    R, C, V = [r], [c], [v]
-    if dr > 0:
-        R.append(np.full(p2, p1, np.int64))
-        C.append(np.arange(p2, dtype=np.int64))
-        V.append(np.zeros(p2))
-    if dc > 0:
-        R.append(np.arange(p1, dtype=np.int64))
-        C.append(np.full(p1, p2, np.int64))
-        V.append(np.zeros(p1))
-    if dd:
-        R.append(np.array([p1], np.int64))
-        C.append(np.array([p2], np.int64))
-        V.append(np.zeros(1))
-    M = coo_array(
-        (np.concatenate(V), (np.concatenate(R), np.concatenate(C))), shape=(p1 + 1, p2 + 1)
-    )
-    a = np.concatenate([np.ones(p1), [float(dr)]])
-    b = np.concatenate([np.ones(p2), [float(dc)]])
-    G, log = ot.emd(a, b, M, numItermax=10**9, log=True)
-    if log.get("result_code", 1) != 1:
-        raise RuntimeError(f"ot.emd did not converge: {log.get('warning')}")
-    G = G.tocoo()
-    real = (G.row < p1) & (G.col < p2)
-    sel = real & (G.data > 0.5)
-    g = G.data[real]
-    frac = float(np.max(np.minimum(g, np.abs(1 - g)), initial=0.0))
-    return Outcome(
-        float(log["cost"]),
-        int(sel.sum()),
-        np.asarray(G.row[sel], np.int64),
-        np.asarray(G.col[sel], np.int64),
-        {"max_fractional_part": frac},
-    )
-
-
-def run_pot_partial(inst: Instance) -> Outcome:
-    """POT ``ot.partial.partial_wasserstein`` (dense only), mass k, costs shifted to >= 0."""
-    import ot.partial
-
-    if not inst.is_dense or inst.constraint != "k":
-        raise Skip("dense cost and a fixed k only")
-    p1, p2 = inst.shape
-    C = inst.dense
-    shift = min(0.0, float(C.min()))
-    M = C - shift if shift < 0 else C  # wrong answers for negative costs otherwise
-    G = ot.partial.partial_wasserstein(
-        np.ones(p1), np.ones(p2), M, m=float(inst.k), numItermax=10**9
-    )
-    ri, ci = np.nonzero(G > 0.5)
-    nz = G[G > 1e-12]
-    frac = float(np.max(np.minimum(nz, np.abs(1 - nz)), initial=0.0))
-    return Outcome(
-        float(C[ri, ci].sum()),
-        int(ri.shape[0]),
-        ri.astype(np.int64),
-        ci.astype(np.int64),
-        {"max_fractional_part": frac, "mass": float(G.sum())},
-    )
-
-
-def padded_size(inst: Instance) -> int:
-    p1, p2 = inst.shape
-    if inst.constraint == "k":
-        return p1 + p2 - inst.k
-    if inst.constraint == "rows":
-        return p2
-    return p1 + p2
-
-
-def _padded_matrix(inst: Instance, forbidden: float) -> np.ndarray:
-    """Square matrix whose perfect matchings are the feasible solutions.
-
-    Mode "k" (N = p1 + p2 - k): [[C, 0], [0, F]] with F forbidden; the p1 - k extra columns
-    absorb unmatched rows, the p2 - k extra rows unmatched columns, so exactly k real
-    cells are used. Mode "rows" (N = p2): C plus p2 - p1 zero rows. Mode "free"
-    (N = p1 + p2): [[C, 0], [0, 0]]. Cells outside the support are `forbidden`.
-    """
-    p1, p2 = inst.shape
-    N = padded_size(inst)
-    big = np.zeros((N, N))
-    if inst.is_dense:
-        big[:p1, :p2] = inst.dense
-    else:
-        big[:p1, :p2] = forbidden
-        big[inst.rows, inst.cols] = inst.values
-    if inst.constraint == "k":
-        big[p1:, p2:] = forbidden
-    return big
-
-
-def _padded_check(N: int, name: str, seconds_at_7000: float, limit_s: float) -> None:
-    if N * N * 8 > 3e9:
-        raise Skip(f"padded matrix {N}x{N} needs {N * N * 8 / 1e9:.1f} GB")
-    predicted = seconds_at_7000 * (N / 7000) ** 3
-    if predicted > limit_s:
-        raise Skip(
-            f"padded N={N}: predicted ~{predicted:.0f} s > {limit_s:.0f} s "
-            f"({name}: {seconds_at_7000:.0f} s at N=7000 (anchor), ~N^3)"
-        )
-
-
-def run_scipy_lsa(inst: Instance) -> Outcome:
-    """scipy ``linear_sum_assignment`` on the padded square matrix (inf = forbidden)."""
-    from scipy.optimize import linear_sum_assignment
-
-    p1, p2 = inst.shape
-    if inst.is_dense and inst.constraint == "k" and inst.k == min(p1, p2):
-        ri, ci = linear_sum_assignment(inst.dense)
-        return Outcome(float(inst.dense[ri, ci].sum()), int(ri.shape[0]), ri, ci)
-    big = _padded_matrix(inst, np.inf)
-    ri, ci = linear_sum_assignment(big)
-    sel = (ri < p1) & (ci < p2)
-    ri, ci = ri[sel], ci[sel]
-    return Outcome(float(big[ri, ci].sum()), int(ri.shape[0]), ri, ci, {"padded_n": big.shape[0]})
-
-
-def run_lapjv(inst: Instance) -> Outcome:
-    """``lap.lapjv`` on the padded square matrix (a large finite cost = forbidden)."""
-    import lap
-
-    p1, p2 = inst.shape
-    if inst.is_dense and inst.constraint == "k" and inst.k == p1 == p2:
-        _, x, _ = lap.lapjv(inst.dense)
-        ri = np.arange(p1, dtype=np.int64)
-        ci = np.asarray(x, np.int64)
-        return Outcome(float(inst.dense[ri, ci].sum()), p1, ri, ci)
-    N = padded_size(inst)
-    vmax = float(np.abs(inst.dense if inst.is_dense else inst.values).max(initial=0.0))
-    forbidden = 2.0 * N * (vmax + 1.0)
-    big = _padded_matrix(inst, forbidden)
-    _, x, _ = lap.lapjv(big)
-    ri = np.arange(N, dtype=np.int64)
-    ci = np.asarray(x, np.int64)
-    if np.any(big[ri, ci] >= forbidden):
-        raise RuntimeError("lapjv used a forbidden cell (infeasible)")
-    sel = (ri < p1) & (ci < p2)
-    ri, ci = ri[sel], ci[sel]
-    return Outcome(float(big[ri, ci].sum()), int(ri.shape[0]), ri, ci, {"padded_n": N})
-
-
-def run_scipy_mwfbm(inst: Instance) -> Outcome:
-    """scipy ``min_weight_full_bipartite_matching``; weights shifted to be > 0 (zeros are dropped)."""
-    from scipy.sparse import csr_array
-    from scipy.sparse.csgraph import min_weight_full_bipartite_matching
-
-    p1, p2 = inst.shape
-    full = inst.constraint == "rows" or (inst.constraint == "k" and inst.k == min(p1, p2))
-    if not full or p1 > p2:
-        raise Skip("full matchings only (every row matched, p1 <= p2)")
-    r, c, v = inst.coo()
-    shift = 1.0 - float(v.min())  # all weights >= 1: explicit zeros would be dropped
-    W = csr_array((v + shift, (r, c)), shape=inst.shape)
-    ri, ci = min_weight_full_bipartite_matching(W)
-    ri, ci = np.asarray(ri, np.int64), np.asarray(ci, np.int64)
-    obj = float(W[ri, ci].sum()) - shift * ri.shape[0]
-    return Outcome(obj, int(ri.shape[0]), ri, ci)
-
-
-def run_linprog(inst: Instance, *, time_limit: float = 180.0) -> Outcome:
-    """scipy ``linprog(method="highs-ds")`` on the explicit LP over the support variables."""
-    from scipy.optimize import linprog
-    from scipy.sparse import coo_array, vstack
-
-    p1, p2 = inst.shape
-    r, c, v = inst.coo()
-    m = r.shape[0]
-    j = np.arange(m)
-    ones = np.ones(m)
-    A_rows = coo_array((ones, (r, j)), shape=(p1, m)).tocsr()
-    A_cols = coo_array((ones, (c, j)), shape=(p2, m)).tocsr()
-    kw: dict[str, Any] = {}
-    if inst.constraint == "k":
-        kw.update(
-            A_ub=vstack([A_rows, A_cols]).tocsr(),
-            b_ub=np.ones(p1 + p2),
-            A_eq=coo_array(np.ones((1, m))).tocsr(),
-            b_eq=[float(inst.k)],
-        )
-    elif inst.constraint == "rows":
-        kw.update(A_ub=A_cols, b_ub=np.ones(p2), A_eq=A_rows, b_eq=np.ones(p1))
-    else:
-        kw.update(A_ub=vstack([A_rows, A_cols]).tocsr(), b_ub=np.ones(p1 + p2))
-    # Explicit 0 <= x <= 1 bounds (implied by the rows) make the dual simplex ~4x faster.
-    res = linprog(v, bounds=(0, 1), method="highs-ds", options={"time_limit": time_limit}, **kw)
-    if res.status == 1:
-        raise TimeoutError(f"HiGHS time limit {time_limit:.0f} s reached")
-    if res.status != 0:
-        raise RuntimeError(f"linprog status {res.status}: {res.message}")
-    x = res.x
-    sel = x > 0.5
-    frac = float(np.max(np.minimum(x, np.abs(1 - x)), initial=0.0))
-    return Outcome(float(res.fun), int(sel.sum()), r[sel], c[sel], {"max_fractional_part": frac})
-
-
-def run_lapjvx(inst: Instance) -> Outcome:
-    """lapx's own JV (``lap._lapjvx.lapjvx``), dense square k = n only.
-
-    lapx 0.11.1 and lap 0.5.13 both install the package ``lap``; in this environment lap's
-    ``__init__`` and ``_lapjv`` extension were installed last, so ``lap.lapjv`` and
-    ``lap.lapmod`` are lap 0.5.13's, and lapx's solver is reached through its own
-    extension module ``lap._lapjvx`` (``import lapx`` does not exist).
-    """
-    from lap._lapjvx import lapjvx
-
-    p1, p2 = inst.shape
-    if not (inst.is_dense and inst.constraint == "k" and inst.k == p1 == p2):
-        raise Skip("dense square k = n only")
-    total, ri, ci = lapjvx(inst.dense)
-    ri, ci = np.asarray(ri, np.int64), np.asarray(ci, np.int64)
-    return Outcome(float(total), int(ri.size), ri, ci)
 
 
 @dataclass(frozen=True)
@@ -1137,6 +551,8 @@ PADDED_LIMIT_S = 25.0
 
 def _lapjv_pre(inst: Instance) -> None:
     _no_kmax(inst, "lapjv (padded)")
+    if inst.cost_limit is not None:
+        return  # lap's own cost_limit: no padding by the benchmark
     if not (inst.is_dense and inst.constraint == "k" and inst.k == inst.shape[0] == inst.shape[1]):
         _padded_check(padded_size(inst), "lapjv", ANCHORS["lapjv_padded_7000"], PADDED_LIMIT_S)
 
@@ -1150,6 +566,13 @@ def _scipy_lsa_pre(inst: Instance) -> None:
             ANCHORS["scipy_lsa_padded_7000"],
             PADDED_LIMIT_S,
         )
+
+
+def _native_jv_pre(inst: Instance) -> None:
+    if not inst.is_dense:
+        raise Skip("dense solver")
+    if inst.constraint == "free" and inst.cost_limit is None:
+        raise Skip("free only through cost_limit")
 
 
 def _big_padded_guard(inst: Instance) -> float | None:
@@ -1195,64 +618,78 @@ PEERS: dict[str, Peer] = {
     for p in [
         Peer(
             "ortools_mcf",
-            run_ortools_mcf,
+            peers.run_ortools_mcf,
             "min-cost flow, int64 costs x1e6; k=None: solve_max_flow_with_min_cost",
             _large_guard,
             _ortools_mcf_pre,
         ),
         Peer(
             "ortools_lsa",
-            run_ortools_lsa,
+            peers.run_ortools_lsa,
             "linear sum assignment: square perfect direct, else private-dummy reduction",
             _large_guard,
             _ortools_lsa_pre,
         ),
         Peer(
             "lemon",
-            run_lemon,
+            peers.run_lemon,
             "LEMON network simplex (pylmcf.Graph), flow network",
             _large_guard,
             _lemon_pre,
         ),
         Peer(
             "lemon_cs",
-            run_lemon_cs,
+            peers.run_lemon_cs,
             "LEMON cost scaling (pylmcf lmcf_cost_scaling), flow network",
             _large_guard,
             _lemon_cs_pre,
         ),
         Peer(
             "lapmod",
-            run_lapmod,
+            peers.run_lapmod,
             "lap.lapmod (sparse JV), same reduction as ortools_lsa, costs shifted >= 0",
             _large_guard,
             _lapmod_pre,
         ),
         Peer(
             "pot_emd",
-            run_pot_emd,
+            peers.run_pot_emd,
             "transport, sparse COO + 1 dummy row/col",
             _large_guard,
             _pot_emd_pre,
         ),
         Peer(
             "pot_partial",
-            run_pot_partial,
+            peers.run_pot_partial,
             "partial_wasserstein, dense, costs >= 0",
             precheck=_pot_partial_pre,
         ),
-        Peer("lapjv", run_lapjv, "dense padded to p1+p2-k", _big_padded_guard, _lapjv_pre),
-        Peer("lapjvx", run_lapjvx, "lapx lapjvx, dense k = n"),
+        Peer("lapjv", peers.run_lapjv, "dense padded to p1+p2-k", _big_padded_guard, _lapjv_pre),
+        Peer("lapjvx", peers.run_lapjvx, "lapx lapjvx, dense k = n"),
+        Peer(
+            "lapcpp",
+            peers.run_lapcpp,
+            "lapcpp.lapjv: dense, rectangular unpadded, cost_limit rejection; fixed k padded",
+            _big_padded_guard,
+            _native_jv_pre,
+        ),
+        Peer(
+            "laprust",
+            peers.run_laprust,
+            "laprust.lapjv: dense, rectangular unpadded, cost_limit rejection; fixed k padded",
+            _big_padded_guard,
+            _native_jv_pre,
+        ),
         Peer(
             "scipy_lsa",
-            run_scipy_lsa,
+            peers.run_scipy_lsa,
             "dense padded to p1+p2-k, inf = forbidden",
             _big_padded_guard,
             _scipy_lsa_pre,
         ),
         Peer(
             "scipy_mwfbm",
-            run_scipy_mwfbm,
+            peers.run_scipy_mwfbm,
             "sparse full matching, weights shifted > 0",
             # Hopcroft-Karp can hang on band supports (scipy #26147): time-out there.
             _mwfbm_guard,
@@ -1260,7 +697,7 @@ PEERS: dict[str, Peer] = {
         ),
         Peer(
             "linprog_highs_ds",
-            run_linprog,
+            peers.run_linprog,
             "explicit LP, HiGHS dual simplex",
             precheck=_linprog_pre,
         ),
@@ -1284,35 +721,9 @@ REFERENCE_ORDER = (
 
 
 def time_runs(fn: Callable[[], Outcome], repeats: int) -> tuple[Outcome, dict[str, Any]]:
-    """Warm-up, then `repeats` timed runs (fewer, stated, when a run takes > MEDIUM_RUN_S)."""
-    gc.collect()
-    t0 = time.perf_counter()
-    out = fn()
-    warm = time.perf_counter() - t0
-    samples: list[float] = []
-    warm_included = warm > LONG_RUN_S
-    if warm_included:
-        samples.append(warm)
-        n_more = max(0, min(repeats, int(LONG_RUN_BUDGET_S // warm) - 1))
-    elif warm > MEDIUM_RUN_S:
-        n_more = min(repeats, max(3, int(MEDIUM_RUN_BUDGET_S // warm)))
-    else:
-        n_more = repeats
-    for _ in range(n_more):
-        del out
-        gc.collect()
-        t0 = time.perf_counter()
-        out = fn()
-        samples.append(time.perf_counter() - t0)
-    timing = {
-        "median_s": float(np.median(samples)),
-        "min_s": float(np.min(samples)),
-        "max_s": float(np.max(samples)),
-        "n_runs": len(samples),
-        "warmup_s": warm,
-        "warmup_included": warm_included,
-    }
-    return out, timing
+    """harness.measure: a warm-up, then `repeats` runs (fewer, stated, past RUN_BUDGET_S)."""
+    m = harness.measure(fn, repeats, max_total_s=RUN_BUDGET_S)
+    return m.value, m.to_dict()
 
 
 def check_outcome(inst: Instance, out: Outcome) -> dict[str, Any]:
@@ -1351,39 +762,13 @@ def check_outcome(inst: Instance, out: Outcome) -> dict[str, Any]:
     return {"valid": not problems, "problems": problems, "objective_scaled": scaled}
 
 
-def _child_entry(conn: Any, fn: Callable[[], Outcome], repeats: int) -> None:
-    try:
-        out, timing = time_runs(fn, repeats)
-        conn.send(("ok", out, timing))
-    except Skip as e:
-        conn.send(("skipped", str(e), None))
-    except BaseException as e:  # report everything to the parent
-        conn.send(("error", f"{type(e).__name__}: {e}", None))
-    finally:
-        conn.close()
-
-
 def run_forked(fn: Callable[[], Outcome], repeats: int, timeout: float) -> tuple[str, Any, Any]:
-    """Run `time_runs` in a forked child (shares the arrays copy-on-write) with a time-out."""
-    ctx = mp.get_context("fork")
-    parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child_entry, args=(child, fn, repeats), daemon=True)
-    proc.start()
-    child.close()
-    try:
-        if parent.poll(timeout):
-            try:
-                return parent.recv()
-            except EOFError:
-                pass
-            proc.join()
-            return "error", f"child died (exit code {proc.exitcode}; out of memory?)", None
-        return "timeout", f"no answer within {timeout:.0f} s (time-out, killed)", None
-    finally:
-        if proc.is_alive():
-            proc.kill()
-        proc.join()
-        parent.close()
+    """`time_runs` in a forked child (the arrays shared copy-on-write), with a time-out."""
+    res = harness.run_in_child(time_runs, fn, repeats, timeout=timeout)
+    if res.ok:
+        out, timing = res.value
+        return "ok", out, timing
+    return res.status, res.reason, None
 
 
 def base_record(inst: Instance, solver: str, formulation: str) -> dict[str, Any]:
@@ -1395,24 +780,10 @@ def base_record(inst: Instance, solver: str, formulation: str) -> dict[str, Any]
         "constraint": inst.constraint,
         "k": inst.k,
         "k_max": inst.k_max,
+        "cost_limit": inst.cost_limit,
         "solver": solver,
         "formulation": formulation,
     }
-
-
-def env_info() -> dict[str, Any]:
-    info: dict[str, Any] = {
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "numpy": np.__version__,
-    }
-    for mod in ("scipy", "ortools", "ot", "lap", "pylmcf", "highspy", "globalmatch"):
-        try:
-            info[mod] = getattr(__import__(mod), "__version__", "?")
-        except Exception:
-            info[mod] = None
-    return info
 
 
 def solve_record(
@@ -1494,9 +865,9 @@ def measure_memory(inst: Instance, extra: dict[str, Any] | None = None) -> tuple
         reset = True
     except OSError:
         reset = False
-    t = time.perf_counter()
-    res = gm.solve_assignment(cost, **gm_call_kwargs(inst), **(extra or {}))
-    t = time.perf_counter() - t
+    res, t = harness.timed(
+        lambda: gm.solve_assignment(cost, **gm_call_kwargs(inst), **(extra or {}))
+    )
     hwm = _vm_status("VmHWM") or 0
     base = rss0 if reset else max(rss0 or 0, hwm0 or 0)
     mem = {
@@ -1597,24 +968,26 @@ def lemon_warm(inst: Instance, repeats: int) -> Outcome:
         g.set_edge_costs(costs)
         return g
 
-    cold_s = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        gc_ = build(cst2)
-        gc_.solve()
-        cold_s.append(time.perf_counter() - t0)
-    cold_total = gc_.total_cost()
-    del gc_
+    def cold_solve() -> Any:
+        g = build(cst2)
+        g.solve()
+        return g
+
+    cold = harness.measure(cold_solve, repeats, warmup=False)
+    cold_total = cold.value.total_cost()
     g = build(cst)
     g.solve()
-    warm_s = []
-    for _ in range(repeats):
+
+    def reset() -> None:
         g.set_edge_costs(cst)
         g.solve()  # back to the original optimum (untimed)
-        t0 = time.perf_counter()
+
+    def warm_solve() -> None:
         g.set_edge_costs(cst2)
         g.solve()
-        warm_s.append(time.perf_counter() - t0)
+
+    warm = harness.measure(warm_solve, repeats, warmup=False, setup=reset)
+    cold_s, warm_s = list(cold.samples), list(warm.samples)
     out = _lemon_outcome(
         inst,
         g.edge_starts(),
@@ -1681,7 +1054,7 @@ def child_main(d: str, task_file: str) -> int:
     out_dir = Path(task["out"])
     if task["kind"] == "warm":
         rec = measure_warm(inst, task["repeats"])
-        (out_dir / "result.json").write_text(json.dumps(rec, default=_json_default))
+        (out_dir / "result.json").write_text(json.dumps(harness.plain(rec)))
         return 0
     if task["kind"] == "memory":
         out, timing = measure_memory(inst, extra)
@@ -1693,7 +1066,7 @@ def child_main(d: str, task_file: str) -> int:
         np.save(out_dir / "curve.npy", np.asarray(out.info["curve"]))
     info = {k: v for k, v in out.info.items() if k != "curve" and k[0] != "_"}
     res = {"objective": out.objective, "n_pairs": out.n_pairs, "info": info, "timing": timing}
-    (out_dir / "result.json").write_text(json.dumps(res, default=_json_default))
+    (out_dir / "result.json").write_text(json.dumps(harness.plain(res)))
     return 0
 
 
@@ -1725,13 +1098,9 @@ class GmProcess:
             task_file = f"{out_dir}/task.json"
             Path(task_file).write_text(json.dumps(task))
             cmd = [sys.executable, str(Path(__file__).resolve()), "--child", d, task_file]
-            try:
-                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-            except subprocess.TimeoutExpired:
-                return "timeout", f"no answer within {timeout:.0f} s (time-out, killed)", None
-            if proc.returncode != 0:
-                lines = proc.stderr.strip().splitlines()
-                return "error", f"child exit {proc.returncode}: {' | '.join(lines[-2:])}", None
+            done = harness.run_command(cmd, timeout=timeout, env=harness.python_env())
+            if not done.ok:
+                return done.status, done.reason, None
             res = json.loads((Path(out_dir) / "result.json").read_text())
             if kind == "warm":
                 return "ok", res, None
@@ -1815,14 +1184,15 @@ def check_curve(
     if inst.constraint == "k":
         K = curve.size - 1
         for t in sorted({0, 1, K // 4, K // 2, (3 * K) // 4, K}):
-            t0 = time.perf_counter()
-            ref = run_ortools_mcf(inst, k=t).objective if t > 0 else 0.0
+            ref, ref_s = harness.timed(
+                lambda t=t: run_ortools_mcf(inst, k=t).objective if t > 0 else 0.0
+            )
             checks.append(
                 {
                     "t": t,
                     "curve": float(curve[t]),
                     "ortools": ref,
-                    "ortools_s": time.perf_counter() - t0,
+                    "ortools_s": ref_s,
                     "ok": bool(abs(curve[t] - ref) * SCALE <= 0.5),
                 }
             )
@@ -1846,9 +1216,7 @@ def run_instance(
     solver_filter: Callable[[str], bool],
     emit: Callable[[dict[str, Any]], None],
 ) -> None:
-    t_build = time.perf_counter()
-    inst = build_instance(spec)
-    t_build = time.perf_counter() - t_build
+    inst, t_build = harness.timed(lambda: build_instance(spec))
     print(
         f"\n== {inst.name}: shape {inst.shape}, nnz {inst.nnz:,}, constraint {inst.constraint}, "
         f"k {inst.k_label()} (built in {t_build:.1f} s)",
@@ -2141,38 +1509,6 @@ def _note(r: dict[str, Any]) -> tuple[str, str]:
     return ok, note.strip()
 
 
-def markdown_table(records: list[dict[str, Any]]) -> str:
-    lines = [
-        "| instance | k | solver | median s | min-max s | runs | ratio to globalmatch | objective ok | note |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in records:
-        st = r.get("status")
-        ok = ratio = ""
-        k = "-" if r["constraint"] != "k" else ("None" if r["k"] is None else str(r["k"]))
-        if r["constraint"] != "k":
-            k = r["constraint"]
-        if st == "ok":
-            med = _fmt_s(r.get("median_s"))
-            spread = f"{_fmt_s(r['min_s'])}-{_fmt_s(r['max_s'])}" if "min_s" in r else ""
-            runs = str(r.get("n_runs", ""))
-            if r.get("warmup_included") and r["solver"] != "globalmatch/memory":
-                runs += " (incl. warm-up)"
-            if "ratio_to_globalmatch" in r:
-                ratio = f"{r['ratio_to_globalmatch']:.2f}"
-            if r["solver"] == "globalmatch":
-                ratio = "1"
-            ok, note = _note(r)
-        else:
-            med = spread = runs = ""
-            note = f"{st}: {r.get('reason', '')}"
-        lines.append(
-            f"| {r['instance']} | {k} | {r['solver']} | {med} | {spread} | {runs} | {ratio} "
-            f"| {ok} | {note} |"
-        )
-    return "\n".join(lines)
-
-
 def list_grid(grid: list[InstanceSpec]) -> str:
     lines = ["instances:"]
     for s in grid:
@@ -2192,6 +1528,70 @@ def list_grid(grid: list[InstanceSpec]) -> str:
     return "\n".join(lines)
 
 
+TABLE_COLUMNS = [
+    "solver",
+    "median s",
+    "min s",
+    "max s",
+    "runs",
+    "peer time / globalmatch",
+    "objective ok",
+    "note",
+]
+
+
+def _title(r: dict[str, Any]) -> str:
+    p1, p2 = r["shape"]
+    if r.get("cost_limit") is not None:
+        what = f"pairs under cost_limit {r['cost_limit']:g}"
+    elif r["constraint"] != "k":
+        what = f'constraint="{r["constraint"]}"'
+    else:
+        what = "k=None (k_max)" if r["k"] is None else f"k = {r['k']:,}"
+    return f"{r['instance']}: {p1:,} x {p2:,}, {r['nnz']:,} pairs, {what}"
+
+
+def tables(records: list[dict[str, Any]]) -> list[harness.Table]:
+    """One table per instance: every solver's median, spread, ratio and check."""
+    out: dict[str, harness.Table] = {}
+    for r in records:
+        title = _title(r)
+        if title not in out:
+            out[title] = harness.Table(title, TABLE_COLUMNS)
+            out[title].notes.append(f"family {r['family']}; globalmatch call: {gm_call_text_of(r)}")
+        t = out[title]
+        st = r.get("status")
+        if st == "ok":
+            ok, note = _note(r)
+            ratio = 1.0 if r["solver"] == "globalmatch" else r.get("ratio_to_globalmatch")
+            runs = f"{r.get('n_runs', '')}" + (
+                " (warm-up only)" if r.get("warmup_included") and r.get("n_runs") == 1 else ""
+            )
+            t.add(
+                r["solver"],
+                r.get("median_s"),
+                r.get("min_s"),
+                r.get("max_s"),
+                runs,
+                ratio,
+                ok.replace("**", ""),
+                note,
+            )
+            if ratio is not None and ratio < 1.0 and r["solver"] != "globalmatch":
+                t.notes.append(
+                    f"globalmatch is slower than {r['solver']} here: "
+                    f"{1 / ratio:.2f}x its median time"
+                )
+        else:
+            t.add(r["solver"], None, None, None, "", None, "", f"{st}: {r.get('reason', '')}")
+    return list(out.values())
+
+
+def gm_call_text_of(r: dict[str, Any]) -> str:
+    gm = r["formulation"] if r["solver"] == "globalmatch" else None
+    return gm or "solve_assignment(cost, ...)"
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--child"]:
@@ -2208,8 +1608,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--repeats", type=int, default=None, help="timed runs after the warm-up (5; 3 with --quick)"
     )
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON lines output file")
-    ap.add_argument("--table", type=Path, default=None, help="also write the markdown table here")
+    ap.add_argument(
+        "--out", type=Path, default=None, help="results file (default benchmarks/results/)"
+    )
     args = ap.parse_args(argv)
     if args.repeats is None:
         args.repeats = 3 if args.quick else 5
@@ -2237,30 +1638,20 @@ def main(argv: list[str] | None = None) -> int:
     def solver_filter(name: str) -> bool:
         return not solver_pats or any(fnmatch.fnmatch(name, p) for p in solver_pats)
 
-    env = env_info()
-    run_id = time.strftime("%Y-%m-%dT%H:%M:%S")
+    env = harness.env_info(peers.PACKAGES["assignment"])
     print(f"environment: {json.dumps(env)}")
     if not globalmatch_available():
         print("WARNING: globalmatch is not importable; peers are compared among themselves.")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     records: list[dict[str, Any]] = []
-    t_all = time.perf_counter()
-    with open(args.out, "a") as fh:
-
-        def emit(rec: dict[str, Any]) -> None:
-            rec = {"run": run_id, **rec, "env": env}
-            fh.write(json.dumps(rec, default=_json_default) + "\n")
-            fh.flush()
-            records.append(rec)
-
-        for spec in grid:
-            run_instance(spec, args.repeats, solver_filter, emit)
-    total = time.perf_counter() - t_all
-
-    table = markdown_table(records)
-    print(f"\n{table}\n\ntotal {total:.0f} s; JSON lines appended to {args.out}")
-    if args.table:
-        args.table.write_text(table + "\n")
+    for spec in grid:
+        run_instance(spec, args.repeats, solver_filter, records.append)
+    result_tables = tables(records)
+    for t in result_tables:
+        harness.print_table(t)
+    path = harness.write_results(
+        SCRIPT, env, result_tables, out=args.out, quick=args.quick, merge=bool(args.only)
+    )
+    print(f"\nresults: {path}")
     bad = [
         r
         for r in records
@@ -2281,20 +1672,6 @@ def main(argv: list[str] | None = None) -> int:
             )
         return 1
     return 0
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.bool_):
-        return bool(o)
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, float) and math.isnan(o):
-        return None
-    raise TypeError(type(o).__name__)
 
 
 if __name__ == "__main__":

@@ -7,10 +7,11 @@ Run from the repository root::
     python benchmarks/bench_compat.py --only 'dense*' --repeats 7
 
 Each case calls the facade and the original (``scipy.optimize.linear_sum_assignment``,
-``lap.lapjv``) in the same process on the same arrays, built outside the timed region. Every
-timing is the median of ``--repeats`` runs after one warm-up; the spread is (max - min) /
-median. Outside the timed region the results are checked: the same total cost (relative
-1e-9) and, on these random real costs (one optimum), the same assignment.
+``lap.lapjv``), and the native JV solvers ``lapcpp`` / ``laprust`` where they take the same
+call, in the same process on the same arrays, built outside the timed region. Every timing is
+the median of ``--repeats`` runs after one warm-up (``harness.measure``). Outside the timed
+region the results are checked: the same total cost (relative 1e-9) and, on these random real
+costs (one optimum), the same assignment.
 
 Cases:
 
@@ -27,25 +28,24 @@ Cases:
 - ``overhead<n>``: per-call time on small square matrices (n = 10, 200), the median over
   many calls, with ``solve_assignment(C, constraint="rows", curve=False)`` itself as a row.
 
-Writes JSON lines (one per case and solver) to benchmarks/results/compat.jsonl and prints a
-table with the ratio of each original's time to the facade's (> 1: the facade is faster).
+Writes benchmarks/results/bench_compat.json (one table per kind of case) with the ratio of
+each original's time to the facade's (> 1: the facade is faster).
 """
 
 from __future__ import annotations
 
 import argparse
 import fnmatch
-import json
-import platform
-import statistics
-import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-DEFAULT_OUT = HERE / "results" / "compat.jsonl"
+import harness
+import peers
+
+SCRIPT = "bench_compat"
 GATE = 0.8  # cost_limit of the tracking loop: pairs with IoU > 0.2
 
 
@@ -115,34 +115,25 @@ def tracking_frames(n: int, n_frames: int, seed: int) -> list[np.ndarray]:
 
 
 def timed(fn: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
-    out = fn()  # warm-up
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    return samples, out
+    m = harness.measure(fn, repeats)
+    return list(m.samples), m.value
 
 
 def per_call(fn: Callable[[], Any], repeats: int, min_time: float = 0.2) -> list[float]:
-    """Per-call seconds: ``repeats`` medians of batches of calls lasting about min_time."""
-    fn()
-    t0 = time.perf_counter()
-    fn()
-    one = max(time.perf_counter() - t0, 1e-7)
-    batch = max(1, int(min_time / one))
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
+    """Per-call seconds: ``repeats`` timings of batches of calls lasting about min_time."""
+    one = harness.measure(fn, 3).min_s
+    batch = max(1, int(min_time / max(one, 1e-7)))
+
+    def many() -> None:
         for _ in range(batch):
             fn()
-        samples.append((time.perf_counter() - t0) / batch)
-    return samples
+
+    return [t / batch for t in harness.measure(many, repeats).samples]
 
 
 def summary(samples: list[float]) -> dict[str, float]:
-    med = statistics.median(samples)
-    return {"median_s": med, "spread": (max(samples) - min(samples)) / med if med else 0.0}
+    m = harness.Measurement(tuple(samples), None)
+    return {"median_s": m.median_s, "min_s": m.min_s, "max_s": m.max_s, "n_runs": m.n_runs}
 
 
 def lap_cost(out: tuple[Any, ...]) -> float:
@@ -165,6 +156,7 @@ def solvers() -> dict[str, Callable[..., Any]]:
         "compat": compat,
         "scipy_lsa": scipy.optimize.linear_sum_assignment,
         "lap": lap,
+        **peers.native_lapjv(),
     }
 
 
@@ -178,6 +170,9 @@ def case_dense(name: str, cost: np.ndarray, repeats: int, extend: bool) -> list[
         "compat.lapjv": lambda: compat.lapjv(cost, **kw),
         "lap.lapjv": lambda: lap.lapjv(cost, **kw),
     }
+    for peer in ("lapcpp", "laprust"):
+        if peer in s:
+            runs[f"{peer}.lapjv"] = lambda f=s[peer]: f(cost, **kw)
     rows, outs = [], {}
     for solver, fn in runs.items():
         samples, outs[solver] = timed(fn, repeats)
@@ -192,6 +187,12 @@ def case_dense(name: str, cost: np.ndarray, repeats: int, extend: bool) -> list[
             r, c = outs[row["solver"]]
             row["cost"] = float(cost[r, c].sum())
             row["same_assignment"] = bool(same)
+        elif row["solver"].startswith(("lapcpp", "laprust")):
+            total, r, c = outs[row["solver"]]
+            row["cost"] = float(total)
+            x = np.full(cost.shape[0], -1, np.int64)
+            x[np.asarray(r, np.int64)] = c
+            row["same_assignment"] = bool(np.array_equal(x, outs["lap.lapjv"][1]))
         else:
             row["cost"] = lap_cost(outs[row["solver"]])
             row["same_assignment"] = bool(
@@ -210,15 +211,18 @@ def case_tracking(name: str, n: int, n_frames: int, repeats: int) -> list[dict[s
         return [fn(c, extend_cost=True, cost_limit=GATE) for c in frames]
 
     rows, outs = [], {}
-    for solver, fn in (("compat.lapjv", compat.lapjv), ("lap.lapjv", lap.lapjv)):
+    loops = [("compat.lapjv", compat.lapjv), ("lap.lapjv", lap.lapjv)]
+    loops += [(f"{p}.lapjv", peers.as_lap_call(s[p])) for p in ("lapcpp", "laprust") if p in s]
+    for solver, fn in loops:
         samples, outs[solver] = timed(lambda fn=fn: loop(fn), repeats)
         rows.append({"case": name, "solver": solver, "frames": n_frames, **summary(samples)})
-    ours, theirs = outs["compat.lapjv"], outs["lap.lapjv"]
-    same = sum(np.array_equal(a[1], b[1]) for a, b in zip(ours, theirs))
-    cost_ok = all(abs(a[0] - b[0]) <= 1e-9 * max(1.0, abs(b[0])) for a, b in zip(ours, theirs))
+    theirs = outs["lap.lapjv"]
     shape = np.mean([f.shape for f in frames], axis=0).round(1).tolist()
-    matched = float(np.mean([np.count_nonzero(o[1] >= 0) for o in ours]))
     for row in rows:
+        ours = outs[row["solver"]]
+        same = sum(np.array_equal(a[1], b[1]) for a, b in zip(ours, theirs))
+        cost_ok = all(abs(a[0] - b[0]) <= 1e-9 * max(1.0, abs(b[0])) for a, b in zip(ours, theirs))
+        matched = float(np.mean([np.count_nonzero(o[1] >= 0) for o in ours]))
         row.update(
             {"frames_same": int(same), "cost_ok": cost_ok, "shape": shape, "matched": matched}
         )
@@ -286,38 +290,58 @@ def grid(quick: bool) -> dict[str, Callable[[int], list[dict[str, Any]]]]:
 # report
 
 
-def table(rows: list[dict[str, Any]]) -> str:
-    lines = [
-        "| case | solver | median | spread | original / facade | check |",
-        "|---|---|---|---|---|---|",
-    ]
+PEER_OF = {
+    "compat.linear_sum_assignment": "scipy.linear_sum_assignment",
+    "compat.lapjv": "lap.lapjv",
+    "compat.lapjv(cost_limit)": "lap.lapjv(cost_limit)",
+    "compat.lapmod": "lap.lapmod",
+}
+KINDS = {
+    "dense": "Dense square, every row matched",
+    "rect": "Rectangular, the smaller side matched",
+    "tracking": f"Gated tracking loops (lapjv(cost, extend_cost=True, cost_limit={GATE}))",
+    "sparse": "Sparse CSR, 10 pairs per row (lapmod)",
+    "overhead": "Per-call overhead on small matrices",
+}
+
+
+def tables(rows: list[dict[str, Any]]) -> list[harness.Table]:
+    """One table per kind of case; the ratio is the original's time over the facade's."""
+    out: dict[str, harness.Table] = {}
     by_case: dict[str, dict[str, dict[str, Any]]] = {}
     for row in rows:
         by_case.setdefault(row["case"], {})[row["solver"]] = row
+    cols = ["case", "solver", "median s", "min s", "max s", "runs", "original / facade", "check"]
     for case, runs in by_case.items():
+        kind = case.rstrip("0123456789x")
+        t = out.setdefault(kind, harness.Table(KINDS.get(kind, kind), cols))
+        facade_times = {k: r["median_s"] for k, r in runs.items() if k.startswith("compat.")}
         for solver, row in runs.items():
             med = row["median_s"]
-            shown = f"{med * 1e6:.1f} us" if med < 1e-3 else f"{med:.4g} s"
-            ratio = ""
-            peer = {
-                "compat.linear_sum_assignment": "scipy.linear_sum_assignment",
-                "compat.lapjv": "lap.lapjv",
-                "compat.lapjv(cost_limit)": "lap.lapjv(cost_limit)",
-                "compat.lapmod": "lap.lapmod",
-            }.get(solver)
-            if peer in runs:
-                ratio = f"{runs[peer]['median_s'] / med:.2f}x"
+            peer = PEER_OF.get(solver)
+            ratio = runs[peer]["median_s"] / med if peer in runs else None
+            if solver.startswith(("lapcpp", "laprust")) and "compat.lapjv" in facade_times:
+                ratio = med / facade_times["compat.lapjv"]
             check = ""
             if "cost_ok" in row:
                 check = "cost ok" if row["cost_ok"] else "COST DIFFERS"
                 if "frames_same" in row:
-                    check += f", same x in {row['frames_same']}/{row['frames']} frames"
+                    check += f", same x as lap in {row['frames_same']}/{row['frames']} frames"
                 elif row.get("same_assignment"):
                     check += ", same assignment"
-            lines.append(
-                f"| {case} | {solver} | {shown} | {row['spread']:.0%} | {ratio} | {check} |"
-            )
-    return "\n".join(lines)
+            t.add(case, solver, med, row["min_s"], row["max_s"], row["n_runs"], ratio, check)
+            if ratio is not None and ratio < 1:
+                other = solver if solver.startswith(("lapcpp", "laprust")) else peer
+                t.notes.append(
+                    f"{case}: the facade is slower than {other}: {1 / ratio:.2f}x its time"
+                )
+    for t in out.values():
+        t.notes.insert(
+            0,
+            "original / facade: the original's (or lapcpp's, laprust's) median time over "
+            "the facade's; > 1: the facade is faster",
+        )
+    return list(out.values())
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -325,40 +349,25 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="small sizes, 3 repeats")
     parser.add_argument("--repeats", type=int, default=None, help="timed runs (default 5)")
     parser.add_argument("--only", default="*", help="glob over case names")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON lines output")
+    parser.add_argument("--out", type=Path, default=None, help="results file")
     args = parser.parse_args(argv)
     repeats = args.repeats or (3 if args.quick else 5)
-
-    import lap
-    import scipy
-
-    import globalmatch
-
-    meta = {
-        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "machine": platform.machine(),
-        "python": platform.python_version(),
-        "globalmatch": globalmatch.__version__,
-        "scipy": scipy.__version__,
-        "lap": getattr(lap, "__version__", "?"),
-        "repeats": repeats,
-        "quick": args.quick,
-    }
+    env = harness.env_info(peers.PACKAGES["compat"])
     rows: list[dict[str, Any]] = []
     for name, run in grid(args.quick).items():
         if not fnmatch.fnmatch(name, args.only):
             continue
         print(f"-- {name}", flush=True)
         for row in run(repeats):
-            row.update(meta)
             rows.append(row)
             print(f"   {row['solver']:38s} {row['median_s']:.6f} s", flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with args.out.open("a", encoding="utf-8") as f:
-        for row in rows:
-            f.write(json.dumps(row) + "\n")
-    print()
-    print(table(rows))
+    result = tables(rows)
+    for t in result:
+        harness.print_table(t)
+    path = harness.write_results(
+        SCRIPT, env, result, out=args.out, quick=args.quick, merge=args.only != "*"
+    )
+    print(f"\nresults: {path}")
 
 
 if __name__ == "__main__":
