@@ -21,54 +21,45 @@ Four parts (``--only lp,3d,cli,2d`` to pick):
   with 40 of their real outlier features); mean distance of the mapped model points to their
   ground-truth targets, in units of the target shape's RMS radius; writes the Fig. 18 plot.
 
-Results go to ``benchmarks/results/registration.jsonl`` (JSON lines) and a markdown table on
-stdout; the plot to ``benchmarks/results/fig18_registration.png``. Data from
-``$GLOBALMATCH_DATA`` or ``../shared/data`` beside the checkout.
+The peers run in a child process each, killed after ``--peer-timeout`` seconds (recorded as
+"timeout"). Results go to ``benchmarks/results/bench_registration.json``; the plot to
+``benchmarks/results/fig18_registration.png``. Data from ``$GLOBALMATCH_DATA`` or
+``../shared/data`` beside the checkout.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 import globalmatch as gm
+import harness
+import peers
 from globalmatch.baselines.point_registration import icp, scott_longuet_higgins, shapiro_brady
 from globalmatch.io import read_ply, write_ply
 from globalmatch.registration import (
     apply_transform,
-    import_open3d,
     register_affine2d,
     register_rigid3d,
     rotation_angle,
     voxel_downsample,
 )
 from globalmatch.registration.rigid3d import SIGNS_3D, radial_support
+from harness import RESULTS, Table
 
-ROOT = Path(__file__).resolve().parent
-RESULTS = ROOT / "results"
+SCRIPT = "bench_registration"
+PEER_TIMEOUT = 120.0  # seconds per peer call (a child process, killed after it)
 
 
 def data_dir() -> Path:
-    env = os.environ.get("GLOBALMATCH_DATA")
-    path = Path(env) if env else ROOT.parent.parent / "shared" / "data"
+    path = harness.data_root()
     if not path.is_dir():
         sys.exit(f"data not found at {path} (set GLOBALMATCH_DATA)")
     return path
-
-
-def log(record: dict) -> None:
-    RESULTS.mkdir(exist_ok=True)
-    record = {"date": time.strftime("%Y-%m-%d"), "machine": platform.node(), **record}
-    with open(RESULTS / "registration.jsonl", "a") as f:
-        f.write(json.dumps(record) + "\n")
 
 
 # --------------------------------------------------------------------------------------------
@@ -81,7 +72,7 @@ def bunny(data: Path, voxel: float):
     return voxel_downsample(src, voxel), voxel_downsample(dst, voxel), truth
 
 
-def bench_lp(data: Path, repeats: int) -> None:
+def bench_lp(data: Path, repeats: int) -> Table:
     src, dst, _ = bunny(data, 0.004)
     rng = np.random.default_rng(0)
     x = src[rng.choice(len(src), 100, replace=False)]
@@ -93,33 +84,28 @@ def bench_lp(data: Path, repeats: int) -> None:
         @ (xc[rows][:, :, None] * yc[cols][:, None, :]).reshape(len(rows), 9).T
     )
     kw = {"support": (rows, cols), "shape": (100, 300), "k": 90, "maximize": True}
-    gm.solve_assignment_batch(values, **kw)  # warm-up
-    t_batch, t_seq = [], []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        batch = gm.solve_assignment_batch(values, **kw)
-        t_batch.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        seq = [
+
+    def one_by_one():
+        return [
             gm.solve_assignment(gm.SparseCost((100, 300), rows, cols, v), k=90, maximize=True,
                                 curve=False)
             for v in values
         ]  # fmt: skip
-        t_seq.append(time.perf_counter() - t)
-    same = all(np.array_equal(a.pairs, b.pairs) and a.cost == b.cost for a, b in zip(batch, seq))
-    rec = {
-        "bench": "lp512", "nnz": len(rows), "batch_median_s": float(np.median(t_batch)),
-        "batch_min_s": float(np.min(t_batch)), "one_by_one_median_s": float(np.median(t_seq)),
-        "identical": same,
-    }  # fmt: skip
-    log(rec)
-    print(
-        f"\n### 512 LPs (p1=100, p2=300, {len(rows)} support pairs, k=90)\n\n"
-        f"| solver | median s | min s |\n|---|---|---|\n"
-        f"| solve_assignment_batch (2 threads) | {np.median(t_batch):.4f} | {np.min(t_batch):.4f} |\n"
-        f"| solve_assignment one by one | {np.median(t_seq):.4f} | {np.min(t_seq):.4f} |\n"
-        f"\nbatch results identical to one-by-one: {same}"
+
+    batch = harness.measure(lambda: gm.solve_assignment_batch(values, **kw), repeats)
+    seq = harness.measure(one_by_one, repeats)
+    same = all(
+        np.array_equal(a.pairs, b.pairs) and a.cost == b.cost
+        for a, b in zip(batch.value, seq.value)
     )
+    t = Table(
+        f"512 sign-combination LPs (p1 = 100, p2 = 300, {len(rows)} support pairs, k = 90)",
+        ["solver", "median s", "min s", "max s", "runs"],
+    )
+    t.add("solve_assignment_batch", batch.median_s, batch.min_s, batch.max_s, batch.n_runs)
+    t.add("solve_assignment one by one", seq.median_s, seq.min_s, seq.max_s, seq.n_runs)
+    t.notes.append(f"batch results identical to one by one: {same}")
+    return t
 
 
 def raw_bunny(data: Path):
@@ -148,104 +134,6 @@ def bunny_poses(data: Path):
 PEER_VOXEL = 0.005
 
 
-def _peers(voxel: float, skips: dict[str, str]):
-    """The peers that import, each ``f(src, dst, seed) -> 4x4``; ``skips`` gets the others."""
-    methods = {}
-    try:
-        o3d = import_open3d()
-    except ImportError as exc:
-        for name in ("open3d-ransac-fpfh", "open3d-fgr", "teaser++ (fpfh)", "small_gicp"):
-            skips[name] = f"open3d does not import: {exc}"
-        o3d = None
-    if o3d is not None:
-        reg = o3d.pipelines.registration
-
-        def prep(p):
-            pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
-            down = pc.voxel_down_sample(voxel)
-            down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * voxel, max_nn=30))
-            f = reg.compute_fpfh_feature(
-                down, o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel, max_nn=100)
-            )
-            return pc, down, f
-
-        def icp_full(pc_s, pc_d, init):
-            # The tutorial's refine_registration: point-to-plane ICP on the full clouds.
-            pc_d.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * voxel, max_nn=30))
-            res = reg.registration_icp(
-                pc_s, pc_d, 0.4 * voxel, init, reg.TransformationEstimationPointToPlane()
-            )
-            return np.asarray(res.transformation)
-
-        def ransac_pose(src, dst, seed):
-            # Open3D's documented global registration (tutorial parameters), before refinement.
-            o3d.utility.random.seed(seed)
-            (ps, s, fs), (pd, d, fd) = prep(src), prep(dst)
-            res = reg.registration_ransac_based_on_feature_matching(
-                s, d, fs, fd, True, 1.5 * voxel,
-                reg.TransformationEstimationPointToPoint(False), 3,
-                [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
-                 reg.CorrespondenceCheckerBasedOnDistance(1.5 * voxel)],
-                reg.RANSACConvergenceCriteria(100000, 0.999),
-            )  # fmt: skip
-            return ps, pd, res.transformation
-
-        def ransac(src, dst, seed):
-            return icp_full(*ransac_pose(src, dst, seed))
-
-        def fgr(src, dst, seed):
-            (ps, s, fs), (pd, d, fd) = prep(src), prep(dst)
-            res = reg.registration_fgr_based_on_feature_matching(
-                s, d, fs, fd,
-                reg.FastGlobalRegistrationOption(maximum_correspondence_distance=0.5 * voxel),
-            )  # fmt: skip
-            return icp_full(ps, pd, res.transformation)
-
-        methods["open3d-ransac-fpfh"] = ransac
-        methods["open3d-fgr"] = fgr
-        try:
-            import small_gicp
-
-            def ransac_gicp(src, dst, seed):
-                _, _, init = ransac_pose(src, dst, seed)
-                out = small_gicp.align(
-                    dst, src, np.asarray(init), registration_type="GICP",
-                    downsampling_resolution=0.5 * voxel, max_correspondence_distance=2 * voxel,
-                    num_threads=2,
-                )  # fmt: skip
-                return np.asarray(out.T_target_source)
-
-            methods["open3d-ransac-fpfh + small_gicp"] = ransac_gicp
-        except ImportError as exc:
-            skips["small_gicp"] = f"does not import: {exc}"
-        try:
-            import teaserpp_python  # noqa: F401
-
-            skips["teaser++ (fpfh)"] = "imports, but no runner is written for it yet"
-        except ImportError:
-            skips["teaser++ (fpfh)"] = (
-                "cmeel-teaser-plusplus 2.0 is an sdist whose CMake build downloads googletest "
-                "and pmc from GitHub: no network here, so it does not install"
-            )
-    try:
-        import kiss_matcher
-
-        def kiss(src, dst, seed):
-            # KISS-Matcher refuses voxels below a limit made for LiDAR scans: register the
-            # clouds scaled by 100 (a rigid motion commutes with scaling) and scale back.
-            m = kiss_matcher.KISSMatcher(kiss_matcher.KISSMatcherConfig(100 * voxel))
-            sol = m.estimate((100 * src).astype(np.float32), (100 * dst).astype(np.float32))
-            t = np.eye(4)
-            t[:3, :3] = np.asarray(sol.rotation)
-            t[:3, 3] = np.asarray(sol.translation).ravel() / 100
-            return t
-
-        methods["kiss-matcher"] = kiss
-    except ImportError as exc:
-        skips["kiss-matcher"] = f"does not import: {exc}"
-    return methods
-
-
 def corrupt(points, noise, outliers, rng):
     """Gaussian noise of ``noise`` times the bounding-box diagonal on every point, then
     uniform outliers in the bounding box making up the ``outliers`` fraction of the result."""
@@ -264,7 +152,13 @@ CASES = {
 }
 
 
-def bench_3d(data: Path, n_poses: int, cases: list[str], peers: bool, hard_poses: int) -> None:
+def _call_peer(f, src, dst, seed):
+    return harness.timed(lambda: f(src, dst, seed))
+
+
+def bench_3d(
+    data: Path, n_poses: int, cases: list[str], with_peers: bool, hard_poses: int, timeout: float
+) -> list[Table]:
     src0, dst0, truth = raw_bunny(data)
     skips: dict[str, str] = {}
     methods = {
@@ -277,17 +171,20 @@ def bench_3d(data: Path, n_poses: int, cases: list[str], peers: bool, hard_poses
             max_iter=100,
         ),
     }
-    if peers:
-        methods.update(_peers(PEER_VOXEL, skips))
+    peer_names = set()
+    if with_peers:
+        found = peers.registration_peers(PEER_VOXEL, skips)
+        peer_names = set(found)
+        methods.update(found)
     for name, why in skips.items():
         print(f"skip {name}: {why}")
-        log({"bench": "bunny-raw", "method": name, "skipped": why})
+    out = []
     for case in cases:
         noise, outliers = CASES[case]
         # The peers take 10-30 s per call with outliers: fewer poses there.
         n_case = min(n_poses, hard_poses) if outliers > 0 else n_poses
         rng = np.random.default_rng(12345)
-        stats = {m: {"rot": [], "trans": [], "time": [], "status": []} for m in methods}
+        stats = {m: {"rot": [], "trans": [], "time": [], "status": [], "fail": []} for m in methods}
         for trial in range(n_case):
             r0 = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
             init = np.eye(4)
@@ -297,77 +194,118 @@ def bench_3d(data: Path, n_poses: int, cases: list[str], peers: bool, hard_poses
             dst = corrupt(dst0, noise, outliers, crng)
             true = truth @ np.linalg.inv(init)
             for name, f in methods.items():
-                t = time.perf_counter()
-                out = f(src, dst, trial)
-                dt = time.perf_counter() - t
-                est = out.transform if hasattr(out, "transform") else out
-                status = getattr(out, "status", "")
+                if name in peer_names:
+                    res = harness.run_in_child(_call_peer, f, src, dst, trial, timeout=timeout)
+                    if not res.ok:
+                        stats[name]["fail"].append(f"{res.status}: {res.reason}")
+                        continue
+                    out_, dt = res.value
+                else:
+                    out_, dt = _call_peer(f, src, dst, trial)
+                est = out_.transform if hasattr(out_, "transform") else out_
+                status = getattr(out_, "status", "")
                 rot = rotation_angle(est[:3, :3].T @ true[:3, :3])
                 tr = float(np.linalg.norm(est[:3, 3] - true[:3, 3]))
                 for key, v in (("rot", rot), ("trans", tr), ("time", dt), ("status", status)):
                     stats[name][key].append(v)
-                log({"bench": "bunny-raw", "case": case, "method": name, "trial": trial,
-                     "rot_err_deg": rot, "trans_err_m": tr, "time_s": dt, "status": status,
-                     "n_src": len(src), "n_dst": len(dst)})  # fmt: skip
             print(f"  {case} pose {trial}: "
                   + ", ".join(f"{m} {s['rot'][-1]:.2f} deg {s['time'][-1]:.2f} s"
-                              for m, s in stats.items()), flush=True)  # fmt: skip
-        print(
-            f"\n### {case}: bun045 -> bun000 raw ({len(src0)} -> {len(dst0)} points before "
-            f"corruption), {n_case} random poses\n\n| method | success (< 5 deg) | median rot "
-            "err (deg) | median trans err (mm) | median time (s) | ambiguous |\n"
-            "|---|---|---|---|---|---|"
-        )
+                              for m, s in stats.items() if s["rot"]), flush=True)  # fmt: skip
+        t = Table(
+            f"3D, {case}: bun045 -> bun000 raw ({len(src0)} -> {len(dst0)} points before "
+            f"corruption), {n_case} random poses",
+            ["method", "success (< 5 deg)", "median rot err (deg)", "median trans err (mm)",
+             "median s", "max s", "ambiguous", "not finished"],
+        )  # fmt: skip
         for name, s in stats.items():
             rot = np.array(s["rot"])
+            n_all = len(rot) + len(s["fail"])
             amb = sum(x == "ambiguous" for x in s["status"])
-            print(
-                f"| {name} | {np.mean(rot < 5) * 100:.0f} % | {np.median(rot):.3f} | "
-                f"{np.median(s['trans']) * 1000:.2f} | {np.median(s['time']):.3f} | "
-                f"{amb if name.startswith('globalmatch') else '-'} |"
+            if not len(rot):
+                t.add(name, "0 %", None, None, None, None, None, f"{len(s['fail'])}/{n_all}")
+                t.notes.append(f"{name}: {s['fail'][0]}")
+                continue
+            t.add(
+                name,
+                f"{np.sum(rot < 5) / n_all * 100:.0f} %",
+                float(np.median(rot)),
+                float(np.median(s["trans"]) * 1000),
+                float(np.median(s["time"])),
+                float(np.max(s["time"])),
+                amb if name.startswith("globalmatch") else None,
+                f"{len(s['fail'])}/{n_all}" if s["fail"] else "",
             )
+            if s["fail"]:
+                t.notes.append(f"{name}: {s['fail'][0]}")
+        gm_s = stats["globalmatch (defaults)"]
+        if gm_s["time"]:
+            gm_t = float(np.median(gm_s["time"]))
+            gm_ok = float(np.mean(np.array(gm_s["rot"]) < 5))
+            for name, s in stats.items():
+                if name in peer_names and s["time"]:
+                    ok = float(np.sum(np.array(s["rot"]) < 5) / (len(s["rot"]) + len(s["fail"])))
+                    if np.median(s["time"]) < gm_t and ok >= gm_ok:
+                        t.notes.append(
+                            f"{name} is faster than globalmatch here: median "
+                            f"{np.median(s['time']):.2f} s against {gm_t:.2f} s"
+                        )
+                    if ok > gm_ok:
+                        t.notes.append(
+                            f"{name} succeeds more often than globalmatch here: "
+                            f"{ok:.0%} against {gm_ok:.0%}"
+                        )
+        t.notes += [f"not run: {k}: {v}" for k, v in skips.items()]
+        out.append(t)
+    return out
 
 
-def bench_cli(data: Path, n_poses: int) -> None:
+def bench_cli(data: Path, n_poses: int) -> Table:
     """``globalmatch register`` with no options on raw PLY scans from random poses, both
     directions (bun045 -> bun000 and bun000 -> bun045): wall time per process, start
     included."""
-    import subprocess
     import tempfile
 
     src0, dst0, truth = raw_bunny(data)
     pairs = {"bun045 -> bun000": (src0, dst0, truth),
              "bun000 -> bun045": (dst0, src0, np.linalg.inv(truth))}  # fmt: skip
     rng = np.random.default_rng(777)
+    t = Table(
+        f"The CLI: globalmatch register with no options on raw ASCII PLY scans, {n_poses} "
+        "random poses per direction (process start included)",
+        ["pair", "success (< 5 deg)", "median wall s", "max wall s", "failed"],
+    )
     with tempfile.TemporaryDirectory() as tmp:
         tmpdir = Path(tmp)
         for label, (s0, d0, tru) in pairs.items():
             write_ply(tmpdir / "target.ply", d0, format="ascii")
-            rots, walls = [], []
+            rots, walls, failed = [], [], []
             for trial in range(n_poses):
                 init = np.eye(4)
                 init[:3, :3] = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
                 init[:3, 3] = rng.normal(size=3) * 0.1
                 write_ply(tmpdir / "source.ply", apply_transform(init, s0), format="ascii")
-                t = time.perf_counter()
-                subprocess.run(
-                    [sys.executable, "-m", "globalmatch", "register", str(tmpdir / "source.ply"),
-                     str(tmpdir / "target.ply"), "--out", str(tmpdir / "T.txt")],
-                    check=True, capture_output=True,
-                )  # fmt: skip
-                wall = time.perf_counter() - t
+                cmd = [sys.executable, "-m", "globalmatch", "register", str(tmpdir / "source.ply"),
+                       str(tmpdir / "target.ply"), "--out", str(tmpdir / "T.txt")]  # fmt: skip
+                done, wall = harness.timed(
+                    lambda cmd=cmd: harness.run_command(cmd, timeout=600, env=harness.python_env())
+                )
+                if not done.ok:
+                    failed.append(done.reason)
+                    continue
                 est = np.loadtxt(tmpdir / "T.txt")
                 rot = rotation_angle(est[:3, :3].T @ (tru @ np.linalg.inv(init))[:3, :3])
                 rots.append(rot)
                 walls.append(wall)
-                log({"bench": "cli-raw", "pair": label, "trial": trial, "rot_err_deg": rot,
-                     "wall_s": wall})  # fmt: skip
                 print(f"  cli {label} pose {trial}: {rot:.2f} deg, {wall:.2f} s", flush=True)
-            print(
-                f"\n### CLI `globalmatch register` defaults, {label} raw, {n_poses} poses: "
-                f"success (< 5 deg) {np.mean(np.array(rots) < 5) * 100:.0f} %, median wall "
-                f"{np.median(walls):.2f} s (max {np.max(walls):.2f} s), process start included"
+            t.add(
+                label,
+                f"{np.sum(np.array(rots) < 5) / n_poses * 100:.0f} %",
+                float(np.median(walls)) if walls else None,
+                float(np.max(walls)) if walls else None,
+                len(failed),
             )
+            t.notes += [f"{label}: {f}" for f in failed[:2]]
+    return t
 
 
 # --------------------------------------------------------------------------------------------
@@ -420,7 +358,7 @@ def _methods_2d():
     }
 
 
-def bench_2d(data: Path, angles, n_draws: int, plot: bool, noise: float = 0.02) -> None:
+def bench_2d(data: Path, angles, n_draws: int, plot: bool, noise: float = 0.02) -> list[Table]:
     methods = _methods_2d()
     rng = np.random.default_rng(7)
     err = {m: {a: [] for a in angles} for m in methods}
@@ -454,22 +392,25 @@ def bench_2d(data: Path, angles, n_draws: int, plot: bool, noise: float = 0.02) 
                     err[m][ang].append(e / radius)
                     if ang > 90:
                         by_group[m][group].append(e / radius)
-                    log({"bench": "2d", "data": name, "method": m, "angle": ang, "err": e / radius})
-    print(
-        "\n### 2D: mean distance to the ground-truth correspondences (x RMS radius of the "
-        f"target shape), {n_draws} draws per data set and angle\n"
+    by_angle = Table(
+        "2D: mean distance to the ground-truth correspondences (x RMS radius of the target "
+        f"shape), {n_draws} draws per data set and angle",
+        ["method", *(f"{a} deg" for a in angles), "> 90 deg"],
     )
-    print("| method | " + " | ".join(f"{a} deg" for a in angles) + " | > 90 deg |")
-    print("|---|" + "---|" * (len(angles) + 1))
     for m in methods:
         big = [e for a in angles if a > 90 for e in err[m][a]]
-        print(f"| {m} | " + " | ".join(f"{np.nanmean(err[m][a]):.3f}" for a in angles)
-              + f" | {np.nanmean(big):.3f} |")  # fmt: skip
-    print("\n| method (> 90 deg) | " + " | ".join(groups.values()) + " |")
-    print("|---|" + "---|" * len(groups))
+        by_angle.add(m, *(float(np.nanmean(err[m][a])) for a in angles), float(np.nanmean(big)))
+    by_data = Table(
+        "2D, rotations over 90 deg: mean error (x RMS radius) per data set",
+        ["method", *groups.values()],
+    )
     for m in methods:
-        print(f"| {m} | " + " | ".join(f"{np.nanmean(by_group[m][g]):.3f}" for g in groups.values())
-              + " |")  # fmt: skip
+        by_data.add(m, *(float(np.nanmean(by_group[m][g])) for g in groups.values()))
+    ours = float(np.nanmean([e for a in angles if a > 90 for e in err["globalmatch"][a]]))
+    for m in methods:
+        big = float(np.nanmean([e for a in angles if a > 90 for e in err[m][a]]))
+        if not m.startswith("globalmatch") and big < ours:
+            by_angle.notes.append(f"{m} is more accurate than globalmatch over 90 deg")
     if plot:
         import matplotlib
 
@@ -488,6 +429,7 @@ def bench_2d(data: Path, angles, n_draws: int, plot: bool, noise: float = 0.02) 
         fig.tight_layout()
         fig.savefig(RESULTS / "fig18_registration.png", dpi=120)
         print(f"\nplot: {RESULTS / 'fig18_registration.png'}")
+    return [by_angle, by_data]
 
 
 def main(argv=None) -> int:
@@ -502,22 +444,31 @@ def main(argv=None) -> int:
     ap.add_argument("--hard-poses", type=int, default=10,
                     help="at most this many poses in the cases with outliers (3d)")  # fmt: skip
     ap.add_argument("--no-plot", action="store_true")
+    ap.add_argument("--peer-timeout", type=float, default=PEER_TIMEOUT,
+                    help="seconds per peer call (3d)")  # fmt: skip
+    ap.add_argument("--out", type=Path, default=None, help="results file")
     args = ap.parse_args(argv)
     data = data_dir()
     parts = set(args.only.split(","))
-    print(f"# registration benchmark, {time.strftime('%Y-%m-%d')}, {platform.node()}, "
-          f"{os.cpu_count()} CPUs, globalmatch {gm.__version__}")  # fmt: skip
+    env = harness.env_info(peers.PACKAGES["registration"])
+    print(f"# registration benchmark, {env['date']}, {env['machine']}, {env['cores']} cores")
+    tables: list[Table] = []
     if "lp" in parts:
-        bench_lp(data, 3 if args.quick else 7)
+        tables.append(bench_lp(data, 3 if args.quick else 7))
     if "3d" in parts:
         cases = [c.strip() for c in args.cases.split(",") if c.strip()]
-        bench_3d(data, args.poses or (4 if args.quick else 20), cases, not args.no_peers,
-                 args.hard_poses)  # fmt: skip
+        tables += bench_3d(data, args.poses or (4 if args.quick else 20), cases,
+                           not args.no_peers, args.hard_poses, args.peer_timeout)  # fmt: skip
     if "cli" in parts:
-        bench_cli(data, args.poses or (3 if args.quick else 20))
+        tables.append(bench_cli(data, args.poses or (3 if args.quick else 20)))
     if "2d" in parts:
         angles = [0, 45, 90, 135, 180] if args.quick else [0, 30, 60, 90, 120, 150, 180]
-        bench_2d(data, angles, 2 if args.quick else 6, not args.no_plot)
+        tables += bench_2d(data, angles, 2 if args.quick else 6, not args.no_plot)
+    for t in tables:
+        harness.print_table(t)
+    merge = parts != {"lp", "3d", "cli", "2d"}
+    path = harness.write_results(SCRIPT, env, tables, out=args.out, quick=args.quick, merge=merge)
+    print(f"\nresults: {path}")
     return 0
 
 
