@@ -1,5 +1,5 @@
-"""Graph matching with outliers (issue 15): match_graphs against pygmtools, pylibmgm and our
-Frank-Wolfe on the same objective.
+"""Graph matching with outliers: match_graphs against pygmtools, pylibmgm and our Frank-Wolfe
+on the same objective.
 
 Run from the repository root (peers: ``pip install -e ".[bench]"``)::
 
@@ -12,35 +12,33 @@ qaplib_small). Every method's matching is scored on the objective ``J`` of the p
 vec order, pylibmgm as assignments and edges); with points only (hotel, duck) that is the
 shape-context model of ``match_graphs``' defaults. The second point set is shuffled (seeded),
 so the truth is not the identity. Accuracy is the fraction of the inliers matched to their
-true partner. ``--shape-weight none`` runs the geometry-only, all-pairs problem instead. Writes ``bench_graph_matching.json`` and ``bench_graph_matching.png``.
+true partner. ``--shape-weight none`` runs the geometry-only, all-pairs problem instead. Each
+solver runs once per pair (``match_graphs`` with ``--time-limit``); the peers run in a child
+process each, killed after ``--peer-timeout`` seconds. Writes
+``benchmarks/results/bench_graph_matching.json``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import resource
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import globalmatch as gm
+import harness
+import peers
 from globalmatch.solvers.graph_matching import GraphMatchingProblem, build_graph_matching
+from harness import Table, data_root
 
 HERE = Path(__file__).resolve().parent
+SCRIPT = "bench_graph_matching"
 #: ``shape_weight`` of the points-only problems (hotel, duck); ``--shape-weight`` sets it.
 SHAPE_WEIGHT: float | None = 5.0
-
-
-def data_root() -> Path:
-    env = os.environ.get("GLOBALMATCH_DATA")
-    if not env:
-        raise SystemExit("set GLOBALMATCH_DATA to the shared data folder")
-    return Path(env)
+PEER_TIMEOUT = 120.0
 
 
 def with_outliers(p: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -65,17 +63,6 @@ def accuracy(pairs: np.ndarray, truth: dict[int, int]) -> float:
     return float(np.mean([got.get(i, -1) == j for i, j in truth.items()]))
 
 
-def pygm_affinity(problem: GraphMatchingProblem) -> np.ndarray:
-    n1, n2 = problem.shape
-    s = problem.support
-    idx = s.cols * n1 + s.rows  # pygmtools vectorises column-wise
-    k = np.zeros((n1 * n2, n1 * n2))
-    np.add.at(k, (idx[problem.pair_u], idx[problem.pair_v]), -0.5 * problem.pair_cost)
-    np.add.at(k, (idx[problem.pair_v], idx[problem.pair_u]), -0.5 * problem.pair_cost)
-    k[idx, idx] += -problem.unary
-    return k
-
-
 def on_support(problem: GraphMatchingProblem, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     n2 = problem.shape[1]
     code = problem.support.rows * n2 + problem.support.cols
@@ -86,43 +73,13 @@ def on_support(problem: GraphMatchingProblem, rows: np.ndarray, cols: np.ndarray
 
 def run_peers(problem: GraphMatchingProblem) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
-    n1, n2 = problem.shape
-    try:
-        import pygmtools as pygm
-
-        pygm.set_backend("numpy")
-        if n1 * n2 <= 10000:
-            k = pygm_affinity(problem)
-            for name, fn in (("RRWM", pygm.rrwm), ("IPFP", pygm.ipfp), ("SM", pygm.sm)):
-                t = time.perf_counter()
-                x = pygm.hungarian(fn(k, n1, n2))
-                dt = time.perf_counter() - t
-                r, c = np.nonzero(x)
-                pairs = on_support(problem, r, c)
-                out[f"pygmtools {name}"] = {"pairs": pairs, "time": dt}
-    except ImportError:
-        pass
-    try:
-        import pylibmgm
-
-        t = time.perf_counter()
-        s = problem.support
-        model = pylibmgm.GmModel(
-            pylibmgm.Graph(0, n1), pylibmgm.Graph(1, n2), len(s.rows), len(problem.pair_u)
-        )
-        for i, j, u in zip(s.rows.tolist(), s.cols.tolist(), problem.unary.tolist()):
-            model.add_assignment(i, j, u)
-        for a, b, w in zip(
-            problem.pair_u.tolist(), problem.pair_v.tolist(), problem.pair_cost.tolist()
-        ):
-            model.add_edge(a, b, w)
-        sol = pylibmgm.solver.solve_gm(model)
-        dt = time.perf_counter() - t
-        lab = np.asarray([-1 if v is None else v for v in sol.to_list_with_none()], dtype=np.int64)
-        r = np.flatnonzero(lab >= 0)
-        out["pylibmgm (fusion moves)"] = {"pairs": on_support(problem, r, lab[r]), "time": dt}
-    except ImportError:
-        pass
+    for name, fn in peers.graph_matching_peers(problem).items():
+        res = harness.run_in_child(harness.timed, fn, timeout=PEER_TIMEOUT)
+        if not res.ok:
+            out[name] = {"status": res.status, "reason": res.reason}
+            continue
+        (r, c), dt = res.value
+        out[name] = {"pairs": on_support(problem, r, c), "time": dt}
     # our Frank-Wolfe on the same objective (Q = W / 2, c = unary)
     import scipy.sparse as sp
 
@@ -138,19 +95,18 @@ def run_peers(problem: GraphMatchingProblem) -> dict[str, dict[str, Any]]:
         shape=(m, m),
     ).tocsr()
     qp = gm.QuadraticProblem([gm.Block(problem.support, constraint="free")], q, problem.unary)
-    t = time.perf_counter()
-    fw = gm.solve_quadratic(qp, method="frank_wolfe")
-    out["globalmatch Frank-Wolfe"] = {"pairs": fw.pairs[0], "time": time.perf_counter() - t}
+    fw, dt = harness.timed(lambda: gm.solve_quadratic(qp, method="frank_wolfe"))
+    out["globalmatch Frank-Wolfe"] = {"pairs": fw.blocks[0], "time": dt}
     for v in out.values():
-        v["objective"] = problem.value(v["pairs"])
+        if "pairs" in v:
+            v["objective"] = problem.value(v["pairs"])
     return out
 
 
 def one_pair(
     problem: GraphMatchingProblem, truth: dict[int, int], time_limit: float
 ) -> dict[str, Any]:
-    t = time.perf_counter()
-    res = gm.solve_graph_matching(problem, time_limit=time_limit)
+    res, dt = harness.timed(lambda: gm.solve_graph_matching(problem, time_limit=time_limit))
     entry: dict[str, Any] = {
         "match_graphs": {
             "accuracy": accuracy(res.pairs, truth),
@@ -158,11 +114,14 @@ def one_pair(
             "lower_bound": res.lower_bound,
             "gap": res.gap,
             "status": res.status,
-            "time": time.perf_counter() - t,
+            "time": dt,
             "nodes": res.nodes,
         }
     }
     for name, v in run_peers(problem).items():
+        if "pairs" not in v:
+            entry[name] = {"status": v["status"], "reason": v["reason"]}
+            continue
         entry[name] = {
             "accuracy": accuracy(v["pairs"], truth),
             "objective": v["objective"],
@@ -180,9 +139,9 @@ def hotel(time_limit: float, step: int) -> dict[str, Any]:
             p1 = with_outliers(np.loadtxt(d / f"hotel{f + 1}.txt") - 1.0, 15, rng)
             p2 = with_outliers(np.loadtxt(d / f"hotel{f + gap + 1}.txt") - 1.0, 15, rng)
             p2, truth = shuffled(p2, 30, rng)
-            t = time.perf_counter()
-            problem = build_graph_matching(p1, p2, shape_weight=SHAPE_WEIGHT)
-            build = time.perf_counter() - t
+            problem, build = harness.timed(
+                lambda p1=p1, p2=p2: build_graph_matching(p1, p2, shape_weight=SHAPE_WEIGHT)
+            )
             e = one_pair(problem, truth, time_limit)
             e["build_time"] = build
             e["gap"] = gap
@@ -192,7 +151,7 @@ def hotel(time_limit: float, step: int) -> dict[str, Any]:
                 f"hotel {f}-{f + gap}: acc {r['accuracy']:.2f} gap {r['gap']:.3g} {r['status']} "
                 f"{r['time']:.1f}s | "
                 + " ".join(
-                    f"{k} {v['accuracy']:.2f}"
+                    f"{k} {v.get('accuracy', float('nan')):.2f}"
                     for k, v in e.items()
                     if isinstance(v, dict) and k != "match_graphs"
                 ),
@@ -229,7 +188,11 @@ def cars(time_limit: float) -> dict[str, Any]:
         print(
             f"{path.parent.name}/{path.stem}: acc {r['accuracy']:.2f} gap {r['gap']:.3g} "
             f"{r['status']} {r['time']:.1f}s | "
-            + " ".join(f"{k} {v['accuracy']:.2f}" for k, v in e.items() if k != "match_graphs"),
+            + " ".join(
+                f"{k} {v.get('accuracy', float('nan')):.2f}"
+                for k, v in e.items()
+                if k != "match_graphs"
+            ),
             flush=True,
         )
     return out
@@ -255,7 +218,11 @@ def willow(time_limit: float) -> dict[str, Any]:
         print(
             f"duck {files[a].stem}-{files[b].stem}: acc {r['accuracy']:.2f} gap {r['gap']:.3g} "
             f"{r['status']} | "
-            + " ".join(f"{k} {v['accuracy']:.2f}" for k, v in e.items() if k != "match_graphs"),
+            + " ".join(
+                f"{k} {v.get('accuracy', float('nan')):.2f}"
+                for k, v in e.items()
+                if k != "match_graphs"
+            ),
             flush=True,
         )
     return out
@@ -268,13 +235,16 @@ def memory() -> dict[str, Any]:
     d1 = rng.normal(size=(500, 16))
     d2 = d1 + rng.normal(0, 0.3, (500, 16))
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    t = time.perf_counter()
-    res = gm.match_graphs(p1, p2, descriptors1=d1, descriptors2=d2, n_candidates=10, time_limit=10)
+    res, dt = harness.timed(
+        lambda: gm.match_graphs(
+            p1, p2, descriptors1=d1, descriptors2=d2, n_candidates=10, time_limit=10
+        )
+    )
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     out = {
         "peak_rss_mb": after / 1024,
         "rss_growth_mb": (after - before) / 1024,
-        "time": time.perf_counter() - t,
+        "time": dt,
         "status": res.status,
         "gap": res.gap,
         "accuracy": float(np.mean(res.col_ind == res.row_ind)) * len(res.row_ind) / 500,
@@ -322,6 +292,52 @@ def qaplib(time_limit: float) -> dict[str, Any]:
     return out
 
 
+def part_table(title: str, part: dict[str, Any]) -> Table:
+    """Mean accuracy, objective and time of every method over the pairs of one part."""
+    methods: list[str] = []
+    for e in part.values():
+        methods += [k for k, v in e.items() if isinstance(v, dict) and k not in methods]
+    t = Table(
+        title,
+        ["method", "mean accuracy", "mean objective", "best objective on", "median s", "max s",
+         "not finished"],
+    )  # fmt: skip
+    best = {
+        key: min(v["objective"] for v in e.values() if isinstance(v, dict) and "objective" in v)
+        for key, e in part.items()
+    }
+    means = {}
+    for m in methods:
+        done = [(k, e[m]) for k, e in part.items() if m in e and "accuracy" in e[m]]
+        fails = [e[m] for e in part.values() if m in e and "accuracy" not in e[m]]
+        if not done:
+            t.add(m, None, None, None, None, None, f"{len(fails)}/{len(part)}")
+            t.notes.append(f"{m}: {fails[0]['status']}: {fails[0]['reason']}")
+            continue
+        acc = float(np.mean([v["accuracy"] for _, v in done]))
+        means[m] = acc
+        n_best = sum(v["objective"] <= best[k] + 1e-9 * max(1.0, abs(best[k])) for k, v in done)
+        times = [v["time"] for _, v in done]
+        t.add(
+            m,
+            acc,
+            float(np.mean([v["objective"] for _, v in done])),
+            f"{n_best}/{len(part)}",
+            float(np.median(times)),
+            float(np.max(times)),
+            f"{len(fails)}/{len(part)}" if fails else "",
+        )
+        if fails:
+            t.notes.append(f"{m}: {fails[0]['status']}: {fails[0]['reason']}")
+    cert = [e["match_graphs"]["gap"] <= 1e-3 for e in part.values()]
+    t.notes.append(f"match_graphs certified (gap <= 0.1 %) on {sum(cert)}/{len(cert)} pairs")
+    ours = means.get("match_graphs")
+    for m, acc in means.items():
+        if ours is not None and m != "match_graphs" and acc > ours:
+            t.notes.append(f"{m} is more accurate than match_graphs here: {acc:.3f} vs {ours:.3f}")
+    return t
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--time-limit", type=float, default=10.0)
@@ -333,47 +349,53 @@ def main(argv: list[str] | None = None) -> int:
         help="shape_weight of the points-only problems ('none': geometry alone, every pair)",
     )
     ap.add_argument("--only", choices=("hotel",), help="run the hotel part alone")
-    ap.add_argument("--out", default="bench_graph_matching.json")
+    ap.add_argument("--peer-timeout", type=float, default=120.0)
+    ap.add_argument("--out", type=Path, default=None, help="results file")
     args = ap.parse_args(argv)
-    results: dict[str, Any] = {"date": time.strftime("%Y-%m-%d"), "machine": os.uname().machine}
-    global SHAPE_WEIGHT
+    global SHAPE_WEIGHT, PEER_TIMEOUT
+    PEER_TIMEOUT = args.peer_timeout
     SHAPE_WEIGHT = None if args.shape_weight.lower() == "none" else float(args.shape_weight)
-    results["shape_weight"] = SHAPE_WEIGHT
-    results["hotel"] = hotel(args.time_limit, args.step)
+    env = harness.env_info(peers.PACKAGES["graph_matching"])
+    sw = f"shape_weight {SHAPE_WEIGHT}"
+    tables = [
+        part_table(
+            f"CMU hotel, 30 landmarks + 15 outliers per side, gaps 10-50 (frame step "
+            f"{args.step}), {sw}",
+            hotel(args.time_limit, args.step),
+        )
+    ]
     if args.only is None:
-        results["cars"] = cars(args.time_limit)
-        results["willow_duck"] = willow(args.time_limit)
-        results["memory"] = memory()
+        tables.append(
+            part_table(
+                "Leordeanu cars and motorbikes (patch NCC unary, 10 candidates)",
+                cars(args.time_limit),
+            )
+        )
+        tables.append(
+            part_table(f"Willow duck, 10 keypoints + 10 outliers, {sw}", willow(args.time_limit))
+        )
+        mem = memory()
+        mt = Table(
+            "match_graphs on 500 x 500 points, 10 candidates per row (memory)",
+            ["peak RSS MB", "RSS growth MB", "seconds", "status", "gap", "accuracy"],
+        )
+        mt.add(mem["peak_rss_mb"], mem["rss_growth_mb"], mem["time"], mem["status"], mem["gap"],
+               mem["accuracy"])  # fmt: skip
+        tables.append(mt)
     if args.qaplib:
-        results["qaplib"] = qaplib(60.0)
-    summary: dict[str, Any] = {}
-    for part in [p for p in ("hotel", "cars", "willow_duck") if p in results]:
-        methods = {k for e in results[part].values() for k, v in e.items() if isinstance(v, dict)}
-        summary[part] = {
-            mth: float(np.mean([e[mth]["accuracy"] for e in results[part].values() if mth in e]))
-            for mth in sorted(methods)
-        }
-        cert = [e["match_graphs"]["gap"] <= 1e-3 for e in results[part].values()]
-        summary[part]["certified (gap <= 0.1 %)"] = f"{sum(cert)}/{len(cert)}"
-    results["summary"] = summary
-    print(json.dumps(summary, indent=1))
-    Path(args.out).write_text(json.dumps(results, indent=1, default=float))
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(8, 4))
-        names = [m for m in summary["hotel"] if not m.startswith("certified")]
-        ax.bar(range(len(names)), [summary["hotel"][m] for m in names])
-        ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
-        ax.set_ylabel("mean inlier accuracy")
-        ax.set_title("CMU hotel, 30 landmarks + 15 outliers per side, gaps 10-50")
-        fig.tight_layout()
-        fig.savefig(Path(args.out).with_suffix(".png"), dpi=100)
-    except ImportError:
-        pass
+        q = qaplib(60.0)
+        qt = Table(
+            "QAPLIB n = 15-20 through solve_graph_matching (60 s each)",
+            ["instance", "n", "optimum", "objective", "lower bound", "root bound", "status", "s"],
+        )
+        for name, r in q.items():
+            qt.add(name, r["n"], r["optimum"], r["objective"], r["lower_bound"], r["root_bound"],
+                   r["status"], r["time"])  # fmt: skip
+        tables.append(qt)
+    for t in tables:
+        harness.print_table(t)
+    path = harness.write_results(SCRIPT, env, tables, out=args.out, merge=args.only is not None)
+    print(f"\nresults: {path}")
     return 0
 
 

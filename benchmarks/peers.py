@@ -956,3 +956,71 @@ def registration_peers(voxel: float, skips: dict[str, str]) -> dict[str, Any]:
     except ImportError as exc:
         skips["kiss-matcher"] = f"does not import: {exc}"
     return methods
+
+
+# --------------------------------------------------------------------------------------
+# Graph matching
+# --------------------------------------------------------------------------------------
+
+
+def pygm_affinity(problem: Any) -> np.ndarray:
+    """The affinity ``K = -W`` of a GraphMatchingProblem in pygmtools' column-wise order."""
+    n1, n2 = problem.shape
+    s = problem.support
+    idx = s.cols * n1 + s.rows  # pygmtools vectorises column-wise
+    k = np.zeros((n1 * n2, n1 * n2))
+    np.add.at(k, (idx[problem.pair_u], idx[problem.pair_v]), -0.5 * problem.pair_cost)
+    np.add.at(k, (idx[problem.pair_v], idx[problem.pair_u]), -0.5 * problem.pair_cost)
+    k[idx, idx] += -problem.unary
+    return k
+
+
+def graph_matching_peers(problem: Any) -> dict[str, Any]:
+    """The peers that import, each a call ``() -> (rows, cols)`` on ``problem``'s objective.
+
+    pygmtools RRWM, IPFP and SM (numpy backend, Hungarian rounding; only up to n1 n2 = 10,000
+    because the affinity is dense), pylibmgm's fusion-moves solver on the assignments and
+    edges of the problem.
+    """
+    out: dict[str, Any] = {}
+    n1, n2 = problem.shape
+    try:
+        import pygmtools as pygm
+
+        pygm.set_backend("numpy")
+        if n1 * n2 <= 10000:
+
+            def pygm_run(fn: Any) -> tuple[np.ndarray, np.ndarray]:
+                x = pygm.hungarian(fn(pygm_affinity(problem), n1, n2))
+                r, c = np.nonzero(x)
+                return r.astype(np.int64), c.astype(np.int64)
+
+            for name, fn in (("RRWM", pygm.rrwm), ("IPFP", pygm.ipfp), ("SM", pygm.sm)):
+                out[f"pygmtools {name}"] = lambda fn=fn: pygm_run(fn)
+    except ImportError:
+        pass
+    try:
+        import pylibmgm
+
+        def libmgm() -> tuple[np.ndarray, np.ndarray]:
+            s = problem.support
+            model = pylibmgm.GmModel(
+                pylibmgm.Graph(0, n1), pylibmgm.Graph(1, n2), len(s.rows), len(problem.pair_u)
+            )
+            for i, j, u in zip(s.rows.tolist(), s.cols.tolist(), problem.unary.tolist()):
+                model.add_assignment(i, j, u)
+            for a, b, w in zip(
+                problem.pair_u.tolist(), problem.pair_v.tolist(), problem.pair_cost.tolist()
+            ):
+                model.add_edge(a, b, w)
+            sol = pylibmgm.solver.solve_gm(model)
+            lab = np.asarray(
+                [-1 if v is None else v for v in sol.to_list_with_none()], dtype=np.int64
+            )
+            r = np.flatnonzero(lab >= 0)
+            return r, lab[r]
+
+        out["pylibmgm (fusion moves)"] = libmgm
+    except ImportError:
+        pass
+    return out
