@@ -17,7 +17,9 @@ lambda (1 - NCC of 11 x 11 patches) - 1 per pair, the pairs of P12, P23 and the 
   chained structure and call the trinocular solver), with a time limit (``--generic-limit``).
 
 Correct-match rate = precision against the tracks (a returned pair is correct when a track
-holds both points); recall = correct / ground-truth pairs. Usage::
+holds both points); recall = correct / ground-truth pairs. The trinocular time is the median
+of ``--repeats`` solves after a warm-up (``harness.measure``); HiGHS runs once, in a child
+process with a time-out. Writes ``benchmarks/results/bench_trinocular.json``. Usage::
 
     python benchmarks/bench_trinocular.py [--quick] [--generic-limit 30] [--out PATH]
         [--plot PNG]
@@ -26,26 +28,19 @@ holds both points); recall = correct / ground-truth pairs. Usage::
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import globalmatch as gm
-from globalmatch.baselines.highs import highs_trinocular
+import harness
+import peers
 from globalmatch.images.three_view import pairwise_matches, trinocular_problem
 from globalmatch.io import read_vgg_views
+from harness import Table, data_root
 
-HERE = Path(__file__).resolve().parent
-
-
-def data_root() -> Path:
-    env = os.environ.get("GLOBALMATCH_DATA")
-    return Path(env) if env else HERE.parents[1] / "shared" / "data"
+SCRIPT = "bench_trinocular"
 
 
 def conflicts(pairs: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -78,18 +73,16 @@ def scores(pairs: np.ndarray, truth: np.ndarray, views=None) -> dict[str, float]
 
 
 def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
-    t0 = time.perf_counter()
-    p = trinocular_problem(
-        mv.points, cameras=mv.cameras, images=images, max_distance=delta, weight=lam
+    p, build = harness.timed(
+        lambda: trinocular_problem(
+            mv.points, cameras=mv.cameras, images=images, max_distance=delta, weight=lam
+        )
     )
-    build = time.perf_counter() - t0
-    # One warm-up, then the median of the repeats.
-    times = []
-    for _ in range(args.repeats + 1):
-        res = gm.solve_trinocular(p, time_limit=args.time_limit)
-        times.append(res.time)
-        if res.time > 1.0:  # long solves run once
-            break
+    # A warm-up, then the median of the repeats (long solves: as many as fit in 20 s).
+    m = harness.measure(
+        lambda: gm.solve_trinocular(p, time_limit=args.time_limit), args.repeats, max_total_s=20
+    )
+    res = m.value
     g12, g23, g13 = mv.true_pairs(0, 1), mv.true_pairs(1, 2), mv.true_pairs(0, 2)
     tracks3 = mv.tracks[(mv.tracks >= 0).all(1)]
     p12, p23 = pairwise_matches(p)
@@ -101,7 +94,10 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
         "build_s": build,
         "trinocular": {
             "status": res.status,
-            "seconds": float(np.median(times[1:] or times)),
+            "seconds": m.median_s,
+            "min_s": m.min_s,
+            "max_s": m.max_s,
+            "runs": m.n_runs,
             "nodes": res.nodes,
             "objective": res.objective,
             "lower_bound": res.lower_bound,
@@ -115,7 +111,10 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
         "pairwise": {"p12": scores(p12, g12), "p23": scores(p23, g23)},
     }
     if args.highs:
-        rec["highs"] = highs_trinocular(p, time_limit=args.highs_limit)
+        h = harness.run_in_child(
+            peers.highs_trinocular, p, args.highs_limit, timeout=args.highs_limit + 60
+        )
+        rec["highs"] = h.value if h.ok else {"status": h.status, "seconds": None}
     if lam == args.generic_lambda and delta == args.generic_delta and args.generic_limit > 0:
         g = gm.solve_quadratic(p.to_quadratic(), time_limit=args.generic_limit, structured=False)
         rec["generic"] = {
@@ -132,36 +131,58 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
         f"({tr['nodes']} nodes); P12 {tr['p12']['precision']:.3f} vs pairwise "
         f"{rec['pairwise']['p12']['precision']:.3f}; P23 {tr['p23']['precision']:.3f} vs "
         f"{rec['pairwise']['p23']['precision']:.3f}; triplets {tr['triplets']['correct']}/241"
-        + (f"; HiGHS {rec['highs']['seconds']:.2f} s" if "highs" in rec else ""),
+        + (f"; HiGHS {rec['highs']['seconds']} s" if "highs" in rec else ""),
         flush=True,
     )
     return rec
 
 
-def table(rows) -> str:
-    head = (
-        "| delta px | lambda | candidates 12 / 23 (chains) | trinocular status | time | nodes "
-        "| P12 precision (recall): trinocular / pairwise | P23 precision (recall): trinocular "
-        "/ pairwise | P13 precision (recall) | triplets: in tracks / contradicting a track / "
-        "found (241 tracks) | HiGHS MIP time (status) |"
-    )
-    lines = [head, "|" + "---|" * 11]
+def table(rows) -> Table:
+    t = Table(
+        "Merton College I, three views: trinocular against pairwise matching and HiGHS",
+        ["delta px", "lambda", "candidates 12 / 23 (chains)", "trinocular status",
+         "trinocular median s", "min-max s", "nodes",
+         "P12 precision (recall): trinocular / pairwise",
+         "P23 precision (recall): trinocular / pairwise", "P13 precision (recall)",
+         "triplets: in tracks / contradicting a track / found (241 tracks)",
+         "HiGHS MIP s (status)", "HiGHS / trinocular time"],
+    )  # fmt: skip
+
+    def pr(s):
+        return f"{s['precision']:.3f} ({s['recall']:.3f})"
+
     for r in rows:
-        t, pw = r["trinocular"], r["pairwise"]
-
-        def pr(s):
-            return f"{s['precision']:.3f} ({s['recall']:.3f})"
-
+        tr, pw = r["trinocular"], r["pairwise"]
         h = r.get("highs")
-        hs = f"{h['seconds']:.2f} s ({h['status']})" if h else "-"
-        lines.append(
-            f"| {r['delta']:g} | {r['lambda']:g} | {r['candidates'][0]} / {r['candidates'][1]} "
-            f"({r['chains']}) | {t['status']} | {t['seconds'] * 1e3:.1f} ms | {t['nodes']} | "
-            f"{pr(t['p12'])} / {pr(pw['p12'])} | {pr(t['p23'])} / {pr(pw['p23'])} | "
-            f"{pr(t['p13'])} | {t['triplets']['correct']} / {t['triplets']['conflicts']} / "
-            f"{t['triplets']['n']} | {hs} |"
-        )
-    return "\n".join(lines)
+        hs = f"{h['seconds']:.2f} ({h['status']})" if h and h.get("seconds") else None
+        if h and not h.get("seconds"):
+            hs = str(h["status"])
+        ratio = harness.ratio(h.get("seconds") if h else None, tr["seconds"])
+        t.add(r["delta"], r["lambda"], f"{r['candidates'][0]} / {r['candidates'][1]} "
+              f"({r['chains']})", tr["status"], tr["seconds"],
+              f"{harness.fmt(tr['min_s'])}-{harness.fmt(tr['max_s'])}", tr["nodes"],
+              f"{pr(tr['p12'])} / {pr(pw['p12'])}", f"{pr(tr['p23'])} / {pr(pw['p23'])}",
+              pr(tr["p13"]), f"{tr['triplets']['correct']} / {tr['triplets']['conflicts']} / "
+              f"{tr['triplets']['n']}", hs, ratio)  # fmt: skip
+        if ratio is not None and ratio < 1:
+            t.notes.append(
+                f"delta {r['delta']:g}, lambda {r['lambda']:g}: HiGHS is faster than the "
+                f"trinocular solver ({1 / ratio:.1f}x its time)"
+            )
+        if tr["p12"]["precision"] < pw["p12"]["precision"]:
+            t.notes.append(
+                f"delta {r['delta']:g}, lambda {r['lambda']:g}: P12 precision below pairwise"
+            )
+    for r in rows:
+        if "generic" in r:
+            g = r["generic"]
+            t.notes.append(
+                f"generic quadratic B&B (delta {r['delta']:g}, lambda {r['lambda']:g}, "
+                f"structured=False): {g['status']} after {g['seconds']:.1f} s, objective "
+                f"{g['objective']:.4f}, lower bound {g['lower_bound']:.4f} (gap {g['gap']:.2%}); "
+                f"trinocular optimum {r['trinocular']['objective']:.4f}"
+            )
+    return t
 
 
 def main(argv=None) -> int:
@@ -174,7 +195,7 @@ def main(argv=None) -> int:
     ap.add_argument("--generic-limit", type=float, default=30.0, help="s; 0 to skip")
     ap.add_argument("--generic-delta", type=float, default=1.0)
     ap.add_argument("--generic-lambda", type=float, default=1.0)
-    ap.add_argument("--out", default=str(HERE / "results" / "trinocular.json"))
+    ap.add_argument("--out", type=Path, default=None, help="results file")
     ap.add_argument("--plot", default="", help="PNG of the default setting's triplets")
     args = ap.parse_args(argv)
     import imageio.v3 as iio
@@ -186,27 +207,12 @@ def main(argv=None) -> int:
     ]  # fmt: skip
     if args.quick:
         args.repeats = 1
+    env = harness.env_info(peers.PACKAGES["trinocular"])
     rows = [run_setting(mv, images, d, lam, args) for d, lam in settings]
-    env = {
-        "date": time.strftime("%Y-%m-%d"),
-        "python": platform.python_version(),
-        "globalmatch": gm.__version__,
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-    }
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"env": env, "rows": rows}, indent=1))
-    print(table(rows))
-    for r in rows:
-        if "generic" in r:
-            g = r["generic"]
-            print(
-                f"generic quadratic B&B (delta {r['delta']:g}, lambda {r['lambda']:g}): "
-                f"{g['status']} after {g['seconds']:.1f} s, objective {g['objective']:.4f}, "
-                f"lower bound {g['lower_bound']:.4f} (gap {g['gap']:.2%}); trinocular optimum "
-                f"{r['trinocular']['objective']:.4f}"
-            )
+    result = table(rows)
+    harness.print_table(result)
+    path = harness.write_results(SCRIPT, env, [result], out=args.out, quick=args.quick)
+    print(f"\nresults: {path}")
     if args.plot:
         from globalmatch.plotting import plot_trinocular
         from globalmatch.solvers.trinocular import solve_trinocular

@@ -1024,3 +1024,16 @@ def graph_matching_peers(problem: Any) -> dict[str, Any]:
     except ImportError:
         pass
     return out
+
+
+# --------------------------------------------------------------------------------------
+# Trinocular
+# --------------------------------------------------------------------------------------
+
+
+def highs_trinocular(problem: Any, time_limit: float) -> dict[str, Any]:
+    """HiGHS (highspy) on the three-index option formulation of a trinocular problem."""
+    from globalmatch.baselines.highs import highs_trinocular as run
+
+    out = run(problem, time_limit=time_limit)
+    return {k: v for k, v in out.items() if not isinstance(v, np.ndarray)}
