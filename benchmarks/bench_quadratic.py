@@ -1,6 +1,6 @@
 """Quadratic matching benchmark: globalmatch's exact and heuristic solvers against peers.
 
-Two parts, every peer in the same run and process:
+Two parts, every peer in the same run (SCIP in a child process with a time-out):
 
 - ``qaplib``: the staged QAPLIB instances (``qaplib_small``, proven optima). globalmatch
   branch-and-bound (time to proven optimality, or the gap at the time limit), extreme-point
@@ -17,112 +17,38 @@ Usage::
     python benchmarks/bench_quadratic.py                  # full: about 25 minutes on 2 cores
     python benchmarks/bench_quadratic.py --part hotel --table hotel.md
     python benchmarks/bench_quadratic.py --part qaplib --extra-dir DIR   # more instances
+
+The exact solvers run once per instance with their time limit; the heuristics are the median
+of ``--repeats`` runs after a warm-up. Writes ``benchmarks/results/bench_quadratic.json``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy
 import scipy.sparse as sp
 from scipy.optimize import quadratic_assignment
 
 import globalmatch as gm
+import harness
+import peers
 from globalmatch.io import qaplib as io_qaplib
+from harness import Table, data_root
 
-HERE = Path(__file__).resolve().parent
-
-
-def data_root() -> Path:
-    env = os.environ.get("GLOBALMATCH_DATA")
-    if env:
-        return Path(env)
-    return HERE.parents[1] / "shared" / "data"
+SCRIPT = "bench_quadratic"
 
 
 def timed(fn, repeats: int = 1) -> tuple[Any, float, float, float]:
-    """Runs ``fn`` ``repeats`` times after a warm-up; (last result, median, min, max) seconds."""
-    out = fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return out, float(np.median(times)), float(min(times)), float(max(times))
+    """``fn`` ``repeats`` times after a warm-up; (last result, median, min, max) seconds."""
+    m = harness.measure(fn, repeats)
+    return m.value, m.median_s, m.min_s, m.max_s
 
 
-def once(fn) -> tuple[Any, float]:
-    t0 = time.perf_counter()
-    out = fn()
-    return out, time.perf_counter() - t0
-
-
-# --------------------------------------------------------------------------------------------
-# QAPLIB peers
-
-
-def scip_rlt1(a: np.ndarray, b: np.ndarray, time_limit: float) -> dict[str, Any]:
-    """SCIP on the RLT-1 linearisation: y_{ik,jl} = x_ik x_jl for i < j, k != l, with
-    sum_l y = x_ik and sum_j y = x_ik (Adams & Johnson 1994)."""
-    from pyscipopt import Model, quicksum
-
-    n = a.shape[0]
-    t0 = time.perf_counter()
-    m = Model()
-    m.hideOutput()
-    m.setParam("limits/time", time_limit)
-    m.setParam("parallel/maxnthreads", 1)
-    x = {(i, k): m.addVar(vtype="B") for i in range(n) for k in range(n)}
-    y = {}
-    obj = []
-    for i in range(n):
-        for j in range(i + 1, n):
-            for k in range(n):
-                for ll in range(n):
-                    if k == ll:
-                        continue
-                    v = m.addVar(lb=0.0, ub=1.0)
-                    y[i, k, j, ll] = v
-                    w = a[i, j] * b[k, ll] + a[j, i] * b[ll, k]
-                    if w:
-                        obj.append(w * v)
-
-    def yy(i, k, j, ll):
-        return y[i, k, j, ll] if i < j else y[j, ll, i, k]
-
-    for i in range(n):
-        m.addCons(quicksum(x[i, k] for k in range(n)) == 1)
-        m.addCons(quicksum(x[k, i] for k in range(n)) == 1)
-    for i in range(n):
-        for k in range(n):
-            for j in range(n):
-                if j != i:
-                    m.addCons(quicksum(yy(i, k, j, ll) for ll in range(n) if ll != k) == x[i, k])
-            for ll in range(n):
-                if ll != k:
-                    m.addCons(quicksum(yy(i, k, j, ll) for j in range(n) if j != i) == x[i, k])
-    lin = [a[i, i] * b[k, k] * x[i, k] for i in range(n) for k in range(n) if a[i, i] * b[k, k]]
-    m.setObjective(quicksum(obj) + quicksum(lin), "minimize")
-    build = time.perf_counter() - t0
-    m.optimize()
-    status = m.getStatus()
-    best = m.getObjVal() if m.getNSols() else float("nan")
-    return {
-        "status": status,
-        "objective": best,
-        "lower_bound": m.getDualbound(),
-        "seconds": m.getSolvingTime(),
-        "build_s": build,
-        "nodes": m.getNNodes(),
-    }
+once = harness.timed
 
 
 def qaplib_rows(args) -> list[dict[str, Any]]:
@@ -202,19 +128,15 @@ def qaplib_instance(inst, args) -> dict[str, Any]:
     # FAQ restarted from random doubly stochastic points, as many as fit in FW's time.
     rng = np.random.default_rng(0)
     best = np.inf
-    t0 = time.perf_counter()
+    sw = harness.Stopwatch()
     runs = 0
-    while runs == 0 or time.perf_counter() - t0 < fw_time:
+    while runs == 0 or sw.total() < fw_time:
         r = quadratic_assignment(
             inst.A, inst.B, method="faq", options={"P0": "randomized", "rng": rng}
         )
         best = min(best, float(r.fun))
         runs += 1
-    rec["faq_restarts"] = {
-        "objective": best,
-        "seconds": time.perf_counter() - t0,
-        "runs": runs,
-    }
+    rec["faq_restarts"] = {"objective": best, "seconds": sw.total(), "runs": runs}
 
     res, med, lo, hi = timed(
         lambda: quadratic_assignment(
@@ -231,27 +153,30 @@ def qaplib_instance(inst, args) -> dict[str, Any]:
     )
 
     if args.scip and inst.n <= args.scip_max_n:
-        try:
-            rec["scip"] = scip_rlt1(inst.A, inst.B, limit)
+        done = harness.run_in_child(peers.scip_rlt1, inst.A, inst.B, limit, timeout=3 * limit + 60)
+        if done.ok:
+            rec["scip"] = done.value
             s = rec["scip"]
             print(
                 f"   scip     {s['status']:<10} obj {s['objective']:g} lb "
                 f"{s['lower_bound']:g} {s['seconds']:.2f} s",
                 flush=True,
             )
-        except ImportError:
-            rec["scip"] = {"status": "skipped: pyscipopt not installed"}
+        else:
+            rec["scip"] = {"status": f"{done.status}: {done.reason}"}
     else:
         rec["scip"] = {"status": f"skipped: n > {args.scip_max_n} (RLT-1 has n^4/2 variables)"}
     return rec
 
 
-def qaplib_table(rows) -> str:
-    lines = [
-        "| instance | n | optimum | bnb status | bnb s | bnb lower bound (gap) | ranking (limit) | "
-        "FW value (s) | FAQ value (s) | FAQ restarts in FW time | 2-opt value (s) | SCIP RLT-1 |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
+def qaplib_table(rows) -> Table:
+    t = Table(
+        "QAPLIB: exact solvers to proven optimality (or the gap at the time limit), "
+        "heuristics' values",
+        ["instance", "n", "optimum", "bnb status", "bnb s", "bnb lower bound (gap)",
+         "ranking (limit)", "FW value", "FW s", "FAQ value", "FAQ s",
+         "FAQ restarts in FW time", "2-opt value", "2-opt s", "SCIP RLT-1"],
+    )  # fmt: skip
     for r in rows:
         b, k, f = r["bnb"], r["ranking"], r["frank_wolfe"]
         gap = "" if b["status"] == "optimal" else f" ({b['gap']:.1%})"
@@ -265,20 +190,29 @@ def qaplib_table(rows) -> str:
         if "objective" in s:
             if s["status"] == "optimal":
                 scip = f"optimal {s['seconds']:.1f} s"
+                if b["status"] == "optimal" and s["seconds"] < b["seconds"]:
+                    t.notes.append(
+                        f"{r['instance']}: SCIP proves the optimum faster than bnb "
+                        f"({s['seconds']:.2f} s against {b['seconds']:.2f} s)"
+                    )
             else:
                 g = (s["objective"] - s["lower_bound"]) / max(1.0, abs(s["objective"]))
                 scip = f"{s['status']}, obj {s['objective']:g}, gap {g:.1%}"
         else:
             scip = s["status"]
-        lines.append(
-            f"| {r['instance']} | {r['n']} | {r['optimum']:g} | {b['status']}{ok} | "
-            f"{b['seconds']:.2f} | {b['lower_bound']:g}{gap} | {rank} | "
-            f"{f['objective']:g} ({f['seconds']:.3f}) | {r['faq']['objective']:g} "
-            f"({r['faq']['seconds']:.3f}) | {r['faq_restarts']['objective']:g} "
-            f"(x{r['faq_restarts']['runs']}) | {r['2opt']['objective']:g} "
-            f"({r['2opt']['seconds']:.3f}) | {scip} |"
-        )
-    # Heuristic quality relative to the optimum, averaged.
+        if b["status"] != "optimal":
+            t.notes.append(
+                f"{r['instance']}: bnb not proven optimal within {b['seconds']:.0f} s "
+                f"(gap {b['gap']:.1%})"
+            )
+        for key, name in (("faq", "FAQ"), ("faq_restarts", "FAQ restarts"), ("2opt", "2-opt")):
+            if r[key]["objective"] < f["objective"]:
+                t.notes.append(f"{r['instance']}: {name} finds a better value than Frank-Wolfe")
+        t.add(r["instance"], r["n"], r["optimum"], f"{b['status']}{ok}", b["seconds"],
+              f"{b['lower_bound']:g}{gap}", rank, f["objective"], f["seconds"],
+              r["faq"]["objective"], r["faq"]["seconds"],
+              f"{r['faq_restarts']['objective']:g} (x{r['faq_restarts']['runs']})",
+              r["2opt"]["objective"], r["2opt"]["seconds"], scip)  # fmt: skip
     if rows:
 
         def excess(key):
@@ -286,15 +220,14 @@ def qaplib_table(rows) -> str:
                 [(r[key]["objective"] - r["optimum"]) / max(1.0, abs(r["optimum"])) for r in rows]
             )
 
-        lines.append("")
-        lines.append(
+        t.notes.append(
             f"Mean excess over the optimum: Frank-Wolfe {excess('frank_wolfe'):.2f} %, FAQ "
             f"{excess('faq'):.2f} %, FAQ restarts {excess('faq_restarts'):.2f} %, 2-opt "
             f"{excess('2opt'):.2f} %; mean time FW "
             f"{np.mean([r['frank_wolfe']['seconds'] for r in rows]):.3f} s, FAQ "
             f"{np.mean([r['faq']['seconds'] for r in rows]):.3f} s."
         )
-    return "\n".join(lines)
+    return t
 
 
 # --------------------------------------------------------------------------------------------
@@ -333,7 +266,7 @@ def hotel_pair(f: int, gap: int, args, pygm) -> dict[str, Any]:
         "gap": res.gap,
         "seconds": t,
         "nodes": res.nodes,
-        "accuracy": float(np.mean(res.pairs[0][:, 1] == truth)),
+        "accuracy": float(np.mean(res.blocks[0][:, 1] == truth)),
     }
 
     def value(perm):
@@ -344,7 +277,7 @@ def hotel_pair(f: int, gap: int, args, pygm) -> dict[str, Any]:
     rec["frank_wolfe"] = {
         "objective": res.objective,
         "seconds": med,
-        "accuracy": float(np.mean(res.pairs[0][:, 1] == truth)),
+        "accuracy": float(np.mean(res.blocks[0][:, 1] == truth)),
     }
     # FAQ on the same objective: min trace(A P B^T P^T) does not express (d1 - d2)^2
     # directly, but expanding it, the cross term -2 sum d1_ij d2_kl is the only part
@@ -405,17 +338,20 @@ def hotel_rows(args) -> list[dict[str, Any]]:
     return rows
 
 
-def hotel_table(rows) -> str:
-    peers = [k for k in ("frank_wolfe", "faq", "rrwm", "ipfp") if rows and k in rows[0]]
-    head = "| frame gap | pairs | bnb optimal | bnb median s (max) | bnb accuracy | mean gap | "
-    head += " | ".join(f"{k} accuracy (obj. excess)" for k in peers) + " |"
-    lines = [head, "|" + "---|" * (6 + len(peers))]
+def hotel_table(rows) -> Table:
+    names = [k for k in ("frank_wolfe", "faq", "rrwm", "ipfp") if rows and k in rows[0]]
+    t = Table(
+        "CMU hotel landmarks: the quadratic distance-preservation problem, by frame gap",
+        ["frame gap", "pairs", "bnb optimal", "bnb median s", "bnb max s", "bnb accuracy",
+         "mean gap", *(f"{k} accuracy (obj. excess)" for k in names)],
+    )  # fmt: skip
     for gap in sorted({r["gap"] for r in rows}):
         rs = [r for r in rows if r["gap"] == gap]
         opt = sum(r["bnb"]["status"] == "optimal" for r in rs)
         ts = [r["bnb"]["seconds"] for r in rs]
         cells = []
-        for k in peers:
+        bnb_acc = float(np.mean([r["bnb"]["accuracy"] for r in rs]))
+        for k in names:
             acc = np.mean([r[k]["accuracy"] for r in rs])
             exc = np.mean(
                 [
@@ -424,12 +360,11 @@ def hotel_table(rows) -> str:
                 ]
             )
             cells.append(f"{acc:.3f} ({exc:+.1%})")
-        lines.append(
-            f"| {gap} | {len(rs)} | {opt}/{len(rs)} | {np.median(ts):.2f} ({max(ts):.2f}) | "
-            f"{np.mean([r['bnb']['accuracy'] for r in rs]):.3f} | "
-            f"{np.mean([r['bnb']['gap'] for r in rs]):.2%} | " + " | ".join(cells) + " |"
-        )
-    return "\n".join(lines)
+            if acc > bnb_acc:
+                t.notes.append(f"gap {gap}: {k} is more accurate than bnb ({acc:.3f})")
+        t.add(gap, len(rs), f"{opt}/{len(rs)}", float(np.median(ts)), float(max(ts)), bnb_acc,
+              f"{np.mean([r['bnb']['gap'] for r in rs]):.2%}", *cells)  # fmt: skip
+    return t
 
 
 def main(argv=None) -> int:
@@ -450,8 +385,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scip-max-n", type=int, default=15)
     ap.add_argument("--hotel-limit", type=float, default=10.0)
     ap.add_argument("--hotel-pairs", type=int, default=3, help="frame pairs per gap")
-    ap.add_argument("--out", default=str(HERE / "results" / "quadratic.jsonl"))
-    ap.add_argument("--table", default="", help="also write the markdown tables here")
+    ap.add_argument("--out", type=Path, default=None, help="results file")
     args = ap.parse_args(argv)
     if args.quick:
         args.time_limit = args.large_time_limit = 5.0
@@ -459,33 +393,24 @@ def main(argv=None) -> int:
         args.repeats = 3
         args.hotel_limit = 5.0
         args.scip_max_n = 12
-    env = {
-        "date": time.strftime("%Y-%m-%d"),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "globalmatch": gm.__version__,
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-    }
+    env = harness.env_info(peers.PACKAGES["quadratic"])
     tables = []
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("a") as fh:
-        if args.part in ("qaplib", "all"):
-            rows = qaplib_rows(args)
-            for r in rows:
-                fh.write(json.dumps({"part": "qaplib", **env, **r}) + "\n")
-            tables.append(qaplib_table(rows))
-        if args.part in ("hotel", "all"):
-            rows = hotel_rows(args)
-            for r in rows:
-                fh.write(json.dumps({"part": "hotel", **env, **r}, default=list) + "\n")
-            tables.append(hotel_table(rows))
-    text = "\n\n".join(tables)
-    print(text)
-    if args.table:
-        Path(args.table).write_text(text + "\n")
+    if args.part in ("qaplib", "all"):
+        tables.append(qaplib_table(qaplib_rows(args)))
+        if args.quick or args.only:
+            tables[-1].title += f" (subset: {args.only or 'n <= 14, four instances'})"
+        if args.time_limit != 60.0 or args.large_time_limit != 30.0:
+            tables[-1].notes.append(
+                f"time limits {args.time_limit:g} s (n <= 15) and {args.large_time_limit:g} s"
+            )
+    if args.part in ("hotel", "all"):
+        tables.append(hotel_table(hotel_rows(args)))
+    for t in tables:
+        harness.print_table(t)
+    path = harness.write_results(
+        SCRIPT, env, tables, out=args.out, quick=args.quick, merge=args.part != "all"
+    )
+    print(f"\nresults: {path}")
     return 0
 
 

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+import harness
 from harness import Skip
 
 SCALE = 1e6  # every assignment cost is an integer / SCALE
@@ -1037,3 +1038,64 @@ def highs_trinocular(problem: Any, time_limit: float) -> dict[str, Any]:
 
     out = run(problem, time_limit=time_limit)
     return {k: v for k, v in out.items() if not isinstance(v, np.ndarray)}
+
+
+# --------------------------------------------------------------------------------------
+# Quadratic assignment
+# --------------------------------------------------------------------------------------
+
+
+def scip_rlt1(a: np.ndarray, b: np.ndarray, time_limit: float) -> dict[str, Any]:
+    """SCIP on the RLT-1 linearisation: y_{ik,jl} = x_ik x_jl for i < j, k != l, with
+    sum_l y = x_ik and sum_j y = x_ik (Adams & Johnson 1994)."""
+    from pyscipopt import Model, quicksum
+
+    n = a.shape[0]
+    sw = harness.Stopwatch()
+    m = Model()
+    m.hideOutput()
+    m.setParam("limits/time", time_limit)
+    m.setParam("parallel/maxnthreads", 1)
+    x = {(i, k): m.addVar(vtype="B") for i in range(n) for k in range(n)}
+    y = {}
+    obj = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            for k in range(n):
+                for ll in range(n):
+                    if k == ll:
+                        continue
+                    v = m.addVar(lb=0.0, ub=1.0)
+                    y[i, k, j, ll] = v
+                    w = a[i, j] * b[k, ll] + a[j, i] * b[ll, k]
+                    if w:
+                        obj.append(w * v)
+
+    def yy(i, k, j, ll):
+        return y[i, k, j, ll] if i < j else y[j, ll, i, k]
+
+    for i in range(n):
+        m.addCons(quicksum(x[i, k] for k in range(n)) == 1)
+        m.addCons(quicksum(x[k, i] for k in range(n)) == 1)
+    for i in range(n):
+        for k in range(n):
+            for j in range(n):
+                if j != i:
+                    m.addCons(quicksum(yy(i, k, j, ll) for ll in range(n) if ll != k) == x[i, k])
+            for ll in range(n):
+                if ll != k:
+                    m.addCons(quicksum(yy(i, k, j, ll) for j in range(n) if j != i) == x[i, k])
+    lin = [a[i, i] * b[k, k] * x[i, k] for i in range(n) for k in range(n) if a[i, i] * b[k, k]]
+    m.setObjective(quicksum(obj) + quicksum(lin), "minimize")
+    build = sw.total()
+    m.optimize()
+    status = m.getStatus()
+    best = m.getObjVal() if m.getNSols() else float("nan")
+    return {
+        "status": status,
+        "objective": best,
+        "lower_bound": m.getDualbound(),
+        "seconds": m.getSolvingTime(),
+        "build_s": build,
+        "nodes": m.getNNodes(),
+    }
