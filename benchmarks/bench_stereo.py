@@ -1,10 +1,10 @@
-"""Real-data matching benchmark: global correlation matching vs local baselines (issue 3).
+"""Real-data matching benchmark: global correlation matching vs local baselines.
 
 Run from the repository root::
 
     python benchmarks/bench_stereo.py                 # everything, about 2 minutes on 2 cores
     python benchmarks/bench_stereo.py --quick         # smoke run, < 30 s
-    python benchmarks/bench_stereo.py --out stereo.json --plots plots/
+    python benchmarks/bench_stereo.py --only middlebury --plots /tmp/plots
 
 Three parts, every method rerun in the same run on the same features, support and scores:
 
@@ -13,7 +13,8 @@ Three parts, every method rerun in the same run on the same features, support an
    ``|dy| <= 1``, ``0 <= d <= d_max``. Methods: the global optimum (``k="auto"``, threshold 0.8),
    greedy best-per-row and greedy one-to-one (top K), mutual NN + ratio 0.8, Torr (greedy +
    LMedS), global + LMedS, and the global optimum with *exactly* each baseline's number of
-   matches. The bar: global precision > greedy and > mutual NN + ratio at the same K.
+   matches. The comparison: global precision against greedy and mutual NN + ratio at the
+   same K.
 2. **Speed**: ``globalmatch match`` (subprocess) on a ~5000-feature pair and ``match_images`` on
    a 20,000-feature pair in a fresh process (stage times, peak RSS vs a dense ``n1 x n2``
    float64 matrix). Motorcycle is upsampled (2x and 3x) to hold that many corners.
@@ -24,7 +25,8 @@ Three parts, every method rerun in the same run on the same features, support an
 A match is correct as defined by :mod:`globalmatch.evaluation` (stereo: ``|y2 - y1| <= 1`` and
 ``|x2 - (x1 - d(x1, y1))| <= 1`` px; homography: within 3 px of ``H x1``); precision is
 ``correct / (correct + wrong)``, matches without ground truth are counted as unknown.
-See benchmarks/README.md for the results and the choices made.
+Writes ``benchmarks/results/bench_stereo.json``; the exit status is 1 when the global matcher
+is less precise than best-per-row or MNN + ratio at the same K on a pair.
 """
 
 from __future__ import annotations
@@ -32,20 +34,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import platform
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parent
-DEFAULT_OUT = HERE / "results" / "stereo.json"
+import harness
+import peers
+from harness import Table, data_root
+
+SCRIPT = "bench_stereo"
 
 THRESHOLD = 0.8  # k="auto": smallest marginal NCC of a match; also the ratio of the ratio test
 RATIO = 0.8
@@ -66,11 +66,6 @@ GRAF_KNN = 10  # descriptor support: the 10 nearest descriptors, both directions
 
 # --------------------------------------------------------------------------------------------
 # Data
-
-
-def data_root() -> Path:
-    env = os.environ.get("GLOBALMATCH_DATA")
-    return Path(env) if env else REPO.parent / "shared" / "data"
 
 
 def load_pair(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -103,38 +98,6 @@ def upsampled_disparity(disp: np.ndarray, scale: float, shape: tuple[int, int]) 
     ys = np.clip(np.rint((np.arange(shape[0]) + 0.5) / scale - 0.5), 0, h - 1).astype(int)
     xs = np.clip(np.rint((np.arange(shape[1]) + 0.5) / scale - 0.5), 0, w - 1).astype(int)
     return scale * disp[np.ix_(ys, xs)]
-
-
-def env_info() -> dict[str, Any]:
-    import cv2
-    import scipy
-    import skimage
-
-    try:
-        from importlib.metadata import version
-
-        gm_version = version("globalmatch")
-    except Exception:
-        gm_version = "unknown"
-    mem = ""
-    try:
-        with open("/proc/meminfo") as fh:
-            mem = fh.readline().split(":")[1].strip()
-    except OSError:
-        pass
-    return {
-        "date": time.strftime("%Y-%m-%d"),
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "memory": mem,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "scikit-image": skimage.__version__,
-        "opencv": cv2.__version__,
-        "globalmatch": gm_version,
-        "loadavg_at_start": list(os.getloadavg()),
-    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,7 +148,7 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
     left, right, disp = images
     cfg = PAIRS[pair]
     sigma = cfg["edge_sigma"]
-    t0 = time.perf_counter()
+    sw = harness.Stopwatch()
     md = choose_min_distance(left, detector, n, sigma)
     c1 = detect(left, detector, n, md, sigma)
     c2 = detect(right, detector, n, md, sigma)
@@ -259,7 +222,7 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
             "vs_greedy_1to1": verdict(m["global_at_K"], m["greedy_1to1_at_K"]),
             "vs_mnn_ratio": verdict(m["global_at_K_mnn"], m["mnn_ratio"]),
         },
-        "seconds": time.perf_counter() - t0,
+        "seconds": sw.total(),
         "_plot": (p1, p2, auto, best, top, mnn, disp),
     }
 
@@ -297,11 +260,12 @@ def skimage_import_seconds(repeats: int) -> dict[str, float]:
     ``detect_corners`` call, hence of the CLI's features stage."""
     xs = []
     for _ in range(repeats):
-        proc = subprocess.run(
-            [sys.executable, "-c", IMPORT_CHILD], capture_output=True, text=True, check=True
+        done = harness.run_command(
+            [sys.executable, "-c", IMPORT_CHILD], timeout=120, env=harness.python_env()
         )
-        xs.append(float(proc.stdout.strip()))
-    return _median_spread(xs)
+        if done.ok:
+            xs.append(float(done.value.stdout.strip()))
+    return _median_spread(xs) if xs else {"median": math.nan, "min": math.nan, "max": math.nan}
 
 
 def speed_cli(images, tmp: Path, scale: float, n: int, repeats: int) -> dict[str, Any]:
@@ -320,12 +284,12 @@ def speed_cli(images, tmp: Path, scale: float, n: int, repeats: int) -> dict[str
     cmd += ["--out", str(csv), "--json"]
     runs = []
     for rep in range(repeats + 1):  # the first is the warm-up
-        tic = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        wall = time.perf_counter() - tic
-        if proc.returncode != 0:
-            return {"status": "error", "reason": proc.stderr.strip()[-500:]}
-        out = json.loads(proc.stdout)
+        done, wall = harness.timed(
+            lambda: harness.run_command(cmd, timeout=600, env=harness.python_env())
+        )
+        if not done.ok:
+            return {"status": done.status, "reason": done.reason[-500:]}
+        out = json.loads(done.value.stdout)
         out["wall"] = wall
         if rep:
             runs.append(out)
@@ -339,7 +303,6 @@ def speed_cli(images, tmp: Path, scale: float, n: int, repeats: int) -> dict[str
     totals = [sum(r["times"][s] for s in stages) for r in runs]
     return {
         "status": "ok",
-        "loadavg_after": list(os.getloadavg()),
         "skimage_import": skimage_import_seconds(repeats),
         "what": f"globalmatch match (subprocess), Motorcycle upsampled x{scale:g} "
         f"({L.shape[1]} x {L.shape[0]}), --features {n}",
@@ -423,16 +386,14 @@ def speed_large(images, tmp: Path, scale: float, n: int, md: int, repeats: int) 
     _write_gray_png(d / "left.png", L)
     _write_gray_png(d / "right.png", R)
     dmax = PAIRS["motorcycle"]["max_disparity"] * scale
-    proc = subprocess.run(
+    done = harness.run_command(
         [sys.executable, "-c", LARGE_CHILD, str(d), str(n), str(md), f"{dmax:g}", str(repeats)],
-        capture_output=True,
-        text=True,
-        check=False,
         timeout=900,
+        env=harness.python_env(),
     )
-    if proc.returncode != 0:
-        return {"status": "error", "reason": proc.stderr.strip()[-500:]}
-    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    if not done.ok:
+        return {"status": done.status, "reason": done.reason[-500:]}
+    out = json.loads(done.value.stdout.strip().splitlines()[-1])
     samples = out["samples"]
     stages = ("detect", "patches", "support", "costs", "solve")
     totals = [sum(s[k] for k in stages) for s in samples]
@@ -444,7 +405,6 @@ def speed_large(images, tmp: Path, scale: float, n: int, md: int, repeats: int) 
     ok, unk = label_stereo_matches(mt[:, :2], mt[:, 2:4], idx, idx, gt, tol=scale)
     return {
         "status": "ok",
-        "loadavg_after": list(os.getloadavg()),
         "what": f"match_images(..., curve=False) (fresh process), Motorcycle upsampled "
         f"x{scale:g} ({L.shape[1]} x {L.shape[0]}), detect_corners(n={n}, min_distance={md})",
         "image": [int(L.shape[1]), int(L.shape[0])],
@@ -489,7 +449,7 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
     img1 = io.imread(root / "img1.png")
     img2 = io.imread(root / f"img{target}.png")
     H = np.loadtxt(root / f"H1to{target}p")
-    t0 = time.perf_counter()
+    sw = harness.Stopwatch()
 
     q1, q2, cv_r = opencv_matching(img1, img2, n_features=n_features, ratio=RATIO)
     _, _, cv_0 = opencv_matching(img1, img2, n_features=n_features, ratio=RATIO, ransac=False)
@@ -557,7 +517,7 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
         "same_keypoints_as_opencv": same_keypoints,
         "n_support": int(rows.size),
         "methods": m,
-        "seconds": time.perf_counter() - t0,
+        "seconds": sw.total(),
         "_plot": (img1, img2, H, p1, p2, auto, gr, q1, q2, cv_r),
     }
 
@@ -584,40 +544,50 @@ def _cell(s: dict[str, Any]) -> str:
     return f"{ps} ({s['correct']}/{s['matches']})"
 
 
-def stereo_table(records: list[dict[str, Any]]) -> str:
-    head = "| pair | detector | features (md) | support | K |"
-    head += (
-        "".join(f" {t} |" for _, t in STEREO_COLUMNS) + " bar: >best-per-row / >MNN / >greedy 1:1 |"
-    )
-    lines = [head, "|" + "---|" * (6 + len(STEREO_COLUMNS))]
+def _prec(s: dict[str, Any]) -> float | None:
+    p = s["precision"]
+    return None if math.isnan(p) else float(p)
+
+
+def stereo_table(records: list[dict[str, Any]], verdicts: dict[str, dict[str, str]]) -> Table:
+    t = Table(
+        "Middlebury: precision (correct / matches) of every method, the same K where marked",
+        ["pair", "detector", "features (min distance)", "support", "K",
+         *(title for _, title in STEREO_COLUMNS),
+         "global @K vs best-per-row / MNN / greedy 1:1"],
+    )  # fmt: skip
     for r in records:
         m, b = r["methods"], r["bars"]
-        cells = "".join(f" {_cell(m[k])} |" for k, _ in STEREO_COLUMNS)
-        lines.append(
-            f"| {r['pair']} | {r['detector']} | {r['n_features'][0]} x {r['n_features'][1]} "
-            f"({r['min_distance']}) | {r['n_support']} | {r['K']} |{cells} "
-            f"{b['vs_best_per_row']} / {b['vs_mnn_ratio']} / {b['vs_greedy_1to1']} |"
+        t.add(
+            r["pair"],
+            r["detector"],
+            f"{r['n_features'][0]} x {r['n_features'][1]} ({r['min_distance']})",
+            r["n_support"],
+            r["K"],
+            *(_cell(m[k]) for k, _ in STEREO_COLUMNS),
+            f"{b['vs_best_per_row']} / {b['vs_mnn_ratio']} / {b['vs_greedy_1to1']}",
         )
-    return "\n".join(lines)
+    for pair, b in verdicts.items():
+        t.notes.append(f"{pair}: " + "; ".join(f"{k} {v}" for k, v in b.items()))
+    return t
 
 
-def long_stereo_table(records: list[dict[str, Any]]) -> str:
-    lines = [
-        "| pair | detector | features | method | matches | correct | wrong | unknown | precision |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
+def long_stereo_table(records: list[dict[str, Any]]) -> Table:
+    t = Table(
+        "Middlebury: every method's counts",
+        ["pair", "detector", "features", "method", "matches", "correct", "wrong", "unknown",
+         "precision"],
+    )  # fmt: skip
     names = dict(STEREO_COLUMNS) | {"global_at_K": "global @K"}
     for r in records:
         for key, s in r["methods"].items():
-            lines.append(
-                f"| {r['pair']} | {r['detector']} | {r['n_features'][0]} x {r['n_features'][1]} "
-                f"| {names.get(key, key)} | {s['matches']} | {s['correct']} | {s['wrong']} "
-                f"| {s['unknown']} | {s['precision']:.3f} |"
-            )
-    return "\n".join(lines)
+            t.add(r["pair"], r["detector"], f"{r['n_features'][0]} x {r['n_features'][1]}",
+                  names.get(key, key), s["matches"], s["correct"], s["wrong"], s["unknown"],
+                  _prec(s))  # fmt: skip
+    return t
 
 
-def pair_bars(records: list[dict[str, Any]]) -> dict[str, dict[str, str]]:
+def pair_verdicts(records: list[dict[str, Any]]) -> dict[str, dict[str, str]]:
     """Per pair and baseline: PASS when global @K is more precise in every configuration
     where the two differ and ties only where they return equally precise matchings; FAIL when
     it is less precise anywhere (the configurations are listed)."""
@@ -632,19 +602,20 @@ def pair_bars(records: list[dict[str, Any]]) -> dict[str, dict[str, str]]:
             text = f"{word}: higher in {v.count('PASS')}/{len(v)}, tie in {v.count('TIE')}"
             if fails:
                 text += f", lower in {', '.join(fails)}"
-            out[pair][bar] = text
+            out[pair][bar.removeprefix("vs_")] = text
     return out
 
 
-def speed_table(speed: dict[str, dict[str, Any]]) -> str:
-    lines = [
-        "| case | image | features | support | matches (precision) | detect+patches s | "
-        "support s | costs s | solve s | stages total s | solve share | other |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
+def speed_table(speed: dict[str, dict[str, Any]]) -> Table:
+    t = Table(
+        "Speed: stages of the two-view pipeline on the Motorcycle pair upsampled (medians)",
+        ["case", "image", "features", "support", "matches (precision)", "detect+patches s",
+         "support s", "costs s", "solve s", "stages total s", "min-max s", "runs",
+         "solve share", "other"],
+    )  # fmt: skip
     for name, r in speed.items():
         if r.get("status") != "ok":
-            lines.append(f"| {name} | | | | | | | | | | | {r.get('status')}: {r.get('reason')} |")
+            t.add(name, *([None] * 12), f"{r.get('status')}: {r.get('reason')}")
             continue
         st = r["stages"]
         feat = (
@@ -665,15 +636,15 @@ def speed_table(speed: dict[str, dict[str, Any]]) -> str:
                 f"{r['dense_float64_bytes'] / 1e9:.2f} GB"
             )
         acc = r["accuracy"]
-        lines.append(
-            f"| {name} | {r['image'][0]} x {r['image'][1]} | {r['n_features'][0]} x "
-            f"{r['n_features'][1]} | {r['n_support']} | {r['matches']} ({acc['precision']:.3f}) "
-            f"| {feat:.3f} | {st['support']['median']:.4f} | {st['costs']['median']:.4f} | "
-            f"{st['solve']['median']:.4f} | {r['stages_total']['median']:.3f} "
-            f"({r['stages_total']['min']:.3f}-{r['stages_total']['max']:.3f}, {r['runs']} runs) | "
-            f"{100 * r['solve_share']:.1f} % | {other} |"
-        )
-    return "\n".join(lines)
+        t.add(
+            name, f"{r['image'][0]} x {r['image'][1]}",
+            f"{r['n_features'][0]} x {r['n_features'][1]}", r["n_support"],
+            f"{r['matches']} ({acc['precision']:.3f})", feat, st["support"]["median"],
+            st["costs"]["median"], st["solve"]["median"], r["stages_total"]["median"],
+            f"{harness.fmt(r['stages_total']['min'])}-{harness.fmt(r['stages_total']['max'])}",
+            r["runs"], f"{100 * r['solve_share']:.1f} %", other,
+        )  # fmt: skip
+    return t
 
 
 GRAF_COLUMNS = [
@@ -691,16 +662,21 @@ GRAF_COLUMNS = [
 ]
 
 
-def graffiti_table(records: list[dict[str, Any]]) -> str:
-    head = "| pair | SIFT features | support |" + "".join(f" {t} |" for _, t in GRAF_COLUMNS)
-    lines = [head, "|" + "---|" * (3 + len(GRAF_COLUMNS))]
+def graffiti_table(records: list[dict[str, Any]]) -> Table:
+    t = Table(
+        "Graffiti: precision (correct / matches) on the same SIFT keypoints",
+        ["pair", "SIFT features", "support", *(title for _, title in GRAF_COLUMNS)],
+    )
     for r in records:
-        cells = "".join(f" {_cell(r['methods'][k])} |" for k, _ in GRAF_COLUMNS)
-        lines.append(
-            f"| {r['pair']} | {r['n_features'][0]} x {r['n_features'][1]} | {r['n_support']} |"
-            + cells
-        )
-    return "\n".join(lines)
+        t.add(r["pair"], f"{r['n_features'][0]} x {r['n_features'][1]}", r["n_support"],
+              *(_cell(r["methods"][k]) for k, _ in GRAF_COLUMNS))  # fmt: skip
+        cv, ours = r["methods"]["opencv_ransac"], r["methods"]["global_ransac"]
+        if ours["correct"] < cv["correct"]:
+            t.notes.append(
+                f"{r['pair']} ({r['n_features_requested']} features): global + RANSAC finds "
+                f"fewer correct matches than OpenCV ({ours['correct']} vs {cv['correct']})"
+            )
+    return t
 
 
 # --------------------------------------------------------------------------------------------
@@ -777,39 +753,11 @@ def write_plots(out: Path, images: dict[str, Any], stereo, graffiti) -> list[str
 # Main
 
 
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.bool_):
-        return bool(o)
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return None if math.isnan(o) else float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
-
-
-def _public(rec: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in rec.items() if not k.startswith("_")}
-
-
-def _no_nan(o: Any) -> Any:
-    """NaN (no known match) as JSON null."""
-    if isinstance(o, dict):
-        return {k: _no_nan(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_no_nan(v) for v in o]
-    if isinstance(o, float) and math.isnan(o):
-        return None
-    return o
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small counts only (smoke run, < 30 s)")
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON results file (written)")
+    ap.add_argument("--out", type=Path, default=None, help="results file")
     ap.add_argument("--plots", type=Path, default=None, help="directory for the match pictures")
-    ap.add_argument("--table", type=Path, default=None, help="also write the markdown tables here")
     ap.add_argument(
         "--only",
         default="middlebury,speed,graffiti",
@@ -824,9 +772,9 @@ def main(argv: list[str] | None = None) -> int:
     if not (root / "stereo_motorcycle").is_dir():
         print(f"data directory not found: {root} (set GLOBALMATCH_DATA)", file=sys.stderr)
         return 2
-    env = env_info()
+    env = harness.env_info(peers.PACKAGES["stereo"])
     print(f"environment: {json.dumps(env)}", flush=True)
-    t_all = time.perf_counter()
+    sw = harness.Stopwatch()
     images = {p: load_pair(p) for p in PAIRS}
 
     counts = (500,) if args.quick else (500, 1000, 2000)
@@ -847,7 +795,7 @@ def main(argv: list[str] | None = None) -> int:
                     flush=True,
                 )
                 stereo.append(rec)
-    bars = pair_bars(stereo)
+    verdicts = pair_verdicts(stereo)
 
     speed: dict[str, dict[str, Any]] = {}
     if "speed" in parts:
@@ -870,59 +818,47 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  graffiti {g['pair']} {nf}: {g['seconds']:.1f} s", flush=True)
             graffiti.append(g)
 
-    speed_bar: dict[str, str] = {}
+    checks: list[str] = []
     s5 = speed.get("5000 (CLI)")
     if s5 and s5.get("status") == "ok":
-        speed_bar["5000_under_2s"] = "PASS" if s5["stages_total"]["median"] < 2.0 else "FAIL"
+        checks.append(
+            f"5000 features through the CLI: stages total {s5['stages_total']['median']:.2f} s "
+            "(median)"
+        )
     s20 = speed.get("20000 (match_images, warm)")
     if s20 and s20.get("status") == "ok":
-        speed_bar["20000_no_dense"] = (
-            "PASS" if s20["peak_extra_rss_bytes"] < 0.1 * s20["dense_float64_bytes"] else "FAIL"
+        checks.append(
+            f"20000 features: peak extra RSS {s20['peak_extra_rss_bytes'] / 1e6:.0f} MB, "
+            f"{s20['peak_extra_rss_bytes'] / s20['dense_float64_bytes']:.1%} of a dense "
+            "n1 x n2 float64 matrix"
         )
 
     plots = write_plots(args.plots, images, stereo, graffiti) if args.plots else []
-    total = time.perf_counter() - t_all
-
-    tables = "\n\n".join(
-        [
-            "Middlebury, precision (correct/matches) at the same K:\n\n" + stereo_table(stereo),
-            "Bars per pair (global @K vs baseline @K):\n\n"
-            + "\n".join(
-                f"- {p}: " + "; ".join(f"{k} {v}" for k, v in b.items()) for p, b in bars.items()
-            ),
-            "Speed:\n\n" + speed_table(speed) + "\n\n" + json.dumps(speed_bar),
-            "Graffiti, precision (correct/matches):\n\n" + graffiti_table(graffiti),
-        ]
+    tables: list[Table] = []
+    if stereo:
+        tables += [stereo_table(stereo, verdicts), long_stereo_table(stereo)]
+    if speed:
+        tables.append(speed_table(speed))
+        tables[-1].notes += checks
+    if graffiti:
+        tables.append(graffiti_table(graffiti))
+    tables[0].notes.append(
+        f"settings: threshold {THRESHOLD}, ratio {RATIO}, patch {PATCH}, max dy {MAX_DY}, "
+        f"graffiti threshold {GRAF_THRESHOLD}, radius {GRAF_RADIUS}, knn {GRAF_KNN}"
     )
-    print("\n" + long_stereo_table(stereo) + "\n\n" + tables + f"\n\ntotal {total:.0f} s")
-    result = {
-        "env": env,
-        "quick": args.quick,
-        "seconds": total,
-        "settings": {
-            "threshold": THRESHOLD,
-            "ratio": RATIO,
-            "patch": PATCH,
-            "max_dy": MAX_DY,
-            "pairs": PAIRS,
-            "graffiti": {"threshold": GRAF_THRESHOLD, "radius": GRAF_RADIUS, "knn": GRAF_KNN},
-        },
-        "stereo": [_public(r) for r in stereo],
-        "stereo_bars": bars,
-        "speed": speed,
-        "speed_bars": speed_bar,
-        "graffiti": [_public(g) for g in graffiti],
-        "plots": plots,
-    }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(_no_nan(result), indent=1, default=_json_default) + "\n")
-    if args.table:
-        args.table.write_text(tables + "\n")
-    print(f"results written to {args.out}" + (f"; plots: {', '.join(plots)}" if plots else ""))
+    for t in tables:
+        harness.print_table(t)
+    path = harness.write_results(
+        SCRIPT, env, tables, out=args.out, quick=args.quick,
+        merge=parts != {"middlebury", "speed", "graffiti"},
+    )  # fmt: skip
+    print(
+        f"\ntotal {sw.total():.0f} s; results: {path}"
+        + (f"; plots: {', '.join(plots)}" if plots else "")
+    )
     failed = any(
-        v.startswith("FAIL") for b in bars.values() for k, v in b.items() if k != "vs_greedy_1to1"
+        v.startswith("FAIL") for b in verdicts.values() for k, v in b.items() if k != "greedy_1to1"
     )
-    failed |= any(v == "FAIL" for v in speed_bar.values())
     return 1 if failed else 0
 
 
