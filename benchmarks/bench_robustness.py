@@ -68,16 +68,14 @@ See benchmarks/README.md for the measured tables.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+import harness
+import peers
 from globalmatch.baselines.correlation import (
     Matches,
     fundamental_filter,
@@ -90,9 +88,9 @@ from globalmatch.images.costs import patch_correlation
 from globalmatch.images.features import detect_corners, extract_patches, to_gray
 from globalmatch.images.support import Support, radius_support, rectified_band
 from globalmatch.images.two_view import choose_k, select_matches
+from harness import Table, data_root
 
-HERE = Path(__file__).resolve().parent
-DEFAULT_OUT = HERE / "results" / "robustness.json"
+SCRIPT = "bench_robustness"
 
 N_TRUE = 75
 N_SPURIOUS = 150
@@ -120,13 +118,6 @@ SUPPORTS = ("window", "band")
 
 # --------------------------------------------------------------------------------------------
 # data
-
-
-def data_root() -> Path:
-    env = os.environ.get("GLOBALMATCH_DATA")
-    if env:
-        return Path(env)
-    return HERE.parent.parent / "shared" / "data"
 
 
 def load_pair() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -329,50 +320,33 @@ def sensitivity(left, right, pools: Pools, sigma: float, seed: int) -> dict[str,
 # output
 
 
-def env_info() -> dict[str, Any]:
-    import scipy
-
-    import globalmatch
-
-    try:
-        import cv2
-
-        cv = cv2.__version__
-    except Exception:
-        cv = None
-    return {
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "opencv": cv,
-        "globalmatch": getattr(globalmatch, "__version__", "?"),
-        "date": time.strftime("%Y-%m-%d", time.gmtime()),
-    }
-
-
-def robustness_table(agg: dict[str, Any], sup: str, sigmas) -> str:
-    head = (
-        "| sigma | " + " | ".join(METHODS) + " | bar: optimal k=75 < Torr | optimal+LMedS < Torr |"
+def robustness_table(agg: dict[str, Any], sup: str, sigmas, trials: int) -> Table:
+    label = "search window |x2 - x1| <= 64" if sup == "window" else "rectified band"
+    t = Table(
+        f"Wrong matches, mean ± sd over {trials} trials (mean matches), support {sup} "
+        f"({label}), {N_TRUE} true + {N_SPURIOUS} spurious features",
+        ["sigma", *METHODS, "optimal k=75 below Torr", "optimal+LMedS below Torr"],
     )
-    lines = [head, "|" + "---|" * (len(METHODS) + 3)]
     for sigma in sigmas:
         row = agg[sup][str(sigma)]
         cells = []
         for m in METHODS:
             a = row[m]
             cells.append(f"{a['wrong_mean']:.1f} ± {a['wrong_sd']:.1f} ({a['matches_mean']:.0f})")
-        bar = "PASS" if row["bar"] else "FAIL"
-        variant = "yes" if row["variant_bar"] else "no"
-        lines.append(f"| {sigma:g} | " + " | ".join(cells) + f" | {bar} | {variant} |")
-    return "\n".join(lines)
+        t.add(sigma, *cells, bool(row["bar"]), bool(row["variant_bar"]))
+        if not row["bar"]:
+            t.notes.append(
+                f"sigma {sigma:g}: the optimum at k=75 has no fewer wrong matches than Torr"
+            )
+    return t
 
 
-def sensitivity_table(sens: list[dict[str, Any]]) -> str:
+def sensitivity_table(sens: list[dict[str, Any]]) -> Table:
     marks = (5, 10, 20, 30, 50, 60, 70, 75, 80, 90, 100, 125, 150, 175, 200)
-    lines = ["| k | " + " | ".join(f"sigma {s['sigma']:g}" for s in sens) + " |"]
-    lines.append("|" + "---|" * (len(sens) + 1))
+    t = Table(
+        "Sensitivity to k (window support, trial 0): wrong % (wrong count) of the optimum at k",
+        ["k", *(f"sigma {s['sigma']:g}" for s in sens)],
+    )
     ks_all = sorted({k for s in sens for k in s["ks"] if k in marks or k == s["k_max"]})
     for k in ks_all:
         cells = []
@@ -381,9 +355,15 @@ def sensitivity_table(sens: list[dict[str, Any]]) -> str:
                 i = s["ks"].index(k)
                 cells.append(f"{s['wrong_percent'][i]:.1f} % ({s['wrong'][i]})")
             else:
-                cells.append("")
-        lines.append(f"| {k} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+                cells.append(None)
+        t.add(k, *cells)
+    for s in sens:
+        t.notes.append(
+            f"sigma {s['sigma']:g}: k_max {s['k_max']}, auto k {s['k_auto']}, knee k "
+            f"{s['k_knee']}, Torr {s['torr']['wrong']} wrong of {s['torr']['matches']}; "
+            f"|curve - exact-k sums| <= {s['curve_vs_exact_k_max_abs_diff']:.2e}"
+        )
+    return t
 
 
 def plot_robustness(agg: dict[str, Any], sigmas, path: Path) -> None:
@@ -443,7 +423,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="3 trials, 5 noise levels (< 30 s)")
     ap.add_argument("--trials", type=int, default=None, help="trials per noise level (20)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON results file")
+    ap.add_argument("--out", type=Path, default=None, help="results file")
     ap.add_argument("--plots", type=Path, default=None, help="directory for the PNG figures")
     args = ap.parse_args(argv)
     trials = args.trials if args.trials is not None else (3 if args.quick else 20)
@@ -452,17 +432,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"data not found: {data_root() / 'stereo_motorcycle'}", file=sys.stderr)
         return 2
 
-    t0 = time.perf_counter()
-    left, right, disp = load_pair()
-    pools = Pools(left, right, disp)
-    t_pools = time.perf_counter() - t0
-    records, n_support = robustness(left, right, pools, sigmas, trials, args.seed)
-    agg = aggregate(records, sigmas)
-    t_rob = time.perf_counter() - t0 - t_pools
-    sens = [sensitivity(left, right, pools, s, args.seed) for s in SENS_SIGMAS]
-    elapsed = time.perf_counter() - t0
-
-    env = env_info()
+    env = harness.env_info(peers.PACKAGES["robustness"])
+    sw = harness.Stopwatch()
+    with sw("pools"):
+        left, right, disp = load_pair()
+        pools = Pools(left, right, disp)
+    with sw("robustness"):
+        records, n_support = robustness(left, right, pools, sigmas, trials, args.seed)
+        agg = aggregate(records, sigmas)
+    with sw("sensitivity"):
+        sens = [sensitivity(left, right, pools, s, args.seed) for s in SENS_SIGMAS]
     print(
         f"Motorcycle {left.shape[1]} x {left.shape[0]}: {pools.n_corners[0]} / "
         f"{pools.n_corners[1]} corners, {pools.true_pool.size} true candidates "
@@ -470,67 +449,28 @@ def main(argv: list[str] | None = None) -> int:
         f"{N_TRUE} true + {N_SPURIOUS} spurious per image; {trials} trials; "
         f"{PATCH}x{PATCH} patches"
     )
-    print(
-        "mean support pairs: "
-        + ", ".join(f"{k} {v:.0f}" for k, v in n_support.items())
-        + f"; time: pools {t_pools:.1f} s, robustness {t_rob:.1f} s, total {elapsed:.1f} s"
-    )
-    print(f"{env['date']}, {env['machine']}, {env['cpus']} CPUs, Python {env['python']}")
-    all_pass = True
-    for sup in SUPPORTS:
-        print(f"\nwrong matches, mean ± sd over {trials} trials (mean matches), support {sup}")
-        print(robustness_table(agg, sup, sigmas))
-        ok = all(agg[sup][str(s)]["bar"] for s in sigmas)
-        all_pass &= ok
-        failed = ", ".join(f"{s:g}" for s in sigmas if not agg[sup][str(s)]["bar"])
-        print(f"bar on {sup}: " + ("PASS at every level" if ok else f"FAIL at sigma {failed}"))
-        v_ok = all(agg[sup][str(s)]["variant_bar"] for s in sigmas)
-        print(f"optimal+LMedS < Torr on {sup}: {'at every level' if v_ok else 'not everywhere'}")
-    print("\nsensitivity (window support, trial 0): wrong % (wrong count) of the optimum at k")
-    print(sensitivity_table(sens))
+    tables = [robustness_table(agg, sup, sigmas, trials) for sup in SUPPORTS]
+    tables[0].notes.append(
+        "mean support pairs: " + ", ".join(f"{k} {v:.0f}" for k, v in n_support.items())
+        + "; seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in sw.times.items())
+    )  # fmt: skip
+    tables.append(sensitivity_table(sens))
+    ok = True
     for s in sens:
-        print(
-            f"  sigma {s['sigma']:g}: k_max {s['k_max']}, auto k {s['k_auto']}, knee k "
-            f"{s['k_knee']}, Torr {s['torr']['wrong']} wrong of {s['torr']['matches']}; "
-            f"|curve - exact-k sums| <= {s['curve_vs_exact_k_max_abs_diff']:.2e}"
-        )
         if s["curve_vs_exact_k_max_abs_diff"] > 1e-6:
             print("!!! the k='max' curve disagrees with the exact-k solves", file=sys.stderr)
-            all_pass = False
-
+            ok = False
     if args.plots is not None:
         args.plots.mkdir(parents=True, exist_ok=True)
         plot_robustness(agg, sigmas, args.plots / "robustness_wrong_vs_noise.png")
         for s in sens:
             plot_sensitivity(s, args.plots / f"sensitivity_sigma{s['sigma']:g}.png")
         print(f"plots in {args.plots}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    doc = {
-        "benchmark": "robustness",
-        "env": env,
-        "config": {
-            "n_true": N_TRUE,
-            "n_spurious": N_SPURIOUS,
-            "patch": PATCH,
-            "sigmas": list(sigmas),
-            "trials": trials,
-            "seed": args.seed,
-            "supports": {
-                "window": f"|x2 - x1| <= {MAX_DISPARITY:g}",
-                "band": f"|dy| <= {BAND_DY:g}, 0 <= d <= {MAX_DISPARITY:g}",
-            },
-            "auto_threshold": AUTO_THRESHOLD,
-            "wrong": "any match that is not one of the 75 true pairs",
-        },
-        "mean_support_pairs": n_support,
-        "summary": agg,
-        "sensitivity": sens,
-        "records": records,
-        "seconds": elapsed,
-    }
-    args.out.write_text(json.dumps(doc, indent=1))
-    print(f"results in {args.out}")
-    return 0
+    for t in tables:
+        harness.print_table(t)
+    path = harness.write_results(SCRIPT, env, tables, out=args.out, quick=args.quick)
+    print(f"\nresults: {path}")
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
