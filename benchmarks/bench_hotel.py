@@ -48,16 +48,14 @@ See benchmarks/README.md for the measured tables.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+import harness
+import peers
 from globalmatch.baselines.correlation import (
     greedy_matching,
     mutual_nearest_neighbors,
@@ -72,22 +70,15 @@ from globalmatch.images.sequence import (
     track_matrix,
 )
 from globalmatch.images.two_view import select_matches
+from harness import Table, data_root
 
-HERE = Path(__file__).resolve().parent
-DEFAULT_OUT = HERE / "results" / "hotel.json"
+SCRIPT = "bench_hotel"
 
 N_FRAMES = 101
 N_LANDMARKS = 30
 GAPS = tuple(range(10, 100, 10))
 PATCHES = (7, 21)
 RATIO = 0.8
-
-
-def data_root() -> Path:
-    env = os.environ.get("GLOBALMATCH_DATA")
-    if env:
-        return Path(env)
-    return HERE.parent.parent / "shared" / "data"
 
 
 def hotel_dir() -> Path:
@@ -222,9 +213,11 @@ def factorization_experiment(points) -> dict[str, Any]:
 
 def pipeline_experiment(images) -> dict[str, Any]:
     frames = images[:6]
-    tic = time.perf_counter()
-    seq = match_sequence(frames, max_disparity=30.0, k="auto", min_correlation=0.8, n_points=500)
-    t_match = time.perf_counter() - tic
+    seq, t_match = harness.timed(
+        lambda: match_sequence(
+            frames, max_disparity=30.0, k="auto", min_correlation=0.8, n_points=500
+        )
+    )
     tracks = seq.tracks
     W = track_matrix(tracks, seq.points)
     keep, resid = reject_outlier_tracks(W, rng=0)
@@ -296,31 +289,14 @@ def leordeanu_experiment() -> dict[str, Any]:
 # output
 
 
-def env_info() -> dict[str, Any]:
-    import scipy
-
-    import globalmatch
-
-    return {
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "globalmatch": getattr(globalmatch, "__version__", "?"),
-        "date": time.strftime("%Y-%m-%d", time.gmtime()),
-    }
-
-
-def accuracy_table(per_gap: dict[str, Any], names: list[str]) -> str:
-    lines = ["| gap | pairs | " + " | ".join(names) + " |", "|" + "---|" * (len(names) + 2)]
+def accuracy_table(per_gap: dict[str, Any], names: list[str], title: str) -> Table:
+    t = Table(title, ["gap", "pairs", *names])
     for gap in GAPS:
         row = per_gap[str(gap)]
-        cells = [f"{row['accuracy'][m]:.3f}" for m in names]
-        lines.append(f"| {gap} | {row['n_pairs']} | " + " | ".join(cells) + " |")
-    means = [np.mean([per_gap[str(g)]["accuracy"][m] for g in GAPS]) for m in names]
-    lines.append("| mean | | " + " | ".join(f"**{v:.3f}**" for v in means) + " |")
-    return "\n".join(lines)
+        t.add(gap, row["n_pairs"], *(float(row["accuracy"][m]) for m in names))
+    means = [float(np.mean([per_gap[str(g)]["accuracy"][m] for g in GAPS])) for m in names]
+    t.add("mean", None, *means)
+    return t
 
 
 def plot_accuracy(per_gap: dict[str, Any], names: list[str], path: Path) -> None:
@@ -347,103 +323,92 @@ def plot_accuracy(per_gap: dict[str, Any], names: list[str], path: Path) -> None
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="every 5th first frame (< 15 s)")
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON results file")
+    ap.add_argument("--out", type=Path, default=None, help="results file")
     ap.add_argument("--plots", type=Path, default=None, help="directory for the PNG figures")
     args = ap.parse_args(argv)
     if not hotel_dir().is_dir():
         print(f"data not found: {hotel_dir()}", file=sys.stderr)
         return 2
     step = 5 if args.quick else 1
-
-    t0 = time.perf_counter()
-    images = [load_image(k) for k in range(N_FRAMES)]
-    points = [load_landmarks(k) for k in range(N_FRAMES)]
-    descriptors = [load_shape_context(k) for k in range(N_FRAMES)]
-    patches = {
-        s: [landmark_patches(images[k], points[k], s) for k in range(N_FRAMES)] for s in PATCHES
-    }
-    t_load = time.perf_counter() - t0
+    env = harness.env_info(peers.PACKAGES["hotel"])
+    sw = harness.Stopwatch()
+    with sw("load"):
+        images = [load_image(k) for k in range(N_FRAMES)]
+        points = [load_landmarks(k) for k in range(N_FRAMES)]
+        descriptors = [load_shape_context(k) for k in range(N_FRAMES)]
+        patches = {
+            s: [landmark_patches(images[k], points[k], s) for k in range(N_FRAMES)] for s in PATCHES
+        }
     names = method_names()
-    per_gap = matching_experiment(points, patches, descriptors, step)
-    t_match = time.perf_counter() - t0 - t_load
+    with sw("matching"):
+        per_gap = matching_experiment(points, patches, descriptors, step)
     fact = factorization_experiment(points)
     pipe = pipeline_experiment(images)
     leo = leordeanu_experiment() if (data_root() / "leordeanu_cars_motorbikes").is_dir() else {}
-    elapsed = time.perf_counter() - t0
-    env = env_info()
-
-    print(
-        f"CMU Hotel: {N_FRAMES} frames, {N_LANDMARKS} landmarks; first frames every {step}; "
-        f"load {t_load:.1f} s, matching {t_match:.1f} s, total {elapsed:.1f} s"
-    )
-    print(f"{env['date']}, {env['machine']}, {env['cpus']} CPUs, Python {env['python']}")
     corr = [m for m in names if m.startswith("NCC")]
     other = [m for m in names if not m.startswith("NCC")]
-    print("\nlandmark accuracy per gap, patch correlation (mean over pairs)")
-    print(accuracy_table(per_gap, corr))
-    print("\nlandmark accuracy per gap, proximity and shape-context costs")
-    print(accuracy_table(per_gap, other))
+    sub = f"first frames every {step}" if step > 1 else "every pair (f, f + gap)"
+    tables = [
+        accuracy_table(
+            per_gap, corr, f"Landmark accuracy per frame gap, patch correlation ({sub})"
+        ),
+        accuracy_table(
+            per_gap, other, f"Landmark accuracy per frame gap, proximity and shape context ({sub})"
+        ),
+    ]
     size = PATCHES[-1]
-    print(
+    tables[0].notes.append(
         f"precision (correct / matched), mean over gaps: NCC{size} MNN+ratio "
         + f"{np.mean([per_gap[str(g)]['precision'][f'NCC{size} MNN+ratio'] for g in GAPS]):.3f}"
         + f", NCC{size} Torr "
         + f"{np.mean([per_gap[str(g)]['precision'][f'NCC{size} Torr'] for g in GAPS]):.3f}"
     )
-    print("\nfactorization of the labelled landmarks (residual RMS, px)")
+    means = {m: np.mean([per_gap[str(g)]["accuracy"][m] for g in GAPS]) for m in names}
+    for cost in ("NCC7", "NCC21"):
+        ours = means.get(f"{cost} global")
+        for m, v in means.items():
+            if m.startswith(cost) and "global" not in m and ours is not None and v > ours:
+                tables[0].notes.append(f"{m} is more accurate than {cost} global ({v:.3f})")
+    ft = Table("Factorization of the labelled landmarks", ["case", "residual RMS px", "detail"])
     for name, v in fact.items():
         if "residual_rms" in v:
-            print(f"  {name:<26} {v['residual_rms']:.3f}  metric_ok={v['metric_ok']}")
+            ft.add(name, v["residual_rms"], f"metric_ok={v['metric_ok']}")
         else:
-            print(
-                f"  {name:<26} mean {v['residual_rms_mean']:.3f}, median "
-                f"{v['residual_rms_median']:.3f}, max {v['residual_rms_max']:.3f} "
-                f"(start {v['worst_start']}; {v['n_windows']} windows)"
-            )
-    print(
-        f"\npipeline match_sequence on frames 0..5: features {pipe['n_features']}, matches "
+            ft.add(name, v["residual_rms_mean"],
+                   f"mean; median {v['residual_rms_median']:.3f}, max {v['residual_rms_max']:.3f}"
+                   f" (start {v['worst_start']}; {v['n_windows']} windows)")  # fmt: skip
+    ft.notes.append(
+        f"match_sequence on frames 0..5: features {pipe['n_features']}, matches "
         f"{pipe['matches_per_pair']}, {pipe['n_tracks']} tracks, {pipe['n_complete']} complete, "
         f"{pipe['n_outliers']} rejected as outliers; residual RMS {pipe['residual_rms_all']:.3f}"
-        f" px (all complete) -> {pipe['residual_rms_inliers']:.3f} px (inliers); "
+        f" px (all complete), {pipe['residual_rms_inliers']:.3f} px (inliers); "
         f"{pipe['seconds']:.1f} s"
     )
+    tables.append(ft)
     if leo:
-        print(
-            "\nLeordeanu cars (NCC of 21 x 21 patches, every pair a candidate): "
-            "correct / matched (precision, recall)"
-        )
+        lt = Table(
+            "Leordeanu cars and motorbikes (NCC of 21 x 21 patches, every pair a candidate): "
+            "correct / matched (precision, recall)",
+            ["pair", "features", "inliers", "global k=nF", "global auto", "greedy k=nF",
+             "MNN+ratio"],
+        )  # fmt: skip
         for pair, e in leo.items():
             cells = [
-                f"{name} {v['correct']}/{v['matches']} ({v['precision']:.2f}, {v['recall']:.2f})"
+                f"{v['correct']}/{v['matches']} ({v['precision']:.2f}, {v['recall']:.2f})"
                 for name, v in e.items()
                 if isinstance(v, dict)
             ]
-            print(
-                f"  {pair} ({e['n1']} x {e['n2']}, {e['n_inliers']} inliers): " + "; ".join(cells)
-            )
-
+            lt.add(pair, f"{e['n1']} x {e['n2']}", e["n_inliers"], *cells)
+        tables.append(lt)
+    tables[0].notes.append("seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in sw.times.items()))
     if args.plots is not None:
         args.plots.mkdir(parents=True, exist_ok=True)
         plot_accuracy(per_gap, names, args.plots / "hotel_accuracy_vs_gap.png")
         print(f"plots in {args.plots}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    doc = {
-        "benchmark": "hotel",
-        "env": env,
-        "config": {
-            "gaps": list(GAPS),
-            "first_frame_step": step,
-            "patches": list(PATCHES),
-            "ratio": RATIO,
-        },
-        "matching": per_gap,
-        "factorization": fact,
-        "pipeline": pipe,
-        "leordeanu": leo,
-        "seconds": elapsed,
-    }
-    args.out.write_text(json.dumps(doc, indent=1))
-    print(f"results in {args.out}")
+    for t in tables:
+        harness.print_table(t)
+    path = harness.write_results(SCRIPT, env, tables, out=args.out, quick=args.quick)
+    print(f"\nresults: {path}")
     return 0
 
 
