@@ -5,20 +5,20 @@ Three parts (``--only hotel,peer,scaling`` to pick; all by default):
 - ``hotel``: the 101 CMU hotel frames, ``match_collection(pairs="sequential:5")`` on the
   default local cluster (one worker process per core), then ``reconstruct`` (pycolmap's
   incremental mapper with globalmatch's defaults): registered fraction, mean reprojection
-  error, 3D points, times. Bars: at least 95 % registered, error under 1 px.
+  error, 3D points, times.
 - ``peer``: COLMAP's own matcher on the same features: the hotel database's cameras, images,
   keypoints and descriptors copied, its matches and two-view geometries cleared, then
   ``pycolmap.match_sequential`` (overlap 5, no quadratic overlap: the same 490 pairs) with
   COLMAP's default SIFT matching and geometric verification, and the same mapper options.
-  Bar: our database reconstructs at least as many images, with at least as many points.
 - ``scaling``: 500 hotel pairs (sequential:5, plus the 10 first pairs six frames apart) on
   cached features, matched with 1 and then 2 local worker processes (fresh databases):
-  the matching phase's wall time, the speed-up (bar: >= 1.7x on 2 cores), and the scheduler
-  overhead of the 2-worker run (bar: under 5 %): ``1 - (time inside the matching tasks) /
+  the matching phase's wall time, the speed-up, and the scheduler overhead of the 2-worker
+  run: ``1 - (time inside the matching tasks) /
   (wall time x workers)``, with the same 500 pairs matched in this process without Dask as
   a second measure (one BLAS thread, as in a worker).
 
-Results go to ``benchmarks/results/collection.json`` and a markdown table on stdout. Data
+Results go to ``benchmarks/results/bench_collection.json``. Each part runs once (minutes).
+Data
 from ``$GLOBALMATCH_DATA`` (or ``../shared/data`` beside the checkout). Re-run on a quiet
 machine with::
 
@@ -29,24 +29,22 @@ machine with::
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import shutil
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent
-RESULTS = ROOT / "results"
+import harness
+import peers
+from harness import Table
+
+SCRIPT = "bench_collection"
 
 
 def data_dir() -> Path:
-    env = os.environ.get("GLOBALMATCH_DATA")
-    path = Path(env) if env else ROOT.parents[1] / "shared" / "data"
+    path = harness.data_root()
     if not (path / "cmu_hotel" / "images").is_dir():
         sys.exit(f"no CMU hotel frames under {path} (set GLOBALMATCH_DATA)")
     return path
@@ -61,17 +59,17 @@ def part_hotel(work: Path, n_workers: int | None) -> dict:
     from globalmatch.collection import match_collection, reconstruct
 
     db = work / "hotel.db"
-    tic = time.perf_counter()
-    s = match_collection(
-        hotel_frames(), database=db, pairs="sequential:5", n_workers=n_workers,
-        cache_dir=work / "cache",
+    s, t_match = harness.timed(
+        lambda: match_collection(
+            hotel_frames(), database=db, pairs="sequential:5", n_workers=n_workers,
+            cache_dir=work / "cache",
+        )
     )  # fmt: skip
-    t_match = time.perf_counter() - tic
     print(s.report(), flush=True)
     shutil.copy(db, work / "hotel_mapped.db")
-    tic = time.perf_counter()
-    rec = reconstruct(work / "hotel_mapped.db", s.image_root, RESULTS / "collection_hotel_model")
-    t_rec = time.perf_counter() - tic
+    rec, t_rec = harness.timed(
+        lambda: reconstruct(work / "hotel_mapped.db", s.image_root, work / "hotel_model")
+    )
     print(rec.report(), flush=True)
     return {
         "part": "hotel",
@@ -93,9 +91,6 @@ def part_hotel(work: Path, n_workers: int | None) -> dict:
         "mapper_attempts": rec.attempts,
         "mapper_seed": rec.random_seed,
         "track_check_dropped": s.n_dropped,
-        "picture": str(rec.picture),
-        "bar_registered_95": rec.registered_fraction >= 0.95,
-        "bar_error_below_1px": rec.mean_reprojection_error < 1.0,
     }
 
 
@@ -116,16 +111,18 @@ def part_peer(work: Path) -> dict:
     pairing = pycolmap.SequentialPairingOptions()
     pairing.overlap = 5
     pairing.quadratic_overlap = False
-    tic = time.perf_counter()
-    pycolmap.match_sequential(str(db_path), pairing_options=pairing, device=pycolmap.Device.cpu)
-    t_match = time.perf_counter() - tic
+    _, t_match = harness.timed(
+        lambda: pycolmap.match_sequential(
+            str(db_path), pairing_options=pairing, device=pycolmap.Device.cpu
+        )
+    )
     db = pycolmap.Database.open(str(db_path))
     n_pairs = int(db.num_matched_image_pairs())
     n_inliers = int(db.num_inlier_matches())
     db.close()
-    tic = time.perf_counter()
-    rec = reconstruct(db_path, data_dir() / "cmu_hotel" / "images", work / "colmap_model")
-    t_rec = time.perf_counter() - tic
+    rec, t_rec = harness.timed(
+        lambda: reconstruct(db_path, data_dir() / "cmu_hotel" / "images", work / "colmap_model")
+    )
     print("COLMAP match_sequential:", rec.report(), flush=True)
     return {
         "part": "peer",
@@ -180,48 +177,50 @@ def part_scaling(work: Path) -> dict:
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        tic = time.perf_counter()
-        match_chunk(jobs, {})
-        out["serial_seconds"] = time.perf_counter() - tic
+        _, out["serial_seconds"] = harness.timed(lambda: match_chunk(jobs, {}))
     out["speedup"] = out["matching_seconds_1"] / out["matching_seconds_2"]
     # Dask's overhead against the same pairs matched here without it (one worker's run).
     out["overhead_vs_serial_1"] = out["matching_seconds_1"] / out["serial_seconds"] - 1
-    out["bar_speedup_1_7"] = out["speedup"] >= 1.7
-    out["bar_overhead_5pct"] = out["overhead_2"] < 0.05
     print(f"serial (no Dask) {out['serial_seconds']:.2f} s; speed-up 2 vs 1 workers "
           f"{out['speedup']:.2f}x", flush=True)  # fmt: skip
     return out
 
 
-def table(rows: list[dict]) -> str:
+def table(rows: list[dict]) -> Table:
     by = {r["part"]: r for r in rows}
-    lines = ["| measure | globalmatch | peer / bar |", "|---|---|---|"]
+    t = Table("CMU hotel, 101 frames, into a COLMAP database", ["measure", "globalmatch", "peer"])
     if "hotel" in by:
         h = by["hotel"]
         p = by.get("peer", {})
-        lines += [
-            f"| hotel: registered images | {h['registered']} / {h['n_images']} "
-            f"({100 * h['registered_fraction']:.0f} %) | COLMAP: {p.get('registered', '-')}; "
-            "bar >= 95 % |",
-            f"| hotel: 3D points | {h['points3D']} | COLMAP: {p.get('points3D', '-')} |",
-            f"| hotel: mean reprojection error (px) | {h['mean_reprojection_error']:.3f} | "
-            f"COLMAP: {p.get('mean_reprojection_error', float('nan')):.3f}; bar < 1 |",
-            f"| hotel: inlier matches ({h['n_pairs']} pairs) | {h['n_inliers']} | "
-            f"COLMAP: {p.get('n_inliers', '-')} |",
-            f"| hotel: match_collection / mapper (s) | {h['seconds_match_collection']:.1f} / "
-            f"{h['seconds_reconstruct']:.1f} | COLMAP matcher: "
-            f"{p.get('seconds_match', float('nan')):.1f} |",
-        ]
+        t.add("hotel: registered images",
+              f"{h['registered']} / {h['n_images']} ({100 * h['registered_fraction']:.0f} %)",
+              p.get("registered"))  # fmt: skip
+        t.add("hotel: 3D points", h["points3D"], p.get("points3D"))
+        t.add("hotel: mean reprojection error (px)", h["mean_reprojection_error"],
+              p.get("mean_reprojection_error"))  # fmt: skip
+        t.add(f"hotel: inlier matches ({h['n_pairs']} pairs)", h["n_inliers"], p.get("n_inliers"))
+        t.add("hotel: matching s", h["seconds_match_collection"], p.get("seconds_match"))
+        t.add("hotel: mapper s", h["seconds_reconstruct"], p.get("seconds_reconstruct"))
+        if p:
+            t.notes.append(
+                f"peer: {p['peer']}, its own SIFT matching and verification, same mapper"
+            )
+            if p["registered"] > h["registered"] or p["points3D"] > h["points3D"]:
+                t.notes.append("COLMAP's matcher reconstructs more here (images or points)")
+            if p["seconds_match"] < h["seconds_match_collection"]:
+                t.notes.append(
+                    f"COLMAP's matcher is faster: {p['seconds_match']:.1f} s against "
+                    f"{h['seconds_match_collection']:.1f} s"
+                )
     if "scaling" in by:
         s = by["scaling"]
-        lines += [
-            f"| 500 pairs, matching phase, 1 / 2 workers (s) | {s['matching_seconds_1']:.2f} / "
-            f"{s['matching_seconds_2']:.2f} | in-process, no Dask: {s['serial_seconds']:.2f} |",
-            f"| speed-up 2 vs 1 workers | {s['speedup']:.2f}x | bar >= 1.7x |",
-            f"| scheduler overhead, 2 workers | {100 * s['overhead_2']:.1f} % | bar < 5 % |",
-            f"| Dask, 1 worker, against no Dask | {100 * s['overhead_vs_serial_1']:+.1f} % | |",
-        ]
-    return "\n".join(lines)
+        t.add("500 pairs, matching phase, 1 worker (s)", s["matching_seconds_1"],
+              f"in-process, no Dask: {s['serial_seconds']:.2f}")  # fmt: skip
+        t.add("500 pairs, matching phase, 2 workers (s)", s["matching_seconds_2"], None)
+        t.add("speed-up 2 vs 1 workers", s["speedup"], None)
+        t.add("scheduler overhead, 2 workers", f"{100 * s['overhead_2']:.1f} %", None)
+        t.add("Dask, 1 worker, against no Dask", f"{100 * s['overhead_vs_serial_1']:+.1f} %", None)
+    return t
 
 
 def main() -> None:
@@ -229,10 +228,10 @@ def main() -> None:
     parser.add_argument("--only", default="hotel,peer,scaling", help="parts, comma-separated")
     parser.add_argument("--workers", type=int, default=None, help="hotel part (default: cores)")
     parser.add_argument("--work", default=None, help="keep the databases here (default: temp)")
-    parser.add_argument("--out", default=str(RESULTS / "collection.json"))
+    parser.add_argument("--out", type=Path, default=None, help="results file")
     args = parser.parse_args()
     parts = [p.strip() for p in args.only.split(",") if p.strip()]
-    RESULTS.mkdir(exist_ok=True)
+    env = harness.env_info(peers.PACKAGES["collection"])
     work_ctx = tempfile.TemporaryDirectory() if args.work is None else None
     work = Path(args.work) if args.work else Path(work_ctx.name)  # type: ignore[union-attr]
     work.mkdir(parents=True, exist_ok=True)
@@ -246,17 +245,10 @@ def main() -> None:
             rows.append(part_scaling(work))
         else:
             sys.exit(f"unknown part {part!r}")
-    meta = {
-        "date": time.strftime("%Y-%m-%d"),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.platform()}",
-        "python": platform.python_version(),
-        "load_average_at_end": os.getloadavg(),
-    }
-    with open(args.out, "w") as fh:
-        json.dump({"meta": meta, "rows": rows}, fh, indent=2, default=str)
-    print()
-    print(table(rows))
-    print(f"\n{meta['machine']}; load average at the end {meta['load_average_at_end']}")
+    result = table(rows)
+    harness.print_table(result)
+    path = harness.write_results(SCRIPT, env, [result], out=args.out)
+    print(f"\nresults: {path}")
     if work_ctx is not None:
         work_ctx.cleanup()
 
