@@ -83,7 +83,7 @@ def render_table(table: dict[str, Any], level: int = 2) -> str:
     out = [f"{'#' * level} {table['title']}", ""]
     if table.get("env"):
         out += ["Measured in an earlier run than the page's header:", ""]
-        out += env_lines(table["env"]) + [""]
+        out += [*env_lines(table["env"]), ""]
     if table["rows"]:
         out.append("| " + " | ".join(cell(c) for c in cols) + " |")
         out.append("|" + "---|" * len(cols))
@@ -120,7 +120,7 @@ def render_page(script: str, summary: tuple[str, str], doc: dict[str, Any] | Non
         ]
         return "\n".join(out)
     out += ["## The run", "", f"Command: `{doc['command']}`", ""]
-    out += env_lines(doc["env"]) + [""]
+    out += [*env_lines(doc["env"]), ""]
     for table in doc["tables"]:
         out.append(render_table(table))
     return "\n".join(out)
