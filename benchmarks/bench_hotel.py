@@ -1,4 +1,4 @@
-"""CMU Hotel: landmark matching across frame gaps, and Tomasi-Kanade factorization (issue 3).
+"""CMU Hotel: landmark matching across frame gaps, and Tomasi-Kanade factorization.
 
 Run from the repository root::
 

@@ -19,7 +19,7 @@ Every pair with ground truth in ``$GLOBALMATCH_DATA`` (default ``../shared/data`
 Methods (SIFT: OpenCV, 4000 features requested):
 
 - ``opencv_ratio_ransac``: SIFT + Lowe's ratio 0.8 (forward) + ``cv2.RANSAC`` (a homography at
-  3 px on planar pairs, a fundamental matrix at 1 px otherwise): the peer of the bars;
+  3 px on planar pairs, a fundamental matrix at 1 px otherwise): the main peer;
 - ``opencv_mutual_ransac``: the same with the mutual check;
 - ``opencv_ratio_magsac``: ratio 0.8 + ``cv2.USAC_MAGSAC``;
 - ``global_cli``: ``match_images(image1, image2, descriptor="sift", n_points=4000)``, i.e. the
@@ -108,7 +108,7 @@ def pairs(quick: bool) -> list[dict[str, Any]]:
             "name": f"graffiti{a}-{b}", "image1": _imread(g / f"img{a}.png"),
             "image2": _imread(g / f"img{b}.png"), "gt": ("H", hs[b] @ np.linalg.inv(hs[a])),
             "held_out": "A" if (a, b) == (2, 3) else False,
-            "lightglue_bar": (a, b) in ((1, 2), (1, 3)),
+            "lightglue_pair": (a, b) in ((1, 2), (1, 3)),
         })  # fmt: skip
     if quick:
         return out[:1]
@@ -117,7 +117,7 @@ def pairs(quick: bool) -> list[dict[str, Any]]:
         "name": "motorcycle", "image1": _imread(m / "motorcycle_left.png"),
         "image2": _imread(m / "motorcycle_right.png"),
         "gt": ("D", np.load(m / "motorcycle_disp.npz")["arr_0"].astype(np.float64)),
-        "held_out": False, "lightglue_bar": True,
+        "held_out": False, "lightglue_pair": True,
     })  # fmt: skip
     t = root / "middlebury_tsukuba"
     raw = _imread(t / "truedisp.row3.col3.pgm").astype(np.float64)
@@ -126,7 +126,7 @@ def pairs(quick: bool) -> list[dict[str, Any]]:
     out.append({
         "name": "tsukuba", "image1": _imread(t / "scene1.row3.col3.ppm"),
         "image2": _imread(t / "scene1.row3.col4.ppm"), "gt": ("D", disp),
-        "held_out": False, "lightglue_bar": True,
+        "held_out": False, "lightglue_pair": True,
     })  # fmt: skip
     v = root / "vgg_merton_college1"
     cams = [np.loadtxt(v / "2D" / f"00{i}.P") for i in (1, 2, 3)]
@@ -135,7 +135,7 @@ def pairs(quick: bool) -> list[dict[str, Any]]:
             "name": f"merton{a + 1}-{b + 1}", "image1": _imread(v / "images" / f"00{a + 1}.jpg"),
             "image2": _imread(v / "images" / f"00{b + 1}.jpg"),
             "gt": ("F", fundamental_from_projections(cams[a], cams[b])),
-            "held_out": False, "lightglue_bar": False,
+            "held_out": False, "lightglue_pair": False,
         })  # fmt: skip
     sources = {
         "hotel50": root / "cmu_hotel" / "images" / "hotel.seq50.png",
@@ -158,7 +158,7 @@ def pairs(quick: bool) -> list[dict[str, Any]]:
             warped = cv2.warpPerspective(img, hm, (w, h))
             out.append({
                 "name": f"warp-{name}", "image1": img, "image2": warped, "gt": ("H", hm),
-                "held_out": held, "lightglue_bar": False,
+                "held_out": held, "lightglue_pair": False,
             })  # fmt: skip
     return out
 
@@ -444,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
         if lg is not None:
             methods.update(learned_methods(pair, lg, repeats))
         rec = {"pair": pair["name"], "held_out": pair["held_out"],
-               "lightglue_bar": pair["lightglue_bar"], "methods": methods}  # fmt: skip
+               "lightglue_pair": pair["lightglue_pair"], "methods": methods}  # fmt: skip
         records.append(rec)
         print(f"{pair['name']}: " + "; ".join(
             f"{k} {v['matches']}/{v['correct3']}/{v['precision3']:.3f}" for k, v in methods.items()

@@ -59,10 +59,9 @@ the optimum with each exact ``k = 5 .. k_max`` (one solve per ``k``) and its per
 matches, plus the optimal value curve of one ``k="max"`` solve (checked against the exact-k
 solves), with the ``k`` chosen by ``"auto"`` and by ``"knee"`` marked.
 
-The bar (issue 3): at every noise level, ``optimal k=75`` makes fewer wrong matches (mean over
-trials) than ``Torr``; PASS/FAIL is printed per support and level, and beside it whether the
-paper's variant ``optimal+LMedS`` does.
-See benchmarks/README.md for the measured tables.
+The comparison: at every noise level, whether ``optimal k=75`` makes fewer wrong matches
+(mean over trials) than ``Torr``, per support, and beside it whether the paper's variant
+``optimal+LMedS`` does. Writes ``benchmarks/results/bench_robustness.json``.
 """
 
 from __future__ import annotations
@@ -274,8 +273,10 @@ def aggregate(records: list[dict[str, Any]], sigmas) -> dict[str, Any]:
                     "correct_mean": float(np.mean([r["correct"] for r in sel])),
                     "spurious_pairs_mean": float(np.mean([r["spurious_pairs"] for r in sel])),
                 }
-            row["bar"] = row["optimal k=75"]["wrong_mean"] < row["Torr"]["wrong_mean"]
-            row["variant_bar"] = row["optimal+LMedS"]["wrong_mean"] < row["Torr"]["wrong_mean"]
+            row["fewer_than_torr"] = row["optimal k=75"]["wrong_mean"] < row["Torr"]["wrong_mean"]
+            row["lmeds_fewer_than_torr"] = (
+                row["optimal+LMedS"]["wrong_mean"] < row["Torr"]["wrong_mean"]
+            )
             agg[sup][str(sigma)] = row
     return agg
 
@@ -333,8 +334,8 @@ def robustness_table(agg: dict[str, Any], sup: str, sigmas, trials: int) -> Tabl
         for m in METHODS:
             a = row[m]
             cells.append(f"{a['wrong_mean']:.1f} ± {a['wrong_sd']:.1f} ({a['matches_mean']:.0f})")
-        t.add(sigma, *cells, bool(row["bar"]), bool(row["variant_bar"]))
-        if not row["bar"]:
+        t.add(sigma, *cells, bool(row["fewer_than_torr"]), bool(row["lmeds_fewer_than_torr"]))
+        if not row["fewer_than_torr"]:
             t.notes.append(
                 f"sigma {sigma:g}: the optimum at k=75 has no fewer wrong matches than Torr"
             )

@@ -217,7 +217,7 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
         "n_matchable": int(np.unique(rows[s_ok]).size),
         "K": K,
         "methods": m,
-        "bars": {
+        "verdicts": {
             "vs_best_per_row": verdict(m["global_at_K"], m["best_per_row_at_K"]),
             "vs_greedy_1to1": verdict(m["global_at_K"], m["greedy_1to1_at_K"]),
             "vs_mnn_ratio": verdict(m["global_at_K_mnn"], m["mnn_ratio"]),
@@ -557,7 +557,7 @@ def stereo_table(records: list[dict[str, Any]], verdicts: dict[str, dict[str, st
          "global @K vs best-per-row / MNN / greedy 1:1"],
     )  # fmt: skip
     for r in records:
-        m, b = r["methods"], r["bars"]
+        m, b = r["methods"], r["verdicts"]
         t.add(
             r["pair"],
             r["detector"],
@@ -595,14 +595,16 @@ def pair_verdicts(records: list[dict[str, Any]]) -> dict[str, dict[str, str]]:
     for pair in dict.fromkeys(r["pair"] for r in records):
         rs = [r for r in records if r["pair"] == pair]
         out[pair] = {}
-        for bar in ("vs_best_per_row", "vs_mnn_ratio", "vs_greedy_1to1"):
-            v = [r["bars"][bar] for r in rs]
-            fails = [f"{r['detector']} {r['n_requested']}" for r in rs if r["bars"][bar] == "FAIL"]
+        for key in ("vs_best_per_row", "vs_mnn_ratio", "vs_greedy_1to1"):
+            v = [r["verdicts"][key] for r in rs]
+            fails = [
+                f"{r['detector']} {r['n_requested']}" for r in rs if r["verdicts"][key] == "FAIL"
+            ]
             word = "FAIL" if fails else ("PASS" if "PASS" in v else "TIE")
             text = f"{word}: higher in {v.count('PASS')}/{len(v)}, tie in {v.count('TIE')}"
             if fails:
                 text += f", lower in {', '.join(fails)}"
-            out[pair][bar.removeprefix("vs_")] = text
+            out[pair][key.removeprefix("vs_")] = text
     return out
 
 
