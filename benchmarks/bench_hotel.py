@@ -42,7 +42,7 @@ NCC > 0.8); the complete tracks give ``W``; :func:`globalmatch.images.sequence.r
 **Leordeanu cars** (``leordeanu_cars_motorbikes``, when present): see
 :func:`leordeanu_experiment`.
 
-See benchmarks/README.md for the measured tables.
+Writes ``benchmarks/results/bench_hotel.json``.
 """
 
 from __future__ import annotations
