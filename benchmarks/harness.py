@@ -441,6 +441,8 @@ def write_results(
 ) -> Path:
     """Write one results file in the harness schema; return its path.
 
+    The env block gets the load average at the end of the run (``load_average_end``).
+
     ``merge=True`` (a partial run, such as ``--only``) keeps the file's other tables, each
     with the env block of the run that measured it; tables of the same title are replaced.
     """
@@ -460,6 +462,11 @@ def write_results(
     cmd = list(sys.argv if command is None else command)
     if cmd:
         cmd[0] = f"benchmarks/{Path(cmd[0]).name}"
+    env = dict(env)
+    try:
+        env.setdefault("load_average_end", [round(x, 2) for x in os.getloadavg()])
+    except OSError:
+        pass
     doc = {
         "schema": SCHEMA,
         "script": script,

@@ -156,7 +156,9 @@ def test_results_round_trip(tmp_path):
     t.notes.append("globalmatch is slower than peer here")
     path = harness.write_results("bench_x", _env(), [t], out=tmp_path / "x.json", command=["x"])
     doc, tables = harness.read_results(path)
-    assert doc["script"] == "bench_x" and doc["env"] == _env()
+    assert doc["script"] == "bench_x"
+    assert {k: v for k, v in doc["env"].items() if k != "load_average_end"} == _env()
+    assert len(doc["env"]["load_average_end"]) == 3
     assert tables[0].to_dict() == {
         "title": "dense1000: k = 600",
         "columns": ["solver", "median s", "ok"],
@@ -173,7 +175,7 @@ def test_results_merge_keeps_other_tables_with_their_env(tmp_path):
     harness.write_results("bench_x", later, [harness.Table("b", ["v"], [[3]])], out=out, merge=True)
     doc, tables = harness.read_results(out)
     assert [t.title for t in tables] == ["a", "b"]
-    assert tables[0].env == _env() and tables[0].rows == [[1]]
+    assert tables[0].env["date"] == _env()["date"] and tables[0].rows == [[1]]
     assert tables[1].env is None and tables[1].rows == [[3]]
     assert doc["env"]["date"] == "2026-12-23T00:00:00Z"
 

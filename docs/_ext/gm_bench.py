@@ -62,6 +62,9 @@ def env_lines(env: dict[str, Any]) -> list[str]:
     """The run's environment as a short bullet list."""
     load = env.get("load_average")
     load_text = ", ".join(f"{x:g}" for x in load) if load else "unknown"
+    end = env.get("load_average_end")
+    if end:
+        load_text += "; at the end: " + ", ".join(f"{x:g}" for x in end)
     versions = env.get("versions") or {}
     have = [f"{k} {v}" for k, v in versions.items() if v]
     missing = [k for k, v in versions.items() if not v]
