@@ -22,8 +22,9 @@ other option. On large instances it runs in a fresh subprocess (``--child``) wit
 time-out, so that a slow regime is recorded as a time-out instead of stalling the run
 (a forked child is not safe: the Rust core keeps a thread pool).
 
-See benchmarks/README.md for the grid, the reductions, the skip rules and the columns
-of the JSON lines and of the table.
+Writes benchmarks/results/bench_assignment.json: a summary table, then one table per
+instance (every solver's median, spread, ratio and check). ``--list`` prints the grid, the
+peers and the skip rules.
 """
 
 from __future__ import annotations
@@ -1587,6 +1588,43 @@ def tables(records: list[dict[str, Any]]) -> list[harness.Table]:
     return list(out.values())
 
 
+SUMMARY = "Summary: the default call against the fastest peer that finished, and OR-tools MCF"
+
+
+def summary_table(instance_tables: list[harness.Table]) -> harness.Table:
+    """One row per instance, from the instance tables (those of earlier runs included)."""
+    t = harness.Table(
+        SUMMARY,
+        ["instance", "globalmatch s", "fastest peer", "its s", "its time / globalmatch",
+         "OR-tools MCF s", "MCF time / globalmatch"],
+    )  # fmt: skip
+    for it in instance_tables:
+        times = {
+            r[0]: r[1]
+            for r in it.rows
+            if r[1] is not None and r[0] != "globalmatch" and "/" not in r[0]
+        }
+        gm_t = next((r[1] for r in it.rows if r[0] == "globalmatch"), None)
+        name = it.title.split(":")[0]
+        if gm_t is None:
+            t.add(name, None, None, None, None, times.get("ortools_mcf"), None)
+            continue
+        best = min(times, key=lambda k: times[k]) if times else None
+        mcf = times.get("ortools_mcf")
+        t.add(
+            name,
+            gm_t,
+            best,
+            times.get(best) if best else None,
+            harness.ratio(times.get(best), gm_t) if best else None,
+            mcf,
+            harness.ratio(mcf, gm_t),
+        )
+        if best and times[best] < gm_t:
+            t.notes.append(f"{name}: {best} is faster ({gm_t / times[best]:.2f}x)")
+    return t
+
+
 def gm_call_text_of(r: dict[str, Any]) -> str:
     gm = r["formulation"] if r["solver"] == "globalmatch" else None
     return gm or "solve_assignment(cost, ...)"
@@ -1611,7 +1649,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--out", type=Path, default=None, help="results file (default benchmarks/results/)"
     )
+    ap.add_argument(
+        "--summary",
+        action="store_true",
+        help="rewrite the results file's summary table from its instance tables; run nothing",
+    )
     args = ap.parse_args(argv)
+    if args.summary:
+        path = args.out or harness.results_path(SCRIPT, args.quick)
+        doc, old = harness.read_results(path)
+        inst = [t for t in old if t.title != SUMMARY]
+        harness.write_results(
+            SCRIPT,
+            doc["env"],
+            [summary_table(inst), *inst],
+            out=path,
+            command=doc["command"].split()[1:],
+        )
+        print(f"summary rewritten: {path}")
+        return 0
     if args.repeats is None:
         args.repeats = 3 if args.quick else 5
     if args.repeats < 1:
@@ -1648,8 +1704,18 @@ def main(argv: list[str] | None = None) -> int:
     result_tables = tables(records)
     for t in result_tables:
         harness.print_table(t)
+    out_path = args.out or harness.results_path(SCRIPT, args.quick)
+    earlier: list[harness.Table] = []
+    if args.only and out_path.exists():
+        earlier = [t for t in harness.read_results(out_path)[1] if t.title != SUMMARY]
+    new_titles = {t.title for t in result_tables}
+    merged = [t for t in earlier if t.title not in new_titles] + result_tables
+    order = {s.name: i for i, s in enumerate(full_grid() + quick_grid())}
+    merged.sort(key=lambda t: order.get(t.title.split(":")[0], len(order)))
+    summary = summary_table(merged)
+    harness.print_table(summary)
     path = harness.write_results(
-        SCRIPT, env, result_tables, out=args.out, quick=args.quick, merge=bool(args.only)
+        SCRIPT, env, [summary, *result_tables], out=out_path, merge=bool(args.only)
     )
     print(f"\nresults: {path}")
     bad = [
