@@ -453,22 +453,29 @@ def main(argv=None) -> int:
     env = harness.env_info(peers.PACKAGES["registration"])
     print(f"# registration benchmark, {env['date']}, {env['machine']}, {env['cores']} cores")
     tables: list[Table] = []
+    merge = parts != {"lp", "3d", "cli", "2d"}
+
+    def save(new: list[Table]) -> None:
+        # after every part, so that a long run killed later keeps what it measured
+        for t in new:
+            harness.print_table(t)
+        tables.extend(new)
+        path = harness.write_results(
+            SCRIPT, env, tables, out=args.out, quick=args.quick, merge=merge
+        )
+        print(f"\nresults: {path}", flush=True)
+
     if "lp" in parts:
-        tables.append(bench_lp(data, 3 if args.quick else 7))
+        save([bench_lp(data, 3 if args.quick else 7)])
     if "3d" in parts:
         cases = [c.strip() for c in args.cases.split(",") if c.strip()]
-        tables += bench_3d(data, args.poses or (4 if args.quick else 20), cases,
-                           not args.no_peers, args.hard_poses, args.peer_timeout)  # fmt: skip
+        save(bench_3d(data, args.poses or (4 if args.quick else 20), cases,
+                      not args.no_peers, args.hard_poses, args.peer_timeout))  # fmt: skip
     if "cli" in parts:
-        tables.append(bench_cli(data, args.poses or (3 if args.quick else 20)))
+        save([bench_cli(data, args.poses or (3 if args.quick else 20))])
     if "2d" in parts:
         angles = [0, 45, 90, 135, 180] if args.quick else [0, 30, 60, 90, 120, 150, 180]
-        tables += bench_2d(data, angles, 2 if args.quick else 6, not args.no_plot)
-    for t in tables:
-        harness.print_table(t)
-    merge = parts != {"lp", "3d", "cli", "2d"}
-    path = harness.write_results(SCRIPT, env, tables, out=args.out, quick=args.quick, merge=merge)
-    print(f"\nresults: {path}")
+        save(bench_2d(data, angles, 2 if args.quick else 6, not args.no_plot))
     return 0
 
 
