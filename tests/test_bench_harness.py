@@ -115,12 +115,19 @@ def _skip() -> None:
     raise harness.Skip("not applicable")
 
 
+# The benchmarks fork their peers; Python >= 3.12 warns on a fork once the test process has
+# threads (globalmatch's pool, started by other tests), which this checks nothing about.
+fork_ok = pytest.mark.filterwarnings("ignore:.*use of fork\\(\\) may lead to deadlocks")
+
+
+@fork_ok
 def test_child_timeout_kills_a_hanging_peer():
     res = harness.run_in_child(_sleep_forever, timeout=0.5)
     assert res.status == "timeout" and not res.ok
     assert "0.5 s" in res.reason
 
 
+@fork_ok
 def test_child_returns_value_error_and_skip():
     assert harness.run_in_child(_double, 21, timeout=60).value == 42
     err = harness.run_in_child(_fail, timeout=60)
