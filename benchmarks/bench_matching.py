@@ -372,12 +372,12 @@ def tables(records, hotel, timing) -> list[harness.Table]:
     for c in comparisons(records, hotel):
         if c["global"] > c["opencv"] and c["opencv"]:
             quality.notes.append(
-                f"{c['pair']}: global {c['global']} correct, OpenCV ratio+RANSAC {c['opencv']} "
+                f"{c['pair']}: global {c['global']} correct, {c['peer']} {c['opencv']} "
                 f"({c['global'] / c['opencv']:.1f}x)"
             )
         elif c["global"] <= c["opencv"]:
             quality.notes.append(
-                f"{c['pair']}: global {c['global']} correct, OpenCV ratio+RANSAC "
+                f"{c['pair']}: global {c['global']} correct, {c['peer']} "
                 f"{c['opencv']}: globalmatch does not find more here"
             )
     out = [quality, speed]
@@ -412,11 +412,11 @@ def comparisons(records, hotel) -> list[dict[str, Any]]:
         cv, gm = r["methods"]["opencv_ratio_ransac"], r["methods"]["global_cli"]
         need = 1.5 * cv["correct3"] if r["held_out"] else cv["correct3"]
         out.append({"pair": _pair_name(r), "global": gm["correct3"], "opencv": cv["correct3"],
-                    "met": bool(gm["correct3"] >= need)})  # fmt: skip
+                    "peer": "OpenCV ratio+RANSAC", "met": bool(gm["correct3"] >= need)})  # fmt: skip
     for h in hotel:
         cv, gm = h["opencv_ratio"], h["global_guided"]
         out.append({"pair": h["pair"], "global": gm["correct"], "opencv": cv["correct"],
-                    "met": bool(gm["correct"] >= cv["correct"])})  # fmt: skip
+                    "peer": "OpenCV ratio", "met": bool(gm["correct"] >= cv["correct"])})  # fmt: skip
     return out
 
 
