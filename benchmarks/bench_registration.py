@@ -468,9 +468,9 @@ def main(argv=None) -> int:
     if "lp" in parts:
         save([bench_lp(data, 3 if args.quick else 7)])
     if "3d" in parts:
-        cases = [c.strip() for c in args.cases.split(",") if c.strip()]
-        save(bench_3d(data, args.poses or (4 if args.quick else 20), cases,
-                      not args.no_peers, args.hard_poses, args.peer_timeout))  # fmt: skip
+        for case in [c.strip() for c in args.cases.split(",") if c.strip()]:
+            save(bench_3d(data, args.poses or (4 if args.quick else 20), [case],
+                          not args.no_peers, args.hard_poses, args.peer_timeout))  # fmt: skip
     if "cli" in parts:
         save([bench_cli(data, args.poses or (3 if args.quick else 20))])
     if "2d" in parts:
