@@ -456,7 +456,7 @@ def write_results(
             if t.title in new:
                 merged.append(new.pop(t.title))
             else:
-                t.env = t.env or old_doc["env"]
+                t.env = t.env or {**old_doc["env"], "command": old_doc["command"]}
                 merged.append(t)
         tables = merged + list(new.values())
     cmd = list(sys.argv if command is None else command)

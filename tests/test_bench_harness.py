@@ -183,6 +183,7 @@ def test_results_merge_keeps_other_tables_with_their_env(tmp_path):
     doc, tables = harness.read_results(out)
     assert [t.title for t in tables] == ["a", "b"]
     assert tables[0].env["date"] == _env()["date"] and tables[0].rows == [[1]]
+    assert tables[0].env["command"].startswith("python benchmarks/")
     assert tables[1].env is None and tables[1].rows == [[3]]
     assert doc["env"]["date"] == "2026-12-23T00:00:00Z"
 

@@ -86,6 +86,8 @@ def render_table(table: dict[str, Any], level: int = 2) -> str:
     out = [f"{'#' * level} {table['title']}", ""]
     if table.get("env"):
         out += ["Measured in an earlier run than the page's header:", ""]
+        if table["env"].get("command"):
+            out += [f"Command: `{table['env']['command']}`", ""]
         out += [*env_lines(table["env"]), ""]
     if table["rows"]:
         out.append("| " + " | ".join(cell(c) for c in cols) + " |")
