@@ -74,13 +74,14 @@ def part_hotel(work: Path, n_workers: int | None) -> dict:
     return {
         "part": "hotel",
         "n_images": len(s.names),
-        "n_pairs": len(s.pairs),
+        "n_pairs": len(s.image_pairs),
         "n_done": s.n_done,
         "n_failed": s.n_failed,
         "n_inliers": s.n_inliers,
         "n_workers": s.n_workers,
         "seconds_match_collection": t_match,
-        "seconds": s.seconds,
+        "stage_times": s.stage_times,
+        "task_time": s.task_time,
         "scheduler_overhead": s.scheduler_overhead,
         "registered": rec.n_registered,
         "registered_fraction": rec.registered_fraction,
@@ -150,7 +151,7 @@ def scaling_pairs() -> np.ndarray:
 
 def part_scaling(work: Path) -> dict:
     from globalmatch.collection import match_collection
-    from globalmatch.collection._features import extract_features, match_chunk
+    from globalmatch.collection.tasks import extract_features, match_chunk
 
     frames = hotel_frames()
     pairs = scaling_pairs()
@@ -166,11 +167,11 @@ def part_scaling(work: Path) -> dict:
             db.unlink()
         s = match_collection(frames, database=db, pairs=pairs, n_workers=n, cache_dir=cache)
         assert s.n_done == 500, s.report()
-        out[f"matching_seconds_{n}"] = s.seconds["matching"]
-        out[f"task_seconds_{n}"] = s.seconds["task"]
+        out[f"matching_seconds_{n}"] = s.stage_times["matching"]
+        out[f"task_seconds_{n}"] = s.task_time
         out[f"overhead_{n}"] = s.scheduler_overhead
-        print(f"{n} worker(s): matching {s.seconds['matching']:.2f} s, inside tasks "
-              f"{s.seconds['task']:.2f} s, overhead {100 * s.scheduler_overhead:.1f} %",
+        print(f"{n} worker(s): matching {s.stage_times['matching']:.2f} s, inside tasks "
+              f"{s.task_time:.2f} s, overhead {100 * s.scheduler_overhead:.1f} %",
               flush=True)  # fmt: skip
     jobs = [(i, j, recs[i]["cache"], recs[j]["cache"]) for i, j in pairs.tolist()]
     # One BLAS thread, as in a Dask worker (its nanny sets OMP_NUM_THREADS=1 and the like).

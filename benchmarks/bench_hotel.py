@@ -16,7 +16,7 @@ histograms ``shape_context/hotel{k+1:03d}.scf`` (one row per landmark).
 (``--quick``: ``f = 0, 5, 10, ...``), the 30 landmarks of frame ``f`` are matched to the 30 of
 frame ``f + g``. The support is every pair (30 x 30); every method sees the same scores:
 
-- ``global``: :func:`globalmatch.images.two_view.select_matches` with ``k = 30`` (every row matched);
+- ``global``: :func:`globalmatch.images.selection.select_matches` with ``k = 30`` (every row matched);
 - ``greedy``: best-first greedy one-to-one matching (30 pairs) on the same scores;
 - ``MNN+ratio``: mutual nearest neighbours on ``sqrt(2 - 2 NCC)``, ratio 0.8 (no ``F``);
 - ``Torr``: greedy + LMedS on ``F`` (:func:`globalmatch.baselines.correlation.torr_matching`).
@@ -63,13 +63,13 @@ from globalmatch.baselines.correlation import (
 )
 from globalmatch.images.costs import descriptor_distance, patch_correlation, squared_distance
 from globalmatch.images.features import extract_patches, to_gray
+from globalmatch.images.selection import select_matches
 from globalmatch.images.sequence import (
     factorize,
     match_sequence,
     reject_outlier_tracks,
     track_matrix,
 )
-from globalmatch.images.two_view import select_matches
 from harness import Table, data_root
 
 SCRIPT = "bench_hotel"

@@ -166,7 +166,7 @@ def pairs(quick: bool) -> list[dict[str, Any]]:
 def label(gt: tuple[str, Any], p1, p2, r, c, tol: float):
     """``correct, unknown`` of matches ``p1[r] <-> p2[c]`` against the ground truth."""
     from globalmatch.evaluation import label_homography_matches, label_stereo_matches
-    from globalmatch.images.guided import _epipolar_distance
+    from globalmatch.images.geometry import epipolar_distance
 
     r = np.asarray(r, dtype=np.int64)
     c = np.asarray(c, dtype=np.int64)
@@ -177,7 +177,7 @@ def label(gt: tuple[str, Any], p1, p2, r, c, tol: float):
     if kind == "D":
         return label_stereo_matches(p1, p2, r, c, value, tol=tol)
     x1, x2 = np.asarray(p1)[r], np.asarray(p2)[c]
-    e = np.maximum(_epipolar_distance(value, x1, x2), _epipolar_distance(value.T, x2, x1))
+    e = np.maximum(epipolar_distance(value, x1, x2), epipolar_distance(value.T, x2, x1))
     ok = e <= tol
     return ok, np.zeros_like(ok)
 

@@ -107,12 +107,12 @@ def qaplib_instance(inst, args) -> dict[str, Any]:
         "lower_bound": res.lower_bound,
         "gap": res.gap,
         "seconds": t,
-        "nodes": res.nodes,
+        "vertices": res.nit,
         "limit": rl,
     }
     print(
         f"   ranking  {res.status:<10} obj {res.objective:g} lb {res.lower_bound:g} "
-        f"{t:.2f} s vertices {res.nodes}",
+        f"{t:.2f} s vertices {res.nit}",
         flush=True,
     )
 

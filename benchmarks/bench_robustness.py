@@ -38,7 +38,7 @@ Supports (both are reported):
 
 Methods:
 
-- ``optimal k=75``: :func:`globalmatch.images.two_view.select_matches` with ``k = 75`` (the paper fixes
+- ``optimal k=75``: :func:`globalmatch.images.selection.select_matches` with ``k = 75`` (the paper fixes
   ``k`` to the number of true features);
 - ``optimal auto``: ``k="auto"``, marginal correlation > 0.8;
 - ``optimal+LMedS``: the optimum at ``k = 75``, then LMedS on ``F`` (the paper's variant);
@@ -85,8 +85,8 @@ from globalmatch.baselines.correlation import (
 from globalmatch.evaluation import label_by_identity
 from globalmatch.images.costs import patch_correlation
 from globalmatch.images.features import detect_corners, extract_patches, to_gray
+from globalmatch.images.selection import choose_k, select_matches
 from globalmatch.images.support import Support, radius_support, rectified_band
-from globalmatch.images.two_view import choose_k, select_matches
 from harness import Table, data_root
 
 SCRIPT = "bench_robustness"
@@ -199,7 +199,9 @@ def run_methods(
     out["optimal k=75"] = (opt.row_ind, opt.col_ind)
     auto = select_matches(s, rows, cols, shape, k="auto", threshold=AUTO_THRESHOLD)
     out["optimal auto"] = (auto.row_ind, auto.col_ind)
-    filt = fundamental_filter(p1, p2, Matches(opt.row_ind, opt.col_ind, opt.scores), method="lmeds")
+    filt = fundamental_filter(
+        p1, p2, Matches(opt.row_ind, opt.col_ind, opt.pair_scores), method="lmeds"
+    )
     out["optimal+LMedS"] = (filt.row_ind, filt.col_ind)
     torr = torr_matching(p1, p2, s, rows, cols)
     out["Torr"] = (torr.row_ind, torr.col_ind)
@@ -297,7 +299,7 @@ def sensitivity(left, right, pools: Pools, sigma: float, seed: int) -> dict[str,
         ks.append(k)
         wrong.append(sc["wrong"])
         pct.append(100.0 * sc["wrong"] / k)
-        mismatch = max(mismatch, abs(float(sel.scores.sum()) - float(curve[k])))
+        mismatch = max(mismatch, abs(float(sel.pair_scores.sum()) - float(curve[k])))
     k_auto = select_matches(s, rows, cols, shape, k="auto", threshold=AUTO_THRESHOLD).k
     k_knee = choose_k(curve, rule="knee")
     torr = score(*(lambda m: (m.row_ind, m.col_ind))(torr_matching(p1, p2, s, rows, cols)))

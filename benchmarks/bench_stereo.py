@@ -142,8 +142,8 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
     from globalmatch.evaluation import label_stereo_matches
     from globalmatch.images.costs import patch_correlation
     from globalmatch.images.features import extract_patches
+    from globalmatch.images.selection import select_matches
     from globalmatch.images.support import rectified_band
-    from globalmatch.images.two_view import select_matches
 
     left, right, disp = images
     cfg = PAIRS[pair]
@@ -171,19 +171,21 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
         if k == 0:
             return score(np.empty(0, np.int64), np.empty(0, np.int64), 0.0)
         sel = select_matches(corr, rows, cols, shape, k=k)
-        return score(sel.row_ind, sel.col_ind, sel.scores.sum())
+        return score(sel.row_ind, sel.col_ind, sel.pair_scores.sum())
 
     m: dict[str, dict[str, Any]] = {}
     auto = select_matches(corr, rows, cols, shape, k="auto", threshold=THRESHOLD)
     K = auto.k
-    m["global_auto"] = score(auto.row_ind, auto.col_ind, auto.scores.sum())
+    m["global_auto"] = score(auto.row_ind, auto.col_ind, auto.pair_scores.sum())
     m["global_at_K"] = global_at(K)
     best = best_per_row(corr, rows, cols)
-    top = np.sort(np.lexsort((best.row_ind, -best.scores))[:K])
-    m["best_per_row_at_K"] = score(best.row_ind[top], best.col_ind[top], best.scores[top].sum())
+    top = np.sort(np.lexsort((best.row_ind, -best.pair_scores))[:K])
+    m["best_per_row_at_K"] = score(
+        best.row_ind[top], best.col_ind[top], best.pair_scores[top].sum()
+    )
     m["best_per_row_at_K"]["conflicts"] = int(top.size - np.unique(best.col_ind[top]).size)
     g11 = greedy_matching(corr, rows, cols, k=K)
-    m["greedy_1to1_at_K"] = score(g11.row_ind, g11.col_ind, g11.scores.sum())
+    m["greedy_1to1_at_K"] = score(g11.row_ind, g11.col_ind, g11.pair_scores.sum())
     mnn = mutual_nearest_neighbors(dist, rows, cols, ratio=RATIO)
     corr_of = {(i, j): v for i, j, v in zip(rows.tolist(), cols.tolist(), corr.tolist())}
     m["mnn_ratio"] = score(
@@ -193,12 +195,12 @@ def stereo_case(pair: str, images, detector: str, n: int) -> dict[str, Any]:
     )
     m["global_at_K_mnn"] = global_at(len(mnn))
     torr = torr_matching(p1, p2, corr, rows, cols)
-    m["torr"] = score(torr.row_ind, torr.col_ind, torr.scores.sum())
+    m["torr"] = score(torr.row_ind, torr.col_ind, torr.pair_scores.sum())
     m["global_at_K_torr"] = global_at(len(torr))
     glm = fundamental_filter(
-        p1, p2, Matches(auto.row_ind, auto.col_ind, auto.scores), method="lmeds"
+        p1, p2, Matches(auto.row_ind, auto.col_ind, auto.pair_scores), method="lmeds"
     )
-    m["global_lmeds"] = score(glm.row_ind, glm.col_ind, glm.scores.sum())
+    m["global_lmeds"] = score(glm.row_ind, glm.col_ind, glm.pair_scores.sum())
     s_ok, _ = label_stereo_matches(p1, p2, rows, cols, disp)
 
     def verdict(a: dict[str, Any], b: dict[str, Any]) -> str:
@@ -442,8 +444,8 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
     from globalmatch.evaluation import label_homography_matches, summarize
     from globalmatch.images.costs import descriptor_distance
     from globalmatch.images.features import to_uint8_gray
+    from globalmatch.images.selection import select_matches
     from globalmatch.images.support import intersect_supports, radius_support, union_supports
-    from globalmatch.images.two_view import select_matches
 
     root = data_root() / "oxford_graffiti"
     img1 = io.imread(root / "img1.png")
@@ -475,7 +477,7 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
 
     def score(a, b, mm) -> dict[str, Any]:
         s = summarize(label_homography_matches(a, b, mm.row_ind, mm.col_ind, H))
-        s["total_score"] = float(np.sum(mm.scores))
+        s["total_score"] = float(np.sum(mm.pair_scores))
         return s
 
     def global_at(k: int):
@@ -489,7 +491,7 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
     )
     m["global_auto"] = score(p1, p2, auto)
     gr = fundamental_filter(
-        p1, p2, Matches(auto.row_ind, auto.col_ind, auto.scores), method="ransac"
+        p1, p2, Matches(auto.row_ind, auto.col_ind, auto.pair_scores), method="ransac"
     )
     m["global_ransac"] = score(p1, p2, gr)
     m["global_at_K_cv"] = score(p1, p2, global_at(len(cv_r)))
@@ -508,7 +510,9 @@ def graffiti_case(target: int, n_features: int) -> dict[str, Any]:
     ratio_cost = dist / second[rows]
     ra = select_matches(ratio_cost, rows, cols, shape, k="auto", threshold=RATIO, maximize=False)
     m["global_ratio_cost"] = score(p1, p2, ra)
-    rr = fundamental_filter(p1, p2, Matches(ra.row_ind, ra.col_ind, ra.scores), method="ransac")
+    rr = fundamental_filter(
+        p1, p2, Matches(ra.row_ind, ra.col_ind, ra.pair_scores), method="ransac"
+    )
     m["global_ratio_cost_ransac"] = score(p1, p2, rr)
     return {
         "pair": f"img1->img{target}",

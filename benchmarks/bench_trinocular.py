@@ -114,7 +114,7 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
         h = harness.run_in_child(
             peers.highs_trinocular, p, args.highs_limit, timeout=args.highs_limit + 60
         )
-        rec["highs"] = h.value if h.ok else {"status": h.status, "seconds": None}
+        rec["highs"] = h.value if h.ok else {"status": h.status, "time": None}
     if lam == args.generic_lambda and delta == args.generic_delta and args.generic_limit > 0:
         g = gm.solve_quadratic(p.to_quadratic(), time_limit=args.generic_limit, structured=False)
         rec["generic"] = {
@@ -131,7 +131,7 @@ def run_setting(mv, images, delta: float, lam: float, args) -> dict[str, Any]:
         f"({tr['nodes']} nodes); P12 {tr['p12']['precision']:.3f} vs pairwise "
         f"{rec['pairwise']['p12']['precision']:.3f}; P23 {tr['p23']['precision']:.3f} vs "
         f"{rec['pairwise']['p23']['precision']:.3f}; triplets {tr['triplets']['correct']}/241"
-        + (f"; HiGHS {rec['highs']['seconds']} s" if "highs" in rec else ""),
+        + (f"; HiGHS {rec['highs']['time']} s" if "highs" in rec else ""),
         flush=True,
     )
     return rec
@@ -154,10 +154,10 @@ def table(rows) -> Table:
     for r in rows:
         tr, pw = r["trinocular"], r["pairwise"]
         h = r.get("highs")
-        hs = f"{h['seconds']:.2f} ({h['status']})" if h and h.get("seconds") else None
-        if h and not h.get("seconds"):
+        hs = f"{h['time']:.2f} ({h['status']})" if h and h.get("time") else None
+        if h and not h.get("time"):
             hs = str(h["status"])
-        ratio = harness.ratio(h.get("seconds") if h else None, tr["seconds"])
+        ratio = harness.ratio(h.get("time") if h else None, tr["seconds"])
         t.add(r["delta"], r["lambda"], f"{r['candidates'][0]} / {r['candidates'][1]} "
               f"({r['chains']})", tr["status"], tr["seconds"],
               f"{harness.fmt(tr['min_s'])}-{harness.fmt(tr['max_s'])}", tr["nodes"],

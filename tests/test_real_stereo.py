@@ -58,9 +58,9 @@ def _load(pair: str):
     return left, right, disp, 16.0
 
 
-# (pair, corners per image, min_distance) and the measured values of the run in
-# benchmarks/README.md: precision of the global optimum at K = its k="auto" size, and of the
-# global optimum at the size of mutual NN + ratio 0.8.
+# (pair, corners per image, min_distance) and the values measured by benchmarks/bench_stereo.py
+# (benchmarks/results/bench_stereo.json): precision of the global optimum at K = its k="auto"
+# size, and of the global optimum at the size of mutual NN + ratio 0.8.
 CASES = {
     "motorcycle": (1000, 5, {"global": 0.942, "global_at_mnn": 0.871}),
     "tsukuba": (500, 4, {"global": 0.962, "global_at_mnn": 0.923}),
