@@ -105,7 +105,7 @@ def annotation(cls: type, name: str) -> object:
     if isinstance(prop, property):
         return typing.get_type_hints(prop.fget).get("return")
     for klass in cls.__mro__:
-        raw = inspect.get_annotations(klass).get(name)
+        raw = vars(klass).get("__annotations__", {}).get(name)  # 3.9 has no get_annotations
         if raw is not None:
             if isinstance(raw, str):
                 return eval(raw, vars(sys.modules[klass.__module__]))
