@@ -4,7 +4,7 @@ Run from the repository root::
 
     python benchmarks/bench_stereo.py                 # everything, about 2 minutes on 2 cores
     python benchmarks/bench_stereo.py --quick         # smoke run, < 30 s
-    python benchmarks/bench_stereo.py --only middlebury --plots /tmp/plots
+    python benchmarks/bench_stereo.py --only middlebury --plots plots
 
 Three parts, every method rerun in the same run on the same features, support and scores:
 

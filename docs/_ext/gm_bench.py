@@ -14,8 +14,8 @@ writes the pages without a docs build.
 from __future__ import annotations
 
 import ast
+import importlib.util
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -34,27 +34,23 @@ def script_summary(script: Path) -> tuple[str, str]:
     return head.strip(), rest.strip()
 
 
+def _load_harness() -> Any:
+    """``benchmarks/harness.py`` (standard library only), for its cell formatting."""
+    spec = importlib.util.spec_from_file_location("gm_bench_harness", BENCH / "harness.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+HARNESS = _load_harness()
+
+
 def cell(x: Any) -> str:
-    """A table cell: numbers with 3-4 significant digits, None empty, pipes escaped."""
-    if x is None:
-        return ""
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    if isinstance(x, float):
-        if x == 0 or not math.isfinite(x):
-            text = f"{x:g}"
-        elif abs(x) >= 1000:
-            text = f"{x:,.0f}"
-        elif abs(x) >= 100:
-            text = f"{x:.0f}"
-        elif abs(x) >= 1e-3:
-            text = f"{x:.3g}"
-        else:
-            text = f"{x:.2e}"
-    elif isinstance(x, (list, dict)):
-        text = json.dumps(x)
-    else:
-        text = str(x)
+    """A table cell as the scripts print it (``harness.fmt``), lists and dicts as JSON,
+    pipes escaped."""
+    text = json.dumps(x) if isinstance(x, (list, dict)) else HARNESS.fmt(x)
     return text.replace("|", "\\|").replace("\n", " ")
 
 

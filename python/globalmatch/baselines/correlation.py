@@ -1,4 +1,4 @@
-"""Local correlation matchers and robust fundamental-matrix filters: the baselines of issue 3.
+"""Local correlation matchers and robust fundamental-matrix filters, the global matcher's baselines.
 
 Maciel & Costeira (2003, Sec. 4.1.2) compare their global matcher with **Torr's method**: a
 local, greedy correlation matcher whose outliers are then removed by a robust estimate of the
